@@ -1,0 +1,47 @@
+# gpcbench — the single entry point. Needs only python3 (and node/npm for the MCAP reader test).
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+export OPENBLAS_NUM_THREADS ?= 1
+export MPLBACKEND ?= Agg
+
+.PHONY: install test test-fast lint demo bench golden clean js
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e ".[dev,bench]"
+	touch $(STAMP)
+
+# The independent MCAP reader (TypeScript @mcap/*) used by the node-marked tests.
+js: tests/js/node_modules/.package-lock.json
+
+tests/js/node_modules/.package-lock.json: tests/js/package.json tests/js/package-lock.json
+	cd tests/js && npm ci --no-audit --no-fund --loglevel=error
+
+test: install
+	$(PY) -m pytest -q
+
+test-fast: install
+	$(PY) -m pytest -q -m "not slow"
+
+lint: install
+	$(VENV)/bin/ruff check gpcbench tests
+	$(VENV)/bin/mypy gpcbench
+
+demo: install
+	$(VENV)/bin/gpcbench validate configs/paper/*.yaml configs/examples/*.yaml
+	$(VENV)/bin/gpcbench run --out runs
+
+bench: install
+	$(PY) benchmarks/run.py --out bench.json
+
+golden: install
+	$(PY) -m gpcbench.golden --write tests/data/golden
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache .mypy_cache .hypothesis build dist *.egg-info bench.json
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +

@@ -1,0 +1,40 @@
+# The paper's Fig. 5 experiment: absolute GPC (N = 10, Nu = 10, No = 0) on the S trajectory.
+#
+# Weight scaling. The paper's lambda_u = 1e-6 has no units (gpc.md §5.5). Here everything is SI:
+# outputs in m and rad, inputs in N, and the weights are the square-root weights of the criterion
+# ||Qy (y - w)||^2 + ||Qu u||^2. With lambda_y = 1 /m, lambda_u = 1e-6 /N is a near-deadbeat
+# controller (feedback gains ~3.6e4 N/m) that goes unstable once there is any mismatch; 3e-5 /N is
+# the smallest value that stayed stable here, and it is the same number the incremental config
+# uses, so the two differ only in the algorithm. The absolute algorithm penalises u itself, so a
+# static mismatch leaves an offset: the paper's "steady state error is evident".
+name: paper-absolute
+description: >-
+  Absolute GPC, N=10, Nu=10, No=0, lambda_u=3e-5 /N (SI), vertical robot, gravity model 10 % low
+  and drive friction: a steady-state offset remains (paper Fig. 5).
+robot:
+  configuration: vertical
+plant:
+  gravity_model_error: -0.10
+  friction: {coulomb: 3.0, viscous: 20.0, stiction: 0.0}
+  encoders: {counts_per_rev: 2000, zero_offsets: [0, 0, 0, 0], noise: 0.0}
+  external_force: [0, 0, 0]
+  integrator: {method: rk4, substeps: 10}
+controller:
+  type: gpc
+  variant: absolute
+  prediction_horizon: 10
+  control_horizon: 10
+  insensitivity_horizon: 0
+  output_weight: 1.0             # lambda_y [1/m, 1/rad]
+  input_weight: 3.0e-5           # lambda_u [1/N] (SI; see the header)
+  inputs: drives
+  linearization: difference
+  discretization: {method: series, order: 6}
+trajectory:
+  type: s-curve
+  duration: 4.0
+  hold: 2.0
+simulation:
+  sample_time: 0.02
+  seed: 0
+  steady_state_window: 1.0

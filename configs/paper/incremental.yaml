@@ -1,0 +1,39 @@
+# The paper's Fig. 6 experiment: incremental GPC (N = 10, Nu = 9, No = 1) on the S trajectory.
+#
+# Weight scaling. The paper's Delta-lambda_u = 1e-6 has no units (gpc.md §5.5). Here everything is
+# SI: outputs in m and rad, the GPC input u' (time derivative of the drive force) in N/s, and the
+# weights are the square-root weights of the criterion ||Qy (y - w)||^2 + ||Qu u'||^2. With
+# lambda_y = 1 /m, lambda_u = 1e-6 s/N is near-deadbeat and goes unstable with any mismatch, and
+# with N = 10 lambda_u >= 3e-4 destabilises the triple integrator; 3e-5 s/N is well inside the
+# stable range and gives sub-millimetre tracking (gpc.md §5.5, §8).
+name: paper-incremental
+description: >-
+  Incremental GPC, N=10, Nu=9, No=1, lambda_u=3e-5 s/N (SI), vertical robot, gravity model 10 % low
+  and drive friction: the steady-state error converges to zero (paper Fig. 6).
+robot:
+  configuration: vertical
+plant:
+  gravity_model_error: -0.10     # the controller's gravity model is 10 % low (static mismatch)
+  friction: {coulomb: 3.0, viscous: 20.0, stiction: 0.0}
+  encoders: {counts_per_rev: 2000, zero_offsets: [0, 0, 0, 0], noise: 0.0}
+  external_force: [0, 0, 0]
+  integrator: {method: rk4, substeps: 10}
+controller:
+  type: gpc
+  variant: incremental
+  prediction_horizon: 10
+  control_horizon: 9
+  insensitivity_horizon: 1
+  output_weight: 1.0             # lambda_y [1/m, 1/rad]
+  input_weight: 3.0e-5           # lambda_u [s/N] on u' (SI; see the header)
+  inputs: drives
+  linearization: difference
+  discretization: {method: series, order: 6}
+trajectory:
+  type: s-curve
+  duration: 4.0
+  hold: 2.0
+simulation:
+  sample_time: 0.02
+  seed: 0
+  steady_state_window: 1.0

@@ -1,0 +1,739 @@
+"""Experiment configuration: pydantic models, loading, dotted overrides.
+
+An experiment is one YAML file with five sections (``robot``, ``plant``,
+``controller``, ``trajectory``, ``simulation``) plus a ``name``. Every model is
+frozen and forbids unknown keys, so a misspelt key is an error rather than a
+silently ignored setting. Every field carries a docstring with its unit and,
+where one exists, the paper's symbol; those docstrings are the help text of
+``gpcbench schema``.
+
+Units are SI throughout (m, rad, N, s, kg). Angles are radians.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from gpcbench.errors import ConfigError
+
+#: Largest prediction horizon accepted; G alone is (3N x 4N) doubles and the
+#: step cost grows as N^3, so N = 500 already takes seconds per sample.
+MAX_PREDICTION_HORIZON = 500
+#: Largest number of simulated samples (a 2-hour run at 50 Hz).
+MAX_STEPS = 360_000
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(
+        frozen=True, extra="forbid", use_attribute_docstrings=True, validate_default=True
+    )
+
+
+Vec3 = tuple[float, float, float]
+Vec4 = tuple[float, float, float, float]
+PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+
+
+# --------------------------------------------------------------------------- robot
+class GeometryConfig(_Model):
+    """Guide layout of the 4-PRP Sliding Star (plant.md §9.1)."""
+
+    guide_half_distance_x: PositiveFloat = 0.35
+    """a [m]: the vertical guides of drives 1 and 2 are at x = -a and x = +a."""
+    guide_half_distance_z: PositiveFloat = 0.35
+    """b [m]: the horizontal guides of drives 3 and 4 are at z = +b and z = -b."""
+    arm_length: PositiveFloat = 0.55
+    """L_arm [m]: platform centre to arm tip (used for drawing and stroke checks)."""
+    stroke: PositiveFloat = 0.20
+    """Carriage stroke [m]: each drive position q_i must stay within +-stroke."""
+    workspace: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = (0.12, 0.12, 0.17453292519943295)
+    """Workspace half-widths [m, m, rad] for |x|, |z|, |psi|; every reference pose must lie inside."""
+
+
+class PlatformConfig(_Model):
+    """The moving platform: hub and four arms."""
+
+    mass: PositiveFloat = 3.0
+    """m_p [kg]: platform mass (hub + 4 arms)."""
+    inertia: PositiveFloat = 0.12
+    """I_p [kg m^2]: platform inertia about its centre."""
+    sleeve_inertia: NonNegFloat = 2.0e-4
+    """I_s [kg m^2]: inertia of each of the 4 pivoting sleeves (rotates with psi)."""
+
+
+class DrivesConfig(_Model):
+    """The four identical ball-screw drives (DC motor, gear, screw, carriage)."""
+
+    carriage_mass: NonNegFloat = 0.8
+    """m_c [kg]: carriage + sleeve mass of each drive."""
+    motor_inertia: NonNegFloat = 1.1e-6
+    """J_m [kg m^2]: motor rotor inertia."""
+    gear_ratio: PositiveFloat = 3.0
+    """i [-]: gear ratio motor : screw."""
+    screw_lead: PositiveFloat = 0.010
+    """h [m/rev]: screw lead."""
+    screw_inertia: NonNegFloat = 4.6e-6
+    """J_s [kg m^2]: screw inertia."""
+    efficiency: Annotated[float, Field(gt=0, le=1)] = 0.85
+    """eta [-]: screw + gear efficiency; drive force F = eta i (2 pi / h) tau."""
+    peak_torque: PositiveFloat = 0.10
+    """tau_pk [N m]: peak motor torque; sets the physical drive-force limit (~160 N)."""
+
+    @property
+    def force_per_torque(self) -> float:
+        """Drive force per motor torque eta i 2 pi / h [N per N m]."""
+        return self.efficiency * self.gear_ratio * 2.0 * math.pi / self.screw_lead
+
+    @property
+    def max_force(self) -> float:
+        """Physical drive-force limit [N] from the peak torque."""
+        return self.peak_torque * self.force_per_torque
+
+
+class RobotConfig(_Model):
+    """The nominal robot: what the controller's model believes."""
+
+    configuration: Literal["vertical", "horizontal"] = "vertical"
+    """vertical: the x-z plane is vertical and gravity acts along -z; horizontal: no gravity."""
+    gravity: PositiveFloat = 9.81
+    """g [m/s^2]: gravitational acceleration."""
+    geometry: GeometryConfig = GeometryConfig()
+    """Guide layout and workspace."""
+    platform: PlatformConfig = PlatformConfig()
+    """Platform mass properties."""
+    drives: DrivesConfig = DrivesConfig()
+    """Drive train parameters."""
+
+
+# --------------------------------------------------------------------------- plant
+class FrictionConfig(_Model):
+    """Per-drive friction of the simulated plant (never in the controller's model)."""
+
+    coulomb: NonNegFloat = 0.0
+    """F_c [N]: Coulomb friction force per drive."""
+    viscous: NonNegFloat = 0.0
+    """b_v [N s/m]: viscous friction per drive."""
+    stiction: NonNegFloat = 0.0
+    """F_s [N]: breakaway (static) friction per drive; 0 disables it, otherwise >= coulomb."""
+    stribeck_velocity: PositiveFloat = 1.0e-3
+    """v_s [m/s]: velocity over which stiction decays to Coulomb friction."""
+    smoothing_velocity: PositiveFloat = 1.0e-4
+    """v_eps [m/s]: smoothing of sign(v) as tanh(v / v_eps)."""
+
+    @model_validator(mode="after")
+    def _stiction_above_coulomb(self) -> FrictionConfig:
+        if self.stiction > 0 and self.stiction < self.coulomb:
+            raise ValueError(
+                f"stiction ({self.stiction}) must be 0 or >= coulomb ({self.coulomb})"
+            )
+        return self
+
+
+class EncoderConfig(_Model):
+    """Incremental encoders on the motors."""
+
+    counts_per_rev: Annotated[int, Field(ge=1, le=10**7)] = 2000
+    """Counts per motor revolution (500 lines x 4); resolution h / (i counts) ~ 1.67 um."""
+    zero_offsets: Vec4 = (0.0, 0.0, 0.0, 0.0)
+    """Zero offsets of the 4 drive measurements [m] (calibration error)."""
+    noise: NonNegFloat = 0.0
+    """Standard deviation of additive measurement noise [counts]."""
+
+
+class IntegratorConfig(_Model):
+    """How the plant's equations of motion are integrated over one sample."""
+
+    method: Literal["rk4", "solve_ivp"] = "rk4"
+    """rk4: fixed-step Runge-Kutta; solve_ivp: scipy's adaptive DOP853 (reference, slow)."""
+    substeps: Annotated[int, Field(ge=1, le=1000)] = 10
+    """RK4 sub-steps per sample; the integrator step is sample_time / substeps."""
+
+
+class PlantConfig(_Model):
+    """The simulated "real robot": the nominal robot plus mismatch the controller does not know."""
+
+    payload_mass: NonNegFloat = 0.0
+    """Unmodelled payload on the platform [kg] (adds weight and inertia)."""
+    payload_inertia: NonNegFloat = 0.0
+    """Unmodelled payload inertia about the platform centre [kg m^2]."""
+    mass_error: Annotated[float, Field(gt=-1.0, allow_inf_nan=False)] = 0.0
+    """Relative error of the true platform and carriage masses: m_true = (1 + e) m_nominal."""
+    gravity_model_error: Annotated[float, Field(gt=-1.0, allow_inf_nan=False)] = 0.0
+    """Relative error of the controller's gravity model: G_model = (1 + e) G_true (-0.10 = model 10 % low)."""
+    friction: FrictionConfig = FrictionConfig()
+    """Drive friction (plant only)."""
+    encoders: EncoderConfig = EncoderConfig()
+    """Drive position measurement."""
+    external_force: Vec3 = (0.0, 0.0, 0.0)
+    """Constant external load on the platform [N, N, N m] along x, z and about psi."""
+    current_lag: NonNegFloat = 0.0
+    """Time constant of the drives' current loop [s]; 0 = ideal force source."""
+    integrator: IntegratorConfig = IntegratorConfig()
+    """Plant integrator."""
+
+
+# --------------------------------------------------------------------------- controller
+class KalmanObserverConfig(_Model):
+    """Per-axis steady-state Kalman filter on [y, y', y''] (gpc.md §5.4)."""
+
+    type: Literal["kalman"] = "kalman"
+    """Observer type."""
+    measurement_std: PositiveFloat = 1.5e-6
+    """Standard deviation of the forward-kinematics position measurement [m] (x, z)."""
+    rotation_measurement_std: PositiveFloat = 5.0e-6
+    """Standard deviation of the measured rotation psi [rad]."""
+    jerk_std: PositiveFloat = 1.0e3
+    """Process noise: standard deviation of the white jerk driving x and z [m/s^3]."""
+    rotation_jerk_std: PositiveFloat = 3.0e3
+    """Process noise of psi [rad/s^3]."""
+
+
+class DiscretizationConfig(_Model):
+    """Continuous-to-discrete conversion of the model (paper eq. 15)."""
+
+    method: Literal["series", "zoh"] = "series"
+    """series: truncated exponential series (the paper's); zoh: exact matrix exponential."""
+    order: Annotated[int, Field(ge=1, le=30)] = 6
+    """K: number of terms of the truncated series (method series only)."""
+
+
+class GPCConfig(_Model):
+    """State-space Generalized Predictive Control (paper §3)."""
+
+    type: Literal["gpc"] = "gpc"
+    """Controller type."""
+    variant: Literal["absolute", "incremental"] = "incremental"
+    """absolute: inputs u (eqs. 13-16); incremental: integrator added, input u' (eqs. 18-22)."""
+    prediction_horizon: Annotated[int, Field(ge=1)] = 10
+    """N [samples]: horizon of optimization."""
+    control_horizon: Annotated[int, Field(ge=1)] | None = None
+    """Nu [samples]: control horizon, <= N; default N."""
+    insensitivity_horizon: Annotated[int, Field(ge=0)] = 0
+    """No [samples]: initial insensitivity horizon, < N."""
+    output_weight: NonNegFloat | tuple[NonNegFloat, NonNegFloat, NonNegFloat] = 1.0
+    """lambda_y: square-root output weight (diagonal of Q_y), per output [1/m, 1/m, 1/rad] or one value."""
+    input_weight: NonNegFloat | list[NonNegFloat] = 3.0e-5
+    """lambda_u: square-root input weight (diagonal of Q_u) [1/N] (incremental: [s/N]); one value or one per input."""
+    inputs: Literal["drives", "generalized"] = "drives"
+    """drives: GPC computes the 4 drive forces (g = M^-1 J^T); generalized: 3 generalized forces, then min-norm distribution."""
+    linearization: Literal["difference", "tangent"] = "difference"
+    """difference: the paper's exact linearization by differences (eqs. 4-12); tangent: Jacobian at the point."""
+    kappa: PositiveFloat = 1.0e-8
+    """kappa: substitute for zero state components in the difference linearization."""
+    gravity_feedforward: bool = True
+    """Add the model's gravity drive forces F_g (paper eq. 3); false only for studies."""
+    discretization: DiscretizationConfig = DiscretizationConfig()
+    """Model discretization."""
+    observer: KalmanObserverConfig = KalmanObserverConfig()
+    """State observer supplying [y, y', y'']."""
+
+    @model_validator(mode="after")
+    def _horizons(self) -> GPCConfig:
+        n = self.prediction_horizon
+        if n > MAX_PREDICTION_HORIZON:
+            raise ValueError(
+                f"prediction_horizon ({n}) exceeds the supported maximum {MAX_PREDICTION_HORIZON}"
+            )
+        if self.control_horizon is not None and self.control_horizon > n:
+            raise ValueError(
+                f"control_horizon ({self.control_horizon}) must not exceed "
+                f"prediction_horizon ({n})"
+            )
+        if self.insensitivity_horizon >= n:
+            raise ValueError(
+                f"insensitivity_horizon ({self.insensitivity_horizon}) must be less than "
+                f"prediction_horizon ({n})"
+            )
+        if isinstance(self.input_weight, list):
+            expected = 4 if self.inputs == "drives" else 3
+            if len(self.input_weight) not in (1, expected):
+                raise ValueError(
+                    f"input_weight has {len(self.input_weight)} values; expected 1 or {expected} "
+                    f"for inputs={self.inputs}"
+                )
+        return self
+
+    @property
+    def nu(self) -> int:
+        """Control horizon with the default applied."""
+        return self.control_horizon if self.control_horizon is not None else self.prediction_horizon
+
+
+class PSDConfig(_Model):
+    """Four independent positional PSD (discrete PID) loops on the drives (gpc.md §7)."""
+
+    type: Literal["psd"] = "psd"
+    """Controller type."""
+    gain: PositiveFloat = 5.0e3
+    """K_p [N/m]: proportional gain of each drive loop."""
+    integral_time: PositiveFloat | None = 0.16
+    """T_i [s]: integral time; null disables the summation term."""
+    derivative_time: NonNegFloat = 0.064
+    """T_d [s]: derivative time."""
+    derivative_filter: PositiveFloat = 10.0
+    """N_f [-]: derivative filter, T_d s / (1 + T_d s / N_f)."""
+    gravity_feedforward: bool = False
+    """Add the model's gravity drive forces; the classical PSD has none (integrators take up gravity)."""
+    observer: KalmanObserverConfig = KalmanObserverConfig()
+    """Observer run alongside for logging the estimate (PSD does not use it)."""
+
+
+ControllerConfig = Annotated[GPCConfig | PSDConfig, Field(discriminator="type")]
+
+
+# --------------------------------------------------------------------------- trajectory
+class _TrajectoryBase(_Model):
+    hold: NonNegFloat = 2.0
+    """Time the reference holds its end pose after the motion [s] (judges the steady state)."""
+
+
+class SCurveConfig(_TrajectoryBase):
+    """The paper's S test (plant.md §9.7): an S in the x-z plane with a rotation profile."""
+
+    type: Literal["s-curve"] = "s-curve"
+    """Trajectory type."""
+    duration: PositiveFloat = 4.0
+    """Duration of the motion [s]; quintic time scaling."""
+    amplitude: NonNegFloat = 0.08
+    """Half-width of the S in x [m]: x = x_center + amplitude sin(pi (s - 1/2))."""
+    x_center: FiniteFloat = 0.0
+    """Centre of the S in x [m]."""
+    z_start: FiniteFloat = -0.10
+    """Start height [m]."""
+    height: FiniteFloat = 0.20
+    """Height travelled [m]: z = z_start + height s."""
+    rotation_amplitude: FiniteFloat = 0.08726646259971647
+    """Rotation amplitude [rad] (default 5 deg): psi = amplitude sin(pi s)."""
+
+
+class LineConfig(_TrajectoryBase):
+    """Straight line between two poses with quintic timing."""
+
+    type: Literal["line"] = "line"
+    """Trajectory type."""
+    start: Vec3 = (-0.08, -0.06, 0.0)
+    """Start pose [m, m, rad]."""
+    end: Vec3 = (0.08, 0.06, 0.05)
+    """End pose [m, m, rad]."""
+    duration: PositiveFloat = 2.0
+    """Duration of the motion [s]."""
+
+
+class PointConfig(_TrajectoryBase):
+    """Point-to-point move from start (default home) to a target with quintic timing."""
+
+    type: Literal["point"] = "point"
+    """Trajectory type."""
+    start: Vec3 = (0.0, 0.0, 0.0)
+    """Start pose [m, m, rad]."""
+    target: Vec3 = (0.05, 0.05, 0.05)
+    """Target pose [m, m, rad]."""
+    duration: PositiveFloat = 1.5
+    """Duration of the move [s]."""
+
+
+class CircleConfig(_TrajectoryBase):
+    """Circle in the x-z plane; the angle follows quintic timing so it starts and ends at rest."""
+
+    type: Literal["circle"] = "circle"
+    """Trajectory type."""
+    center: tuple[FiniteFloat, FiniteFloat] = (0.0, 0.0)
+    """Centre (x, z) [m]."""
+    radius: PositiveFloat = 0.06
+    """Radius [m]."""
+    revolutions: PositiveFloat = 1.0
+    """Number of revolutions [-]."""
+    start_angle: FiniteFloat = 0.0
+    """Start angle [rad] measured from +x toward +z."""
+    rotation_amplitude: FiniteFloat = 0.0
+    """Rotation amplitude [rad]: psi = amplitude sin(pi s)."""
+    duration: PositiveFloat = 4.0
+    """Duration of the motion [s]."""
+
+
+class FileTrajectoryConfig(_TrajectoryBase):
+    """A reference read from a CSV (the trajectory.csv that `gpcbench plan` writes)."""
+
+    type: Literal["file"] = "file"
+    """Trajectory type."""
+    path: str
+    """CSV path; relative paths are resolved against the config file's folder."""
+
+
+TrajectoryConfig = Annotated[
+    SCurveConfig | LineConfig | PointConfig | CircleConfig | FileTrajectoryConfig,
+    Field(discriminator="type"),
+]
+
+
+# --------------------------------------------------------------------------- simulation
+class SafetyConfig(_Model):
+    """Limits of the safety logic; crossing one ends the run with status safety_stop."""
+
+    max_drive_force: PositiveFloat = 160.0
+    """Commanded drive forces are clipped to +-this [N]; each clipped step is counted."""
+    position_limit: tuple[PositiveFloat, PositiveFloat] = (0.15, 0.15)
+    """|x|, |z| limits of the true platform pose [m]."""
+    rotation_limit: PositiveFloat = 0.2617993877991494
+    """|psi| limit [rad] (15 deg)."""
+    max_condition_number: PositiveFloat = 50.0
+    """Largest cond(J) accepted before the pose counts as singular."""
+    max_tracking_error: PositiveFloat = 0.05
+    """Position error at which the run is stopped as diverging [m]."""
+    max_saturated_steps: Annotated[int, Field(ge=1)] | None = None
+    """Stop after this many consecutive saturated samples; null = never (only counted)."""
+
+
+class SimulationConfig(_Model):
+    """Closed-loop timing, seed and safety."""
+
+    sample_time: PositiveFloat = 0.02
+    """t_s [s]: control sample time (the paper's 20 ms)."""
+    duration: PositiveFloat | None = None
+    """Simulated time [s]; default trajectory duration + hold."""
+    seed: Annotated[int, Field(ge=0)] = 0
+    """Seed of every random number (encoder noise)."""
+    steady_state_window: PositiveFloat = 1.0
+    """Steady-state metrics average the last this many seconds [s]; must fit inside the hold."""
+    initial_pose_offset: Vec3 = (0.0, 0.0, 0.0)
+    """Initial pose of the plant relative to the reference start [m, m, rad]."""
+    safety: SafetyConfig = SafetyConfig()
+    """Safety logic limits."""
+
+
+# --------------------------------------------------------------------------- experiment
+class ExperimentConfig(_Model):
+    """One closed-loop experiment."""
+
+    name: Annotated[str, Field(min_length=1, max_length=80, pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$")] = (
+        "experiment"
+    )
+    """Experiment name (letters, digits, '.', '_', '-'); part of the run directory name."""
+    description: str = ""
+    """Free text: what the experiment shows and why its weights are chosen."""
+    robot: RobotConfig = RobotConfig()
+    """The nominal robot (the controller's model)."""
+    plant: PlantConfig = PlantConfig()
+    """The simulated real robot and its mismatch."""
+    controller: ControllerConfig = GPCConfig()
+    """GPC or PSD."""
+    trajectory: TrajectoryConfig = SCurveConfig()
+    """Reference trajectory."""
+    simulation: SimulationConfig = SimulationConfig()
+    """Timing, seed, safety."""
+
+    @model_validator(mode="after")
+    def _cross_checks(self) -> ExperimentConfig:
+        sim = self.simulation
+        substep = sim.sample_time / self.plant.integrator.substeps
+        if substep < 1e-6:
+            raise ValueError(
+                f"plant.integrator.substeps ({self.plant.integrator.substeps}) makes the integrator "
+                f"step {substep:.3g} s; it must be >= 1e-6 s"
+            )
+        steps = round(self.total_time / sim.sample_time)
+        if steps > MAX_STEPS:
+            raise ValueError(
+                f"simulation runs {steps} samples; at most {MAX_STEPS} are supported "
+                "(shorten simulation.duration or the trajectory)"
+            )
+        if steps < 2:
+            raise ValueError("simulation: the run must last at least 2 samples")
+        if sim.steady_state_window > self.total_time:
+            raise ValueError(
+                f"simulation.steady_state_window ({sim.steady_state_window} s) exceeds the "
+                f"simulated time ({self.total_time:g} s)"
+            )
+        return self
+
+    @property
+    def total_time(self) -> float:
+        """Simulated time [s]: simulation.duration, or trajectory duration + hold."""
+        if self.simulation.duration is not None:
+            return self.simulation.duration
+        traj = self.trajectory
+        if isinstance(traj, FileTrajectoryConfig):
+            # The file's own length is only known once it is read (build checks it).
+            return traj.hold + _file_duration(traj.path)
+        return traj.duration + traj.hold
+
+    def to_yaml(self) -> str:
+        """The resolved config as YAML (every field, defaults included)."""
+        return yaml.safe_dump(self.model_dump(mode="json"), sort_keys=False)
+
+    def sha256(self) -> str:
+        """SHA-256 of the canonical JSON of the resolved config."""
+        canonical = json.dumps(self.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+def _file_duration(path: str) -> float:
+    """Last time stamp of a trajectory CSV [s] (only the first column is read)."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            header = fh.readline()
+            last = None
+            for line in fh:
+                if line.strip():
+                    last = line
+    except OSError as exc:
+        raise ValueError(f"trajectory.path: cannot read {path!r}: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"trajectory.path: {path!r} is not UTF-8 text") from None
+    if not header.strip().startswith("t") or last is None:
+        raise ValueError(f"trajectory.path: {path!r} is not a trajectory CSV (header 't,x,z,psi,...')")
+    try:
+        return float(last.split(",")[0])
+    except ValueError:
+        raise ValueError(f"trajectory.path: {path!r}: bad time value in the last row") from None
+
+
+# --------------------------------------------------------------------------- loading
+_MAX_CONFIG_BYTES = 1_000_000
+
+
+def _yaml_load(text: str, origin: str) -> Any:
+    """``yaml.safe_load`` with a one-line error naming the file and the position."""
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigError(f"{origin}: YAML syntax error{where}: {problem}") from None
+
+
+def _check_no_aliases(text: str, origin: str) -> None:
+    """Refuse YAML aliases: they allow exponential 'billion laughs' expansion."""
+    try:
+        for event in yaml.parse(text, Loader=yaml.SafeLoader):
+            if isinstance(event, yaml.AliasEvent):
+                raise ConfigError(f"{origin}: YAML aliases (*name) are not allowed in configs")
+    except yaml.YAMLError:
+        # Syntax errors are reported by the loader with a position.
+        return
+
+
+def read_yaml_mapping(path: str | Path) -> dict[str, Any]:
+    """Read a YAML file that must hold a mapping.
+
+    Parameters
+    ----------
+    path : str or Path
+        File to read.
+
+    Returns
+    -------
+    dict
+        The parsed mapping.
+
+    Raises
+    ------
+    ConfigError
+        Missing file, a directory, not UTF-8, too large, YAML syntax error,
+        aliases, empty document or not a mapping; the message names the file.
+    """
+    p = Path(path)
+    origin = str(p)
+    if not p.exists():
+        raise ConfigError(f"{origin}: no such file")
+    if p.is_dir():
+        raise ConfigError(f"{origin}: is a directory, expected a YAML file")
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"{origin}: cannot read: {exc.strerror}") from None
+    if len(raw) > _MAX_CONFIG_BYTES:
+        raise ConfigError(f"{origin}: file is {len(raw)} bytes; configs are limited to 1 MB")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{origin}: not UTF-8 text (byte {exc.start})") from None
+    _check_no_aliases(text, origin)
+    data = _yaml_load(text, origin)
+    if data is None:
+        raise ConfigError(f"{origin}: file is empty, expected a YAML mapping")
+    if not isinstance(data, dict):
+        raise ConfigError(f"{origin}: expected a YAML mapping at the top level, got {type(data).__name__}")
+    return data
+
+
+def apply_overrides(data: dict[str, Any], overrides: list[str] | tuple[str, ...], origin: str = "--set") -> dict[str, Any]:
+    """Apply dotted ``key=value`` overrides to a raw config mapping.
+
+    Values are parsed with ``yaml.safe_load`` (so ``20`` is an int, ``[1, 2]``
+    a list, ``null`` None). The result must still be validated.
+
+    Parameters
+    ----------
+    data : dict
+        Raw mapping (not modified).
+    overrides : list of str
+        ``"controller.prediction_horizon=20"`` style assignments.
+    origin : str
+        Used in error messages.
+
+    Returns
+    -------
+    dict
+        A new mapping with the overrides applied.
+    """
+    out = copy.deepcopy(data)
+    for item in overrides:
+        key, sep, value_text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ConfigError(f"{origin} {item!r}: expected KEY=VALUE, e.g. controller.prediction_horizon=20")
+        parts = key.split(".")
+        if any(not part for part in parts):
+            raise ConfigError(f"{origin} {item!r}: malformed key {key!r}")
+        _check_no_aliases(value_text, f"{origin} {key}")
+        try:
+            value = yaml.safe_load(value_text) if value_text.strip() else None
+        except yaml.YAMLError:
+            raise ConfigError(f"{origin} {key}: cannot parse value {value_text!r}") from None
+        node = out
+        for depth, part in enumerate(parts[:-1]):
+            nxt = node.get(part)
+            if nxt is None:
+                nxt = {}
+                node[part] = nxt
+            if not isinstance(nxt, dict):
+                where = ".".join(parts[: depth + 1])
+                raise ConfigError(f"{origin} {key}: {where} is not a section")
+            node = nxt
+        node[parts[-1]] = value
+    return out
+
+
+def format_validation_error(exc: ValidationError, origin: str) -> str:
+    """One line naming the file, the field and what was expected."""
+    parts = []
+    for err in exc.errors(include_url=False):
+        loc = ".".join(str(x) for x in err["loc"] if not _is_union_tag(x))
+        msg = err["msg"]
+        if msg.startswith("Value error, "):
+            msg = msg[len("Value error, ") :]
+        if err["type"] == "extra_forbidden":
+            msg = "unknown key"
+        elif err["type"] == "missing":
+            msg = "required field missing"
+        value = err.get("input")
+        shown = "" if err["type"] in ("missing", "extra_forbidden") or isinstance(value, dict) else f" (got {_short(value)})"
+        parts.append(f"{loc}: {msg}{shown}" if loc else f"{msg}{shown}")
+    text = "; ".join(parts[:3])
+    if len(parts) > 3:
+        text += f"; and {len(parts) - 3} more"
+    return f"{origin}: {text}"
+
+
+def _is_union_tag(x: Any) -> bool:
+    return isinstance(x, str) and x in {"gpc", "psd", "s-curve", "line", "point", "circle", "file"}
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def config_from_dict(
+    data: dict[str, Any], origin: str = "<config>", base_dir: str | Path | None = None
+) -> ExperimentConfig:
+    """Validate a raw mapping into an :class:`ExperimentConfig`.
+
+    Parameters
+    ----------
+    data : dict
+        Raw mapping as read from YAML.
+    origin : str
+        File name (or other origin) used in error messages.
+    base_dir : str or Path, optional
+        Folder against which a relative ``trajectory.path`` is resolved.
+
+    Raises
+    ------
+    ConfigError
+        With one line naming the origin and the offending field.
+    """
+    if not isinstance(data, dict):
+        raise ConfigError(f"{origin}: expected a mapping, got {type(data).__name__}")
+    data = _resolve_paths(data, base_dir)
+    try:
+        cfg = ExperimentConfig.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc, origin)) from None
+    _check_against_numerics(cfg, origin)
+    return cfg
+
+
+def _resolve_paths(data: dict[str, Any], base_dir: str | Path | None) -> dict[str, Any]:
+    traj = data.get("trajectory")
+    if base_dir is None or not isinstance(traj, dict) or traj.get("type") != "file":
+        return data
+    path = traj.get("path")
+    if isinstance(path, str) and path and not Path(path).is_absolute():
+        data = copy.deepcopy(data)
+        data["trajectory"]["path"] = str((Path(base_dir) / path).resolve())
+    return data
+
+
+def _check_against_numerics(cfg: ExperimentConfig, origin: str) -> None:
+    """Cross-field rules that need the robot or trajectory numerics."""
+    from gpcbench.build import check_experiment  # local: keeps config import light
+
+    problem = check_experiment(cfg)
+    if problem:
+        raise ConfigError(f"{origin}: {problem}")
+
+
+def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> ExperimentConfig:
+    """Load, override and validate an experiment config.
+
+    Parameters
+    ----------
+    path : str or Path
+        YAML file.
+    overrides : list of str, optional
+        Dotted ``key=value`` overrides (``--set``), applied before validation.
+
+    Returns
+    -------
+    ExperimentConfig
+        The frozen, validated config.
+
+    Raises
+    ------
+    ConfigError
+        One line naming the file and the field.
+    """
+    data = read_yaml_mapping(path)
+    data = apply_overrides(data, list(overrides), origin=f"{path}: --set")
+    return config_from_dict(data, origin=str(path), base_dir=Path(path).parent)
+
+
+def default_config(overrides: list[str] | tuple[str, ...] = ()) -> ExperimentConfig:
+    """The built-in default experiment: the paper's incremental GPC on the S trajectory."""
+    from importlib import resources
+
+    text = resources.files("gpcbench").joinpath("data/paper-incremental.yaml").read_text("utf-8")
+    data = yaml.safe_load(text)
+    data = apply_overrides(data, list(overrides), origin="--set")
+    return config_from_dict(data, origin="<built-in default>")
+
+
+def json_schema() -> dict[str, Any]:
+    """JSON Schema of :class:`ExperimentConfig` (for editors)."""
+    schema = ExperimentConfig.model_json_schema()
+    schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
+    schema["title"] = "gpcbench experiment"
+    return schema

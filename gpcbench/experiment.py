@@ -1,0 +1,208 @@
+"""One closed-loop experiment from config to a complete run directory.
+
+:func:`run_experiment` builds the numerics, runs :func:`gpcbench.simulate.simulate`
+with two callbacks (the MCAP logger and the metrics accumulator), and writes
+``config.yaml``, ``meta.json``, ``run.mcap`` and ``metrics.json`` into a
+temporary directory that is renamed when complete. A run stopped by the
+safety logic, a signal or an unexpected error still leaves a readable
+``run.mcap`` and a ``metrics.json`` whose status says what happened.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gpcbench import rundir
+from gpcbench.build import build_experiment, controller_label
+from gpcbench.config import ExperimentConfig
+from gpcbench.metrics import MetricsAccumulator
+from gpcbench.simulate import StepRecord, simulate
+
+
+@dataclass
+class RunResult:
+    """What :func:`run_experiment` returns."""
+
+    run_dir: Path
+    metrics: dict
+    status: str
+
+
+class McapRecorder:
+    """Loop callback turning each :class:`StepRecord` into the run.mcap topics.
+
+    Parameters
+    ----------
+    logger : gpcbench.runlog.RunLogger
+        Open logger.
+    cfg : ExperimentConfig
+        For the scene geometry and limits.
+    reference_xz : (n, 2) ndarray
+        The whole reference path, drawn once in the static scene.
+    """
+
+    STAGES = ("composition", "linearization", "discretization", "prediction", "solve")
+
+    def __init__(self, logger, cfg: ExperimentConfig, reference_xz: np.ndarray) -> None:
+        from gpcbench import scene
+
+        self.log = logger.log
+        self.logger = logger
+        self.scene = scene
+        self.dt = cfg.simulation.sample_time
+        self.dt_ns = int(round(self.dt * 1e9))
+        geo = cfg.robot.geometry
+        self.a, self.b = geo.guide_half_distance_x, geo.guide_half_distance_z
+        self.arm, self.stroke = geo.arm_length, geo.stroke
+        self.max_force = cfg.simulation.safety.max_drive_force
+        self.reference_xz = reference_xz
+        self._was_saturated = False
+
+    def __call__(self, r: StepRecord) -> None:
+        """Log one sample on every topic."""
+        k, t = r.k, r.t
+        log = self.log
+        ref, v, a = r.ref, r.ref_vel, r.ref_acc
+        log("/reference", k, {"t": t, "x": ref[0], "z": ref[1], "psi": ref[2], "vx": v[0], "vz": v[1],
+                              "omega": v[2], "ax": a[0], "az": a[1], "alpha": a[2]})
+        y, yd = r.y, r.ydot
+        log("/state", k, {"t": t, "x": y[0], "z": y[1], "psi": y[2], "vx": yd[0], "vz": yd[1], "omega": yd[2],
+                          "q": r.q.tolist(), "dq": r.dq.tolist()})
+        ym = r.y_meas
+        log("/measurement", k, {"t": t, "q": r.q_meas.tolist(), "x": ym[0], "z": ym[1], "psi": ym[2],
+                                "fk_residual": r.fk_residual, "consistency_residual": r.consistency_residual})
+        xh = r.x_hat
+        log("/estimate", k, {"t": t, "x": xh[0], "z": xh[1], "psi": xh[2], "vx": xh[3], "vz": xh[4],
+                             "omega": xh[5], "ax": xh[6], "az": xh[7], "alpha": xh[8]})
+        log("/control/drive_force", k, {"t": t, "applied": r.applied.tolist(), "commanded": r.commanded.tolist(),
+                                        "saturated": r.saturated.tolist(), "internal_force": r.internal_force})
+        e = ref - y
+        log("/tracking/error", k, {"t": t, "ex": e[0], "ez": e[1], "epsi": e[2],
+                                   "position": float(np.hypot(e[0], e[1])), "rotation": abs(float(e[2]))})
+        stages = {name: (r.stage_times[name] * 1e6 if name in r.stage_times else None) for name in self.STAGES}
+        stages["observer"] = r.observer_time * 1e6
+        log("/controller/stats", k, {"t": t, "cost": r.cost, "step_time_us": r.step_time * 1e6,
+                                     "deadline_miss": r.step_time > self.dt, "stages": stages})
+        t_ns = k * self.dt_ns
+        log("/tf", k, self.scene.frame_transform(t_ns, y[0], y[1], y[2]))
+        if k == 0:
+            log("/robot/scene", k, self.scene.static_scene(t_ns, self.a, self.b, self.arm, self.stroke,
+                                                           self.reference_xz))
+        log("/robot/scene", k, self.scene.dynamic_scene(t_ns, r.q, self.a, self.b, r.applied, self.max_force,
+                                                        ref[:2]))
+        saturated = bool(r.saturated.any())
+        if saturated and not self._was_saturated:
+            drives = ", ".join(str(i + 1) for i in np.flatnonzero(r.saturated))
+            self.logger.log_event(k, 3, f"drive force saturated (drives {drives}) at t = {t:.2f} s")
+        self._was_saturated = saturated
+
+
+def run_experiment(
+    cfg: ExperimentConfig,
+    out: str | Path = "runs",
+    *,
+    name: str | None = None,
+    argv: list[str] | None = None,
+    progress: Callable[[StepRecord], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
+    report: bool = False,
+) -> RunResult:
+    """Run one closed-loop experiment and write its run directory.
+
+    Parameters
+    ----------
+    cfg : ExperimentConfig
+        Validated config.
+    out : str or Path
+        Parent folder of the run directory.
+    name : str, optional
+        Run name (default ``cfg.name``); letters, digits, '.', '_', '-'.
+    argv : list of str, optional
+        Command line recorded in meta.json.
+    progress : callable, optional
+        Extra per-sample callback (progress bars).
+    should_stop : callable, optional
+        Polled every sample; True ends the run as ``interrupted``.
+    report : bool
+        Draw the single-run report into ``figures/`` at the end.
+
+    Returns
+    -------
+    RunResult
+        The final run directory, the metrics dict and the status.
+    """
+    from threadpoolctl import threadpool_limits
+
+    from gpcbench.runlog import RunLogger
+
+    run_name = rundir.check_run_name(name or cfg.name)
+    controller = controller_label(cfg)
+    sha = cfg.sha256()
+    base_name = f"{rundir.utc_stamp()}_{run_name}_{sha[:8]}"
+    config_yaml = cfg.to_yaml()
+    temp = rundir.make_temp_dir(out)
+    meta = rundir.base_meta(seed=cfg.simulation.seed, argv=argv, config_sha256=sha, name=run_name,
+                            controller=controller)
+    meta["run_id"] = base_name
+    (temp / "config.yaml").write_text(config_yaml, encoding="utf-8")
+    rundir.write_json(temp / "meta.json", meta)
+
+    metrics_acc = MetricsAccumulator(cfg.simulation.sample_time, cfg.simulation.steady_state_window)
+    status, reason = "failed", None
+    wall = 0.0
+    failure_trace = None
+    try:
+        exp = build_experiment(cfg)
+        t_ref = np.arange(exp.n_steps) * exp.dt
+        ref_xz = np.atleast_2d(exp.reference.evaluate(t_ref)[0])[:, :2]
+        run_meta = {"run_id": base_name, "controller": controller, "seed": str(cfg.simulation.seed),
+                    "config_sha256": sha, "git_commit": str(meta["git"]["commit"]),
+                    "gpcbench_version": str(meta["gpcbench_version"]), "name": run_name}
+        with RunLogger(temp / "run.mcap", sample_time=exp.dt, metadata=run_meta,
+                       attachments={"config.yaml": ("application/yaml", config_yaml.encode())}) as logger:
+            recorder = McapRecorder(logger, cfg, ref_xz)
+            callbacks = [recorder, metrics_acc] + ([progress] if progress else [])
+
+            def on_step(rec: StepRecord) -> None:
+                for cb in callbacks:
+                    cb(rec)
+
+            logger.log_event(0, 2, f"run {base_name} started: {controller}, {exp.n_steps} samples")
+            # One BLAS thread: small solves are several times slower with two (performance.md §6).
+            with threadpool_limits(limits=1, user_api="blas"), np.errstate(all="ignore"):
+                t0 = time.perf_counter()
+                try:
+                    sim = simulate(exp.plant, exp.robot, exp.observer, exp.policy, exp.reference, exp.safety,
+                                   exp.n_steps, exp.dt, callback=on_step, should_stop=should_stop)
+                    status, reason = sim.status, sim.stop_reason
+                except KeyboardInterrupt:
+                    status, reason = "interrupted", "interrupted by signal"
+                finally:
+                    wall = time.perf_counter() - t0
+            last = max(metrics_acc.steps - 1, 0)
+            level = 2 if status == "completed" else 4
+            logger.log_event(last, level, f"run ended: {status}" + (f" ({reason})" if reason else ""))
+    except Exception as exc:  # any unexpected failure still leaves metrics.json saying so
+        status, reason = "failed", f"{type(exc).__name__}: {exc}"
+        failure_trace = traceback.format_exc()
+    metrics = metrics_acc.result(status=status, stop_reason=reason, controller=controller, wall_time_s=wall)
+    rundir.write_json(temp / "metrics.json", metrics)
+    if report and (temp / "run.mcap").exists() and status != "failed":
+        try:
+            from gpcbench.report import write_report
+
+            write_report([temp], out=temp / "figures")
+        except Exception as exc:  # a plotting problem must not lose the run
+            meta["report_error"] = f"{type(exc).__name__}: {exc}"
+    meta.update(status=status, stop_reason=reason, finished_utc=rundir.utc_iso(), steps=metrics_acc.steps)
+    if failure_trace:
+        meta["traceback"] = failure_trace
+    rundir.write_json(temp / "meta.json", meta)
+    final = rundir.finalize(temp, out, base_name)
+    return RunResult(run_dir=final, metrics=metrics, status=status)

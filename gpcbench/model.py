@@ -1,0 +1,82 @@
+"""The controller's view of the robot: f(y, y'), g(y) and the gravity feed-forward.
+
+The paper writes the robot as y'' = f(y, y') + g(y) u (eq. 1) with gravity moved
+into the input (eq. 3), so that f(y, 0) = 0 for every pose and the difference
+linearization gives a1 = 0 (eq. 12). Two readings of the input are supported
+(plant.md §3.2-3.3):
+
+* ``drives``: u is the vector of 4 drive forces minus the gravity share,
+  g = M^-1 J^T, and the applied forces are F = u + F_g with the minimum-norm
+  gravity forces F_g = (J^T)^+ G;
+* ``generalized``: u is a generalized force (3), g = M^-1, and the drive forces
+  are the minimum-norm distribution F = (J^T)^+ (u + G).
+
+This module implements the ``ControllerModel`` protocol of :mod:`gpcbench.gpc`.
+It holds the *nominal* robot; the plant has its own.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gpcbench.robot import SlidingStar
+
+
+class RobotModel:
+    """Controller model of the Sliding Star.
+
+    Parameters
+    ----------
+    robot : SlidingStar
+        The nominal robot the controller believes in.
+    inputs : {"drives", "generalized"}
+        GPC input space (see module docstring).
+    gravity_scale : float
+        Scale of the model's gravity relative to the nominal robot,
+        ``1 + plant.gravity_model_error`` [-].
+    gravity_feedforward : bool
+        Whether :meth:`to_actuator` adds the gravity forces.
+    """
+
+    def __init__(
+        self,
+        robot: SlidingStar,
+        inputs: str = "drives",
+        gravity_scale: float = 1.0,
+        gravity_feedforward: bool = True,
+    ) -> None:
+        if inputs not in ("drives", "generalized"):
+            raise ValueError(f"inputs must be 'drives' or 'generalized', got {inputs!r}")
+        self.robot = robot
+        self.inputs = inputs
+        self.gravity_scale = float(gravity_scale)
+        self.gravity_feedforward = bool(gravity_feedforward)
+        self.ny = 3
+        self.nu = 4 if inputs == "drives" else 3
+
+    def drift(self, y: np.ndarray, ydot: np.ndarray) -> np.ndarray:
+        """f(y, y') = -M^-1 c [m/s^2, rad/s^2], shape (3,); zero for y' = 0."""
+        return self.robot.drift(y, ydot)
+
+    def input_matrix(self, y: np.ndarray) -> np.ndarray:
+        """g(y): (3, 4) M^-1 J^T for drive inputs, (3, 3) M^-1 for generalized inputs."""
+        if self.inputs == "drives":
+            return self.robot.input_matrix(y)
+        return np.linalg.inv(self.robot.mass_matrix(y))
+
+    def gravity_forces(self, y: np.ndarray) -> np.ndarray:
+        """Model gravity drive forces F_g = (1 + e) (J^T)^+ G(y) [N], shape (4,)."""
+        return self.gravity_scale * self.robot.gravity_drive_forces(y)
+
+    def to_actuator(self, u: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Drive forces [N] (4,) from the GPC input ``u`` at pose ``y`` (paper eq. 3)."""
+        u = np.asarray(u, dtype=float)
+        if self.inputs == "drives":
+            forces = u.copy()
+        else:
+            # Minimum-norm distribution of the generalized force: F = J (J^T J)^-1 Q.
+            jac = self.robot.jacobian(y)
+            forces = jac @ np.linalg.solve(jac.T @ jac, u)
+        if self.gravity_feedforward:
+            forces = forces + self.gravity_forces(y)
+        return forces

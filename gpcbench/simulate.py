@@ -1,0 +1,207 @@
+"""The closed loop: plant -> encoders -> forward kinematics -> observer -> controller -> safety -> plant.
+
+One function, :func:`simulate`, runs the loop at the sample time and hands every
+sample to a callback as a :class:`StepRecord`. It does no file I/O; logging,
+metrics and progress bars are callbacks. The controller's whole step (observer
+included) is timed with ``time.perf_counter``.
+
+Sample k, at t_k = k dt:
+
+1. the encoders are read and the pose y is found by least-squares forward
+   kinematics (warm-started from the previous pose);
+2. the observer estimates [y, y', y''];
+3. the policy (GPC or PSD) computes the drive-force command for [t_k, t_k+1);
+4. the safety logic clips it and checks the true state;
+5. the record is streamed, then the plant advances by dt under a zero-order hold.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from gpcbench.robot import SlidingStar
+from gpcbench.safety import SafetyMonitor
+
+#: Errors from the numerics that mean "the controller cannot produce a command".
+NUMERICAL_FAULTS = (np.linalg.LinAlgError, FloatingPointError, ZeroDivisionError, OverflowError, ValueError)
+
+
+@dataclass(slots=True)
+class ControlAction:
+    """What a policy returns for one sample."""
+
+    command: np.ndarray
+    """Commanded drive forces [N], shape (4,), before the safety clip."""
+    cost: float | None = None
+    """Criterion value (GPC) or None."""
+    stage_times: dict[str, float] = field(default_factory=dict)
+    """Seconds per stage of the controller step."""
+
+
+class Policy(Protocol):
+    """A controller seen by the loop."""
+
+    def reset(self) -> None:
+        """Forget all internal state."""
+
+    def step(self, k: int, t: float, x_hat: np.ndarray, q_meas: np.ndarray) -> ControlAction:
+        """Command for sample k at time t [s] from the estimate x_hat (9,) and encoders q_meas (4,)."""
+
+
+class Observer(Protocol):
+    """A state observer giving [y, y', y''] (9,) from the measured pose (3,)."""
+
+    def reset(self, y0: np.ndarray, ydot0: np.ndarray | None = None) -> None:
+        """Initialise at pose y0."""
+
+    def step(self, y_meas: np.ndarray) -> np.ndarray:
+        """Estimate after the measurement y_meas."""
+
+
+class Reference(Protocol):
+    """The reference trajectory."""
+
+    def evaluate(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Pose, velocity and acceleration at t."""
+
+
+@dataclass(slots=True)
+class StepRecord:
+    """Everything known about one sample; the unit streamed to callbacks."""
+
+    k: int
+    t: float
+    ref: np.ndarray
+    ref_vel: np.ndarray
+    ref_acc: np.ndarray
+    y: np.ndarray
+    ydot: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    q_meas: np.ndarray
+    y_meas: np.ndarray
+    fk_residual: float
+    consistency_residual: float
+    x_hat: np.ndarray
+    commanded: np.ndarray
+    applied: np.ndarray
+    saturated: np.ndarray
+    internal_force: float
+    cost: float | None
+    step_time: float
+    stage_times: dict[str, float]
+    observer_time: float
+
+
+@dataclass
+class SimulationResult:
+    """How the loop ended."""
+
+    status: str
+    """completed | safety_stop | interrupted."""
+    stop_reason: str | None
+    steps: int
+    """Samples completed (records streamed)."""
+    saturated_steps: int
+
+
+def simulate(
+    plant,
+    robot: SlidingStar,
+    observer: Observer,
+    policy: Policy,
+    reference: Reference,
+    safety: SafetyMonitor,
+    n_steps: int,
+    dt: float,
+    callback: Callable[[StepRecord], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
+) -> SimulationResult:
+    """Run the closed loop for ``n_steps`` samples.
+
+    Parameters
+    ----------
+    plant : gpcbench.plant.Plant
+        The simulated robot, already reset to its initial state.
+    robot : SlidingStar
+        The nominal robot used for forward kinematics (the controller's knowledge).
+    observer : Observer
+        State observer; reset here at the first measured pose.
+    policy : Policy
+        GPC or PSD adapter.
+    reference : Reference
+        Reference trajectory w(t).
+    safety : SafetyMonitor
+        Clips commands and decides stops.
+    n_steps : int
+        Samples to run.
+    dt : float
+        Sample time [s].
+    callback : callable, optional
+        Called with each :class:`StepRecord` (logging, metrics, progress).
+    should_stop : callable, optional
+        Polled every sample; True ends the run as ``interrupted``.
+
+    Returns
+    -------
+    SimulationResult
+    """
+    policy.reset()
+    safety.reset()
+    y_guess: np.ndarray | None = None
+    status, reason = "completed", None
+    steps = 0
+    for k in range(n_steps):
+        if should_stop is not None and should_stop():
+            status, reason = "interrupted", "interrupted by signal"
+            break
+        t = k * dt
+        ref, ref_vel, ref_acc = (np.asarray(a, dtype=float).reshape(3) for a in reference.evaluate(t))
+        q_meas = plant.measure()
+        y_meas, fk_residual = robot.forward_kinematics(q_meas, y_guess=y_guess)
+        y_guess = y_meas
+        consistency = robot.consistency_residual(q_meas)
+
+        t0 = time.perf_counter()
+        if k == 0:
+            observer.reset(y_meas)
+        x_hat = observer.step(y_meas)
+        t1 = time.perf_counter()
+        fault = None
+        try:
+            action = policy.step(k, t, x_hat, q_meas)
+        except NUMERICAL_FAULTS as exc:
+            action = ControlAction(command=np.full(4, np.nan))
+            fault = f"controller failed: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+        t2 = time.perf_counter()
+
+        applied, saturated, clip_reason = safety.limit_command(np.asarray(action.command, dtype=float))
+        y, ydot = plant.y, plant.ydot
+        q = robot_true_q = plant.true_drive_positions()
+        dq = plant.robot.jacobian(y) @ ydot
+        err = ref - y
+        position_error = float(np.hypot(err[0], err[1]))
+        state_reason = safety.check_state(y, robot_true_q, plant.robot.condition_number(y), position_error)
+        internal = float(plant.robot.internal_force(y, applied)) if np.all(np.isfinite(y)) else float("nan")
+
+        record = StepRecord(
+            k=k, t=t, ref=ref, ref_vel=ref_vel, ref_acc=ref_acc, y=y, ydot=ydot, q=q, dq=dq,
+            q_meas=q_meas, y_meas=y_meas, fk_residual=float(fk_residual),
+            consistency_residual=float(consistency), x_hat=x_hat, commanded=np.asarray(action.command, dtype=float),
+            applied=applied, saturated=saturated, internal_force=internal, cost=action.cost,
+            step_time=t2 - t0, stage_times=action.stage_times, observer_time=t1 - t0,
+        )
+        if callback is not None:
+            callback(record)
+        steps = k + 1
+        reason = fault or state_reason or clip_reason
+        if reason is not None:
+            status = "safety_stop"
+            break
+        plant.step(applied)
+    return SimulationResult(status=status, stop_reason=reason, steps=steps, saturated_steps=safety.saturated_steps)
