@@ -19,7 +19,7 @@ plant:
   integrator: {method: rk4, substeps: 10}
 controller:
   type: psd
-  gain: 5.0e3
+  gain: 5000.0          # K_p [N/m]
   integral_time: 0.16
   derivative_time: 0.064
   derivative_filter: 10.0
