@@ -70,8 +70,7 @@ class PSDPolicy:
         """Drive forces for sample k from the encoder readings q_meas (4,)."""
         pos, _, _ = self.reference.evaluate(t)
         q_ref = self.robot.inverse_kinematics(np.asarray(pos, dtype=float).reshape(3))
-        out = self.controller.step(q_ref, q_meas)
-        command = np.asarray(out.unclamped, dtype=float)
-        if self.model is not None:
-            command = command + self.model.gravity_forces(x_hat[:3])
-        return ControlAction(command=command, cost=None, stage_times={})
+        # Feed-forward goes through the controller so its clamp and anti-windup see it.
+        feedforward = self.model.gravity_forces(x_hat[:3]) if self.model is not None else None
+        out = self.controller.step(q_ref, q_meas, feedforward=feedforward)
+        return ControlAction(command=np.asarray(out.unclamped, dtype=float), cost=None, stage_times={})
