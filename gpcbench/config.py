@@ -127,8 +127,8 @@ class FrictionConfig(_Model):
     """F_s [N]: breakaway (static) friction per drive; 0 disables it, otherwise >= coulomb."""
     stribeck_velocity: PositiveFloat = 1.0e-3
     """v_s [m/s]: velocity over which stiction decays to Coulomb friction."""
-    smoothing_velocity: PositiveFloat = 1.0e-4
-    """v_eps [m/s]: smoothing of sign(v) as tanh(v / v_eps)."""
+    smoothing_velocity: PositiveFloat = 5.0e-4
+    """v_eps [m/s]: smoothing of sign(v) as tanh(v / v_eps); smaller is stiffer and needs more RK4 sub-steps."""
 
     @model_validator(mode="after")
     def _stiction_above_coulomb(self) -> FrictionConfig:
@@ -203,8 +203,8 @@ class DiscretizationConfig(_Model):
 
     method: Literal["series", "zoh"] = "series"
     """series: truncated exponential series (the paper's); zoh: exact matrix exponential."""
-    order: Annotated[int, Field(ge=1, le=30)] = 6
-    """K: number of terms of the truncated series (method series only)."""
+    order: Annotated[int, Field(ge=1, le=30)] = 12
+    """K: highest power kept in the truncated series (method series only); 12 matches exact ZOH to ~1e-15 at 20 ms."""
 
 
 class GPCConfig(_Model):

@@ -28,7 +28,7 @@ class GPCPolicy:
         self.controller = controller
         self.reference = reference
         self.dt = float(dt)
-        self.horizon = int(controller.prediction_horizon)
+        self.horizon = int(controller.N)
 
     def reset(self) -> None:
         """Reset the controller (the incremental integrator starts at u = 0)."""

@@ -24,6 +24,7 @@ from typing import Protocol
 
 import numpy as np
 
+from gpcbench.errors import SimulationError
 from gpcbench.robot import SlidingStar
 from gpcbench.safety import SafetyMonitor
 
@@ -203,5 +204,9 @@ def simulate(
         if reason is not None:
             status = "safety_stop"
             break
-        plant.step(applied)
+        try:
+            plant.step(applied)
+        except SimulationError as exc:
+            status, reason = "safety_stop", f"plant diverged: {exc}"
+            break
     return SimulationResult(status=status, stop_reason=reason, steps=steps, saturated_steps=safety.saturated_steps)

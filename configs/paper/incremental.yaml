@@ -9,12 +9,12 @@
 name: paper-incremental
 description: >-
   Incremental GPC, N=10, Nu=9, No=1, lambda_u=3e-5 s/N (SI), vertical robot, gravity model 10 % low
-  and drive friction: the steady-state error converges to zero (paper Fig. 6).
+  and viscous drive friction: the steady-state error converges to zero (paper Fig. 6).
 robot:
   configuration: vertical
 plant:
   gravity_model_error: -0.10     # the controller's gravity model is 10 % low (static mismatch)
-  friction: {coulomb: 3.0, viscous: 20.0, stiction: 0.0}
+  friction: {coulomb: 0.0, viscous: 20.0, stiction: 0.0}   # viscous only: see README "Coulomb friction"
   encoders: {counts_per_rev: 2000, zero_offsets: [0, 0, 0, 0], noise: 0.0}
   external_force: [0, 0, 0]
   integrator: {method: rk4, substeps: 10}
@@ -28,7 +28,7 @@ controller:
   input_weight: 3.0e-5           # lambda_u [s/N] on u' (SI; see the header)
   inputs: drives
   linearization: difference
-  discretization: {method: series, order: 6}
+  discretization: {method: series, order: 12}
 trajectory:
   type: s-curve
   duration: 4.0

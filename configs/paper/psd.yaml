@@ -12,8 +12,8 @@ description: >-
 robot:
   configuration: vertical
 plant:
-  gravity_model_error: -0.10
-  friction: {coulomb: 3.0, viscous: 20.0, stiction: 0.0}
+  gravity_model_error: -0.10     # the controller's gravity model is 10 % low (static mismatch)
+  friction: {coulomb: 0.0, viscous: 20.0, stiction: 0.0}   # viscous only: see README "Coulomb friction"
   encoders: {counts_per_rev: 2000, zero_offsets: [0, 0, 0, 0], noise: 0.0}
   external_force: [0, 0, 0]
   integrator: {method: rk4, substeps: 10}
