@@ -370,10 +370,6 @@ class FileTrajectoryConfig(_TrajectoryBase):
     """CSV path; relative paths are resolved against the config file's folder."""
 
 
-TrajectoryConfig = Annotated[
-    SCurveConfig | LineConfig | PointConfig | CircleConfig | FileTrajectoryConfig,
-    Field(discriminator="type"),
-]
 
 
 # --------------------------------------------------------------------------- simulation
@@ -411,6 +407,67 @@ class SimulationConfig(_Model):
     """Safety logic limits."""
 
 
+# --------------------------------------------------------------------------- planning
+class PlanConfig(_Model):
+    """Quadratically-optimal trajectory planning (paper §3.3, eqs. 31-32; gpc.md §6)."""
+
+    start: Vec3 = (-0.08, -0.08, 0.0)
+    """Start pose [m, m, rad]."""
+    end: Vec3 = (0.08, 0.08, 0.087266)
+    """End pose [m, m, rad]."""
+    duration: PositiveFloat | None = 2.0
+    """Planned motion time [s]; sets N_max = duration / sample_time (give this or max_horizon)."""
+    max_horizon: Annotated[int, Field(ge=2)] | None = None
+    """N_max [samples]: the first (longest) horizon; default duration / sample_time."""
+    min_horizon: Annotated[int, Field(ge=1)] = 12
+    """N_min [samples]: the horizon stops shrinking here (paper: k < N_min < ~20)."""
+    variant: Literal["absolute", "incremental"] = "absolute"
+    """Model order k: absolute (k = 2, position and velocity) or incremental (k = 3)."""
+    shrinking: bool = True
+    """Re-plan every sample with N := N_max, N_max - 1, ..., N_min (eq. 32); false = one shot on the model at the start."""
+    output_weight: NonNegFloat | tuple[NonNegFloat, NonNegFloat, NonNegFloat] = 1.0
+    """lambda_y: square-root weight of the last k output differences [1/m, 1/m, 1/rad]."""
+    input_weight: NonNegFloat = 1.0e-6
+    """lambda_u: square-root weight of the inputs over the whole horizon [1/N] (incremental [s/N])."""
+    hold: NonNegFloat = 1.0
+    """Time the planned trajectory rests at the end pose after N_max samples [s]."""
+
+    @model_validator(mode="after")
+    def _horizons(self) -> PlanConfig:
+        if self.duration is None and self.max_horizon is None:
+            raise ValueError("give plan.duration or plan.max_horizon")
+        if self.max_horizon is not None and self.max_horizon > 5 * MAX_PREDICTION_HORIZON:
+            raise ValueError(
+                f"max_horizon ({self.max_horizon}) exceeds the supported maximum {5 * MAX_PREDICTION_HORIZON}"
+            )
+        k = 2 if self.variant == "absolute" else 3
+        if self.min_horizon <= k:
+            raise ValueError(
+                f"min_horizon ({self.min_horizon}) must exceed the model order k = {k} ({self.variant})"
+            )
+        return self
+
+    def horizon(self, sample_time: float) -> int:
+        """N_max for the given sample time."""
+        if self.max_horizon is not None:
+            return self.max_horizon
+        assert self.duration is not None
+        return int(round(self.duration / sample_time))
+
+
+class PlannedTrajectoryConfig(_TrajectoryBase):
+    """Track the trajectory planned from the config's ``plan`` section (planned when the run starts)."""
+
+    type: Literal["planned"] = "planned"
+    """Trajectory type."""
+
+
+TrajectoryConfig = Annotated[
+    SCurveConfig | LineConfig | PointConfig | CircleConfig | FileTrajectoryConfig | PlannedTrajectoryConfig,
+    Field(discriminator="type"),
+]
+
+
 # --------------------------------------------------------------------------- experiment
 class ExperimentConfig(_Model):
     """One closed-loop experiment."""
@@ -431,6 +488,8 @@ class ExperimentConfig(_Model):
     """Reference trajectory."""
     simulation: SimulationConfig = SimulationConfig()
     """Timing, seed, safety."""
+    plan: PlanConfig | None = None
+    """Trajectory planning (`gpcbench plan`, and trajectory type `planned`)."""
 
     @model_validator(mode="after")
     def _cross_checks(self) -> ExperimentConfig:
@@ -447,6 +506,15 @@ class ExperimentConfig(_Model):
                 f"simulation runs {steps} samples; at most {MAX_STEPS} are supported "
                 "(shorten simulation.duration or the trajectory)"
             )
+        if isinstance(self.trajectory, PlannedTrajectoryConfig) and self.plan is None:
+            raise ValueError("trajectory.type 'planned' needs a plan section")
+        if self.plan is not None:
+            n_max = self.plan.horizon(sim.sample_time)
+            if self.plan.min_horizon > n_max:
+                raise ValueError(
+                    f"plan.min_horizon ({self.plan.min_horizon}) must not exceed plan.max_horizon "
+                    f"({n_max} samples)"
+                )
         if steps < 2:
             raise ValueError("simulation: the run must last at least 2 samples")
         if sim.steady_state_window > self.total_time:
@@ -465,6 +533,10 @@ class ExperimentConfig(_Model):
         if isinstance(traj, FileTrajectoryConfig):
             # The file's own length is only known once it is read (build checks it).
             return traj.hold + _file_duration(traj.path)
+        if isinstance(traj, PlannedTrajectoryConfig):
+            plan = self.plan
+            n_max = plan.horizon(self.simulation.sample_time) if plan is not None else 0
+            return n_max * self.simulation.sample_time + traj.hold
         return traj.duration + traj.hold
 
     def to_yaml(self) -> str:
@@ -638,7 +710,7 @@ def format_validation_error(exc: ValidationError, origin: str) -> str:
 
 
 def _is_union_tag(x: Any) -> bool:
-    return isinstance(x, str) and x in {"gpc", "psd", "s-curve", "line", "point", "circle", "file"}
+    return isinstance(x, str) and x in {"gpc", "psd", "s-curve", "line", "point", "circle", "file", "planned"}
 
 
 def _short(value: Any) -> str:
