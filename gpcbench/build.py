@@ -213,6 +213,7 @@ class Experiment:
     safety: SafetyMonitor
     n_steps: int
     dt: float
+    settle_steps: int = 0
 
 
 def build_experiment(cfg: C.ExperimentConfig) -> Experiment:
@@ -232,6 +233,7 @@ def build_experiment(cfg: C.ExperimentConfig) -> Experiment:
         safety=build_safety(cfg),
         n_steps=int(round(cfg.total_time / dt)),
         dt=dt,
+        settle_steps=int(round(cfg.simulation.settle_time / dt)),
     )
 
 

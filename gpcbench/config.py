@@ -401,6 +401,9 @@ class SimulationConfig(_Model):
     """Seed of every random number (encoder noise)."""
     steady_state_window: PositiveFloat = 1.0
     """Steady-state metrics average the last this many seconds [s]; must fit inside the hold."""
+    settle_time: NonNegFloat = 1.0
+    """Time [s] the controller holds the start pose before the reference starts (not logged), as in a
+    lab run; 0 starts from rest with empty integrators, so the first samples show the load being taken up."""
     initial_pose_offset: Vec3 = (0.0, 0.0, 0.0)
     """Initial pose of the plant relative to the reference start [m, m, rad]."""
     safety: SafetyConfig = SafetyConfig()

@@ -179,7 +179,8 @@ def run_experiment(
                 t0 = time.perf_counter()
                 try:
                     sim = simulate(exp.plant, exp.robot, exp.observer, exp.policy, exp.reference, exp.safety,
-                                   exp.n_steps, exp.dt, callback=on_step, should_stop=should_stop)
+                                   exp.n_steps, exp.dt, callback=on_step, should_stop=should_stop,
+                                   settle_steps=exp.settle_steps)
                     status, reason = sim.status, sim.stop_reason
                 except KeyboardInterrupt:
                     status, reason = "interrupted", "interrupted by signal"

@@ -58,7 +58,12 @@ def make_temp_dir(out: str | Path) -> Path:
         raise ConfigError(f"--out {out}: exists and is not a directory")
     try:
         out.mkdir(parents=True, exist_ok=True)
-        return Path(tempfile.mkdtemp(prefix=TEMP_PREFIX, dir=out))
+        temp = Path(tempfile.mkdtemp(prefix=TEMP_PREFIX, dir=out))
+        # mkdtemp makes the folder private (0700); a finished run is as readable as any file.
+        umask = os.umask(0)
+        os.umask(umask)
+        temp.chmod(0o777 & ~umask)
+        return temp
     except OSError as exc:
         raise ConfigError(f"--out {out}: cannot create the run directory: {exc.strerror}") from None
 

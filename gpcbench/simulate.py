@@ -122,6 +122,7 @@ def simulate(
     dt: float,
     callback: Callable[[StepRecord], None] | None = None,
     should_stop: Callable[[], bool] | None = None,
+    settle_steps: int = 0,
 ) -> SimulationResult:
     """Run the closed loop for ``n_steps`` samples.
 
@@ -147,6 +148,11 @@ def simulate(
         Called with each :class:`StepRecord` (logging, metrics, progress).
     should_stop : callable, optional
         Polled every sample; True ends the run as ``interrupted``.
+    settle_steps : int, optional
+        Samples run before t = 0 with the reference held at its start pose, as in
+        a lab run where the controller already holds the robot when the
+        trajectory starts (integrators and observer settled). They are neither
+        streamed nor counted; the safety logic is active during them.
 
     Returns
     -------
@@ -157,7 +163,8 @@ def simulate(
     y_guess: np.ndarray | None = None
     status, reason = "completed", None
     steps = 0
-    for k in range(n_steps):
+    first = -int(settle_steps)
+    for k in range(first, n_steps):
         if should_stop is not None and should_stop():
             status, reason = "interrupted", "interrupted by signal"
             break
@@ -169,7 +176,7 @@ def simulate(
         consistency = robot.consistency_residual(q_meas)
 
         t0 = time.perf_counter()
-        if k == 0:
+        if k == first:
             observer.reset(y_meas)
         x_hat = observer.step(y_meas)
         t1 = time.perf_counter()
@@ -197,9 +204,9 @@ def simulate(
             applied=applied, saturated=saturated, internal_force=internal, cost=action.cost,
             step_time=t2 - t0, stage_times=action.stage_times, observer_time=t1 - t0,
         )
-        if callback is not None:
+        if callback is not None and k >= 0:
             callback(record)
-        steps = k + 1
+        steps = max(k + 1, 0)
         reason = fault or state_reason or clip_reason
         if reason is not None:
             status = "safety_stop"

@@ -2,13 +2,14 @@
 #
 # Weight scaling. The paper's Delta-lambda_u = 1e-6 has no units (gpc.md §5.5). Here everything is
 # SI: outputs in m and rad, the GPC input u' (time derivative of the drive force) in N/s, and the
-# weights are the square-root weights of the criterion ||Qy (y - w)||^2 + ||Qu u'||^2. With
-# lambda_y = 1 /m, lambda_u = 1e-6 s/N is near-deadbeat and goes unstable with any mismatch, and
-# with N = 10 lambda_u >= 3e-4 destabilises the triple integrator; 3e-5 s/N is well inside the
-# stable range and gives sub-millimetre tracking (gpc.md §5.5, §8).
+# weights are the square-root weights of the criterion ||Qy (y - w)||^2 + ||Qu u'||^2 with
+# lambda_y = 1 /m. Measured on this plant (N = 10): lambda_u = 1e-6 s/N (the paper's number read
+# in SI) ends in a limit cycle of ~1.5 mm; 3e-6 is stable but close to it; 5e-6 tracks the S within
+# 0.05 mm; 3e-5 is smooth but lags (0.2 mm), because penalising u' = dF/dt slows the force changes
+# the trajectory needs. 5e-6 s/N is the compromise used here.
 name: paper-incremental
 description: >-
-  Incremental GPC, N=10, Nu=9, No=1, lambda_u=3e-5 s/N (SI), vertical robot, gravity model 10 % low
+  Incremental GPC, N=10, Nu=9, No=1, lambda_u=5e-6 s/N (SI), vertical robot, gravity model 10 % low
   and viscous drive friction: the steady-state error converges to zero (paper Fig. 6).
 robot:
   configuration: vertical
@@ -25,7 +26,7 @@ controller:
   control_horizon: 9
   insensitivity_horizon: 1
   output_weight: 1.0             # lambda_y [1/m, 1/rad]
-  input_weight: 3.0e-5           # lambda_u [s/N] on u' (SI; see the header)
+  input_weight: 5.0e-6           # lambda_u [s/N] on u' (SI; see the header)
   inputs: drives
   linearization: difference
   discretization: {method: series, order: 12}
