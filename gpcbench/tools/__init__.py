@@ -1,0 +1,1 @@
+"""Developer and CI tools (``python -m gpcbench.tools.<name>``)."""
