@@ -33,7 +33,7 @@ lint: install
 	$(VENV)/bin/mypy gpcbench
 
 demo: install
-	$(VENV)/bin/gpcbench validate configs/paper/*.yaml configs/examples/*.yaml
+	$(VENV)/bin/gpcbench validate $$(find configs -name '*.yaml' -not -path 'configs/sweeps/*' | sort)
 	$(VENV)/bin/gpcbench run --out runs
 
 bench: install

@@ -173,7 +173,7 @@ def run_experiment(
                 for cb in callbacks:
                     cb(rec)
 
-            logger.log_event(0, 2, f"run {base_name} started: {controller}, {exp.n_steps} samples")
+            logger.log_event(0, 2, f"run started: {controller}, {exp.n_steps} samples of {exp.dt:g} s")
             # One BLAS thread: small solves are several times slower with two (performance.md §6).
             with threadpool_limits(limits=1, user_api="blas"), np.errstate(all="ignore"):
                 t0 = time.perf_counter()
