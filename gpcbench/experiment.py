@@ -194,7 +194,7 @@ def run_experiment(
         failure_trace = traceback.format_exc()
     metrics = metrics_acc.result(status=status, stop_reason=reason, controller=controller, wall_time_s=wall)
     rundir.write_json(temp / "metrics.json", metrics)
-    if report and (temp / "run.mcap").exists() and status != "failed":
+    if report and (temp / "run.mcap").exists() and status in ("completed", "safety_stop"):
         try:
             from gpcbench.report import write_report
 
