@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
 
 from gpcbench.errors import ConfigError
 
@@ -39,9 +39,18 @@ class _Model(BaseModel):
 
 Vec3 = tuple[float, float, float]
 Vec4 = tuple[float, float, float, float]
-PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+
+
+def _not_bool(value: Any) -> Any:
+    # YAML `true` would otherwise pass as 1.0: a switch where a number belongs is a mistake.
+    if isinstance(value, bool):
+        raise ValueError(f"expected a number, got {str(value).lower()}")
+    return value
+
+
+PositiveFloat = Annotated[float, BeforeValidator(_not_bool), Field(gt=0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, BeforeValidator(_not_bool), Field(ge=0, allow_inf_nan=False)]
+FiniteFloat = Annotated[float, BeforeValidator(_not_bool), Field(allow_inf_nan=False)]
 
 
 # --------------------------------------------------------------------------- robot
@@ -84,7 +93,7 @@ class DrivesConfig(_Model):
     """h [m/rev]: screw lead."""
     screw_inertia: NonNegFloat = 4.6e-6
     """J_s [kg m^2]: screw inertia."""
-    efficiency: Annotated[float, Field(gt=0, le=1)] = 0.85
+    efficiency: Annotated[float, BeforeValidator(_not_bool), Field(gt=0, le=1)] = 0.85
     """eta [-]: screw + gear efficiency; drive force F = eta i (2 pi / h) tau."""
     peak_torque: PositiveFloat = 0.10
     """tau_pk [N m]: peak motor torque; sets the physical drive-force limit (~160 N)."""
@@ -142,7 +151,7 @@ class FrictionConfig(_Model):
 class EncoderConfig(_Model):
     """Incremental encoders on the motors."""
 
-    counts_per_rev: Annotated[int, Field(ge=1, le=10**7)] = 2000
+    counts_per_rev: Annotated[int, Field(strict=True, ge=1, le=10**7)] = 2000
     """Counts per motor revolution (500 lines x 4); resolution h / (i counts) ~ 1.67 um."""
     zero_offsets: Vec4 = (0.0, 0.0, 0.0, 0.0)
     """Zero offsets of the 4 drive measurements [m] (calibration error)."""
@@ -155,7 +164,7 @@ class IntegratorConfig(_Model):
 
     method: Literal["rk4", "solve_ivp"] = "rk4"
     """rk4: fixed-step Runge-Kutta; solve_ivp: scipy's adaptive DOP853 (reference, slow)."""
-    substeps: Annotated[int, Field(ge=1, le=1000)] = 10
+    substeps: Annotated[int, Field(strict=True, ge=1, le=1000)] = 10
     """RK4 sub-steps per sample; the integrator step is sample_time / substeps."""
 
 
@@ -166,9 +175,9 @@ class PlantConfig(_Model):
     """Unmodelled payload on the platform [kg] (adds weight and inertia)."""
     payload_inertia: NonNegFloat = 0.0
     """Unmodelled payload inertia about the platform centre [kg m^2]."""
-    mass_error: Annotated[float, Field(gt=-1.0, allow_inf_nan=False)] = 0.0
+    mass_error: Annotated[float, BeforeValidator(_not_bool), Field(gt=-1.0, allow_inf_nan=False)] = 0.0
     """Relative error of the true platform and carriage masses: m_true = (1 + e) m_nominal."""
-    gravity_model_error: Annotated[float, Field(gt=-1.0, allow_inf_nan=False)] = 0.0
+    gravity_model_error: Annotated[float, BeforeValidator(_not_bool), Field(gt=-1.0, allow_inf_nan=False)] = 0.0
     """Relative error of the controller's gravity model: G_model = (1 + e) G_true (-0.10 = model 10 % low)."""
     friction: FrictionConfig = FrictionConfig()
     """Drive friction (plant only)."""
@@ -203,7 +212,7 @@ class DiscretizationConfig(_Model):
 
     method: Literal["series", "zoh"] = "series"
     """series: truncated exponential series (the paper's); zoh: exact matrix exponential."""
-    order: Annotated[int, Field(ge=1, le=30)] = 12
+    order: Annotated[int, Field(strict=True, ge=1, le=30)] = 12
     """K: highest power kept in the truncated series (method series only); 12 matches exact ZOH to ~1e-15 at 20 ms."""
 
 
@@ -214,11 +223,11 @@ class GPCConfig(_Model):
     """Controller type."""
     variant: Literal["absolute", "incremental"] = "incremental"
     """absolute: inputs u (eqs. 13-16); incremental: integrator added, input u' (eqs. 18-22)."""
-    prediction_horizon: Annotated[int, Field(ge=1)] = 10
+    prediction_horizon: Annotated[int, Field(strict=True, ge=1)] = 10
     """N [samples]: horizon of optimization."""
-    control_horizon: Annotated[int, Field(ge=1)] | None = None
+    control_horizon: Annotated[int, Field(strict=True, ge=1)] | None = None
     """Nu [samples]: control horizon, <= N; default N."""
-    insensitivity_horizon: Annotated[int, Field(ge=0)] = 0
+    insensitivity_horizon: Annotated[int, Field(strict=True, ge=0)] = 0
     """No [samples]: initial insensitivity horizon, < N."""
     output_weight: NonNegFloat | tuple[NonNegFloat, NonNegFloat, NonNegFloat] = 1.0
     """lambda_y: square-root output weight (diagonal of Q_y), per output [1/m, 1/m, 1/rad] or one value."""
@@ -386,7 +395,7 @@ class SafetyConfig(_Model):
     """Largest cond(J) accepted before the pose counts as singular."""
     max_tracking_error: PositiveFloat = 0.05
     """Position error at which the run is stopped as diverging [m]."""
-    max_saturated_steps: Annotated[int, Field(ge=1)] | None = None
+    max_saturated_steps: Annotated[int, Field(strict=True, ge=1)] | None = None
     """Stop after this many consecutive saturated samples; null = never (only counted)."""
 
 
@@ -397,7 +406,7 @@ class SimulationConfig(_Model):
     """t_s [s]: control sample time (the paper's 20 ms)."""
     duration: PositiveFloat | None = None
     """Simulated time [s]; default trajectory duration + hold."""
-    seed: Annotated[int, Field(ge=0)] = 0
+    seed: Annotated[int, Field(strict=True, ge=0)] = 0
     """Seed of every random number (encoder noise)."""
     steady_state_window: PositiveFloat = 1.0
     """Steady-state metrics average the last this many seconds [s]; must fit inside the hold."""
@@ -412,7 +421,13 @@ class SimulationConfig(_Model):
 
 # --------------------------------------------------------------------------- planning
 class PlanConfig(_Model):
-    """Quadratically-optimal trajectory planning (paper §3.3, eqs. 31-32; gpc.md §6)."""
+    """Quadratically-optimal trajectory planning (paper §3.3, eqs. 31-32; gpc.md §6).
+
+    GPC on the nominal robot model from ``start`` (at rest) to ``end`` with N = N_max and
+    N_o = N - k: only the last k planned poses and every input of the horizon are weighted,
+    a soft terminal constraint plus minimum input energy. With the defaults the end is
+    reached at N_max within about 1e-6 mm and the progress follows 3s^2 - 2s^3 within 0.7 %.
+    """
 
     start: Vec3 = (-0.08, -0.08, 0.0)
     """Start pose [m, m, rad]."""
@@ -420,9 +435,9 @@ class PlanConfig(_Model):
     """End pose [m, m, rad]."""
     duration: PositiveFloat | None = 2.0
     """Planned motion time [s]; sets N_max = duration / sample_time (give this or max_horizon)."""
-    max_horizon: Annotated[int, Field(ge=2)] | None = None
+    max_horizon: Annotated[int, Field(strict=True, ge=2)] | None = None
     """N_max [samples]: the first (longest) horizon; default duration / sample_time."""
-    min_horizon: Annotated[int, Field(ge=1)] = 12
+    min_horizon: Annotated[int, Field(strict=True, ge=1)] = 12
     """N_min [samples]: the horizon stops shrinking here (paper: k < N_min < ~20)."""
     variant: Literal["absolute", "incremental"] = "absolute"
     """Model order k: absolute (k = 2, position and velocity) or incremental (k = 3)."""
@@ -430,8 +445,12 @@ class PlanConfig(_Model):
     """Re-plan every sample with N := N_max, N_max - 1, ..., N_min (eq. 32); false = one shot on the model at the start."""
     output_weight: NonNegFloat | tuple[NonNegFloat, NonNegFloat, NonNegFloat] = 1.0
     """lambda_y: square-root weight of the last k output differences [1/m, 1/m, 1/rad]."""
-    input_weight: NonNegFloat = 1.0e-6
-    """lambda_u: square-root weight of the inputs over the whole horizon [1/N] (incremental [s/N])."""
+    input_weight: NonNegFloat = 1.0e-7
+    """lambda_u: square-root weight of the inputs over the whole horizon [1/N] (incremental [s/N]).
+
+    Small against lambda_y makes the terminal constraint effectively hard: with lambda_y = 1 the
+    terminal miss is ~1e-6 mm at 1e-7, 1e-4 mm at 1e-6 and 0.01 mm at 1e-5 (absolute, default
+    move); the incremental plan lags its quintic noticeably from 1e-6 s/N up."""
     hold: NonNegFloat = 1.0
     """Time the planned trajectory rests at the end pose after N_max samples [s]."""
 
@@ -585,6 +604,9 @@ def _yaml_load(text: str, origin: str) -> Any:
         mark = getattr(exc, "problem_mark", None)
         where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        if isinstance(exc, yaml.constructor.ConstructorError):
+            # e.g. !!python/object tags: safe_load refuses to build them
+            raise ConfigError(f"{origin}: unsupported YAML tag{where}: {problem}") from None
         raise ConfigError(f"{origin}: YAML syntax error{where}: {problem}") from None
 
 

@@ -1,0 +1,2 @@
+# expect: robot.configuration
+robot: {configuration: diagonal}

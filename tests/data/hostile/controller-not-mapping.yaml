@@ -1,0 +1,2 @@
+# expect: controller
+controller: gpc

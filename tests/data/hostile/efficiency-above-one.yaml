@@ -1,0 +1,2 @@
+# expect: robot.drives.efficiency
+robot: {drives: {efficiency: 1.5}}

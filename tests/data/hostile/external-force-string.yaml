@@ -1,0 +1,2 @@
+# expect: plant.external_force
+plant: {external_force: "5 N"}

@@ -1,0 +1,2 @@
+# expect: exceeds the supported maximum
+controller: {type: gpc, prediction_horizon: 100000000, control_horizon: 1}

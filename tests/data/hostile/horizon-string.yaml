@@ -1,0 +1,2 @@
+# expect: controller.prediction_horizon
+controller: {type: gpc, prediction_horizon: ten}

@@ -1,0 +1,2 @@
+# expect: simulation.duration
+simulation: {duration: .inf}

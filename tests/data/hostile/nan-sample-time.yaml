@@ -1,0 +1,2 @@
+# expect: simulation.sample_time
+simulation: {sample_time: .nan}

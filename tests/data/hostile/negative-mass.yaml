@@ -1,0 +1,2 @@
+# expect: robot.platform.mass
+robot: {platform: {mass: -3.0}}

@@ -1,0 +1,2 @@
+# expect: needs a plan section
+trajectory: {type: planned}

@@ -1,0 +1,2 @@
+# expect: controller.gain
+controller: {type: psd, gain: -5}

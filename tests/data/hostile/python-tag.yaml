@@ -1,0 +1,2 @@
+# expect: unsupported YAML tag
+name: !!python/object/apply:os.system ["echo pwned"]

@@ -1,0 +1,2 @@
+# expect: expected a YAML mapping
+- name: x

@@ -1,0 +1,2 @@
+# expect: expected a YAML mapping
+just a string

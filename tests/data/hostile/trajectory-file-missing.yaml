@@ -1,0 +1,2 @@
+# expect: trajectory.path
+trajectory: {type: file, path: no-such-trajectory.csv}

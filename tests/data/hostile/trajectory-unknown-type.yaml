@@ -1,0 +1,2 @@
+# expect: trajectory
+trajectory: {type: spiral}

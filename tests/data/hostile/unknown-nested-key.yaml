@@ -1,0 +1,3 @@
+# expect: plant.friction.coloumb: unknown key
+plant:
+  friction: {coloumb: 3}

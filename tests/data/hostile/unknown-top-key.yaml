@@ -1,0 +1,3 @@
+# expect: colour: unknown key
+name: x
+colour: red

@@ -1,0 +1,2 @@
+# expect: steady_state_window
+simulation: {steady_state_window: 60}

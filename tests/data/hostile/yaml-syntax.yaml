@@ -1,0 +1,3 @@
+# expect: YAML syntax error
+controller: {type: gpc
+plant: [

@@ -1,0 +1,2 @@
+# expect: robot.drives.screw_lead
+robot: {drives: {screw_lead: 0}}

@@ -1,0 +1,109 @@
+"""Hostile input: every malformed config gives exit 2 and one clear line, no run directory, no traceback.
+
+The corpus lives in tests/data/hostile/; each file's first line says what the error must mention
+(`# expect: ...`). A hypothesis test fuzzes config dicts: the result is a valid config or a
+ConfigError, nothing else.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from typer.testing import CliRunner
+
+from gpcbench.cli import app
+from gpcbench.config import ExperimentConfig, config_from_dict
+from gpcbench.errors import ConfigError
+
+CORPUS = Path(__file__).parent / "data" / "hostile"
+FILES = sorted(CORPUS.iterdir())
+SPECIAL = {"empty.yaml": "file is empty", "binary.yaml": "not UTF-8", "directory.yaml": "is a directory",
+           "non-utf8.yaml": "not UTF-8"}
+runner = CliRunner()
+
+
+def expected_text(path: Path) -> str:
+    if path.name in SPECIAL:
+        return SPECIAL[path.name]
+    first = path.read_text(encoding="utf-8").splitlines()[0]
+    assert first.startswith("# expect: "), f"{path.name} has no '# expect:' line"
+    return first[len("# expect: "):]
+
+
+def test_corpus_is_large_enough() -> None:
+    assert len(FILES) >= 30
+
+
+@pytest.mark.parametrize("path", FILES, ids=lambda p: p.name)
+def test_hostile_config_exits_2_with_one_line(tmp_path: Path, path: Path) -> None:
+    out = tmp_path / "runs"
+    res = runner.invoke(app, ["run", str(path), "--out", str(out), "-q"])
+    assert res.exit_code == 2, res.output
+    lines = [line for line in res.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, res.stderr
+    assert str(path) in lines[0]
+    assert expected_text(path) in lines[0]
+    assert "Traceback" not in res.output
+    assert not out.exists() or not any(out.iterdir())
+
+
+@pytest.mark.parametrize("name", ["../escape", "a/b", "/abs", "..", ".hidden", "x" * 200, "sp ace"])
+def test_run_names_that_escape_out_are_refused(tmp_path: Path, name: str) -> None:
+    out = tmp_path / "runs"
+    res = runner.invoke(app, ["run", "--out", str(out), "--name", name, "-q"])
+    assert res.exit_code == 2
+    assert "--name" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert not out.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_out_that_is_a_file_is_refused(tmp_path: Path) -> None:
+    target = tmp_path / "file"
+    target.write_text("x")
+    res = runner.invoke(app, ["run", "--out", str(target), "-q"])
+    assert res.exit_code == 2 and "--out" in res.stderr
+
+
+# ------------------------------------------------------------------ fuzzing
+scalars = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6), st.floats(allow_nan=True),
+                    st.text(max_size=8))
+FIELDS = {
+    "controller": ["type", "variant", "prediction_horizon", "control_horizon", "insensitivity_horizon",
+                   "input_weight", "output_weight", "inputs", "linearization", "gain"],
+    "plant": ["payload_mass", "gravity_model_error", "external_force", "current_lag", "mass_error"],
+    "trajectory": ["type", "duration", "hold", "amplitude", "radius", "start", "end", "target"],
+    "simulation": ["sample_time", "duration", "seed", "steady_state_window", "settle_time"],
+    "robot": ["configuration", "gravity"],
+}
+values = st.one_of(scalars, st.lists(scalars, max_size=4),
+                   st.sampled_from(["gpc", "psd", "absolute", "incremental", "line", "point", "circle", "s-curve",
+                                    "file", "planned", "drives", "generalized", "horizontal", "vertical"]))
+
+
+@st.composite
+def config_dicts(draw) -> dict:
+    data: dict = {}
+    for section in draw(st.lists(st.sampled_from(sorted(FIELDS)), unique=True, max_size=4)):
+        keys = draw(st.lists(st.sampled_from(FIELDS[section]), unique=True, max_size=4))
+        data[section] = {key: draw(values) for key in keys}
+    if draw(st.booleans()):
+        data[draw(st.text(max_size=6))] = draw(values)
+    return data
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(config_dicts())
+def test_fuzzed_config_dicts_validate_or_raise_config_error(data: dict) -> None:
+    try:
+        cfg = config_from_dict(data, origin="fuzz.yaml")
+    except ConfigError as exc:
+        message = str(exc)
+        assert message.startswith("fuzz.yaml: ") and "\n" not in message
+        return
+    assert isinstance(cfg, ExperimentConfig)
+    # a valid config survives its own YAML round trip
+    assert config_from_dict(yaml.safe_load(cfg.to_yaml())) == cfg
