@@ -210,6 +210,8 @@ def simulate(
         reason = fault or state_reason or clip_reason
         if reason is not None:
             status = "safety_stop"
+            if k < 0:
+                reason += f" (during the settle phase, t = {t:.2f} s, before the reference starts)"
             break
         try:
             plant.step(applied)
