@@ -241,7 +241,8 @@ class GPCConfig(_Model):
     input_weight: NonNegFloat | list[NonNegFloat] = 3.0e-5
     """lambda_u: square-root input weight (diagonal of Q_u) [1/N] (incremental: [s/N]); one value or one per input."""
     inputs: Literal["drives", "generalized"] = "drives"
-    """drives: GPC computes the 4 drive forces (g = M^-1 J^T); generalized: 3 generalized forces, then min-norm distribution."""
+    """drives: GPC computes the 4 drive forces (g = M^-1 J^T); generalized: 3 generalized forces,
+    then the minimum-norm distribution to the drives."""
     linearization: Literal["difference", "tangent"] = "difference"
     """difference: the paper's exact linearization by differences (eqs. 4-12); tangent: Jacobian at the point."""
     kappa: Bounded(1e-15, 1e-3) = 1.0e-8
@@ -449,7 +450,8 @@ class PlanConfig(_Model):
     variant: Literal["absolute", "incremental"] = "absolute"
     """Model order k: absolute (k = 2, position and velocity) or incremental (k = 3)."""
     shrinking: bool = True
-    """Re-plan every sample with N := N_max, N_max - 1, ..., N_min (eq. 32); false = one shot on the model at the start."""
+    """Re-plan every sample with N := N_max, N_max - 1, ..., N_min (eq. 32); false = one shot on the
+    model frozen at the start."""
     output_weight: NonNegFloat | tuple[NonNegFloat, NonNegFloat, NonNegFloat] = 1.0
     """lambda_y: square-root weight of the last k output differences [1/m, 1/m, 1/rad]."""
     input_weight: NonNegFloat = 1.0e-7
@@ -672,7 +674,9 @@ def read_yaml_mapping(path: str | Path) -> dict[str, Any]:
     return data
 
 
-def apply_overrides(data: dict[str, Any], overrides: list[str] | tuple[str, ...], origin: str = "--set") -> dict[str, Any]:
+def apply_overrides(
+    data: dict[str, Any], overrides: list[str] | tuple[str, ...], origin: str = "--set"
+) -> dict[str, Any]:
     """Apply dotted ``key=value`` overrides to a raw config mapping.
 
     Values are parsed with ``yaml.safe_load`` (so ``20`` is an int, ``[1, 2]``
@@ -733,7 +737,8 @@ def format_validation_error(exc: ValidationError, origin: str) -> str:
         elif err["type"] == "missing":
             msg = "required field missing"
         value = err.get("input")
-        shown = "" if err["type"] in ("missing", "extra_forbidden") or isinstance(value, dict) else f" (got {_short(value)})"
+        quiet = err["type"] in ("missing", "extra_forbidden") or isinstance(value, dict)
+        shown = "" if quiet else f" (got {_short(value)})"
         parts.append(f"{loc}: {msg}{shown}" if loc else f"{msg}{shown}")
     text = "; ".join(parts[:3])
     if len(parts) > 3:

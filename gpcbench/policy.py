@@ -56,7 +56,9 @@ class PSDPolicy:
         Adds the model's gravity drive forces when given (feed-forward).
     """
 
-    def __init__(self, controller: PSDController, robot: SlidingStar, reference, model: RobotModel | None = None) -> None:
+    def __init__(
+        self, controller: PSDController, robot: SlidingStar, reference, model: RobotModel | None = None
+    ) -> None:
         self.controller = controller
         self.robot = robot
         self.reference = reference

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from pydantic import ValidationError
 from typer.testing import CliRunner
 
 import gpcbench
@@ -48,7 +49,7 @@ def test_paper_horizons() -> None:
 
 def test_models_are_frozen() -> None:
     cfg = default_config()
-    with pytest.raises(Exception):
+    with pytest.raises(ValidationError):
         cfg.controller.prediction_horizon = 3  # type: ignore[misc]
 
 
@@ -122,7 +123,8 @@ BAD_CASES = {
     "negative-weight": (_mutate(controller__input_weight=-1e-5), "controller.input_weight"),
     "pose-outside-workspace": (_mutate(trajectory__amplitude=0.2), "outside the workspace"),
     "unknown-controller-type": (_mutate(controller__type="lqr"), "controller"),
-    "huge-horizon": (_mutate(controller__prediction_horizon=100000, controller__control_horizon=9), "exceeds the supported maximum"),
+    "huge-horizon": (_mutate(controller__prediction_horizon=100000, controller__control_horizon=9),
+                     "exceeds the supported maximum"),
     "bad-name": (_mutate(name="../escape"), "name"),
     "window-too-long": (_mutate(simulation__steady_state_window=100.0), "steady_state_window"),
     "nan-value": (BASE.replace("sample_time: 0.02", "sample_time: .nan"), "simulation.sample_time"),

@@ -137,8 +137,8 @@ def test_round_trip_matches_the_simulated_arrays(tmp_path: Path) -> None:
     stats = data.topics["/controller/stats"]
     np.testing.assert_array_equal(stats["cost"], [r.cost for r in records])
     err = data.topics["/tracking/error"]
-    np.testing.assert_allclose(err["position"] * 1e3, np.hypot(*(np.array([r.ref - r.y for r in records])[:, :2].T)) * 1e3,
-                               rtol=0, atol=1e-12)
+    expected = np.array([np.hypot(*(r.ref - r.y)[:2]) for r in records])
+    np.testing.assert_allclose(err["position"], expected, rtol=0, atol=1e-15)
     np.testing.assert_array_equal(data.topics["/reference"]["t"], [r.t for r in records])
 
 
