@@ -10,6 +10,7 @@ inside the workspace, within the drive strokes, away from singular poses).
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,8 +80,14 @@ def build_plant(cfg: C.ExperimentConfig):
     return plant
 
 
-def build_trajectory(traj: C.TrajectoryConfig):
-    """Reference trajectory object from the ``trajectory`` section."""
+def build_trajectory(traj: C.TrajectoryConfig, cfg: C.ExperimentConfig | None = None):
+    """Reference trajectory object from the ``trajectory`` section.
+
+    ``cfg`` (the whole experiment) is needed for the type ``planned``: the trajectory is then
+    planned from ``cfg.plan`` (:func:`build_plan`) and returned as a
+    :class:`~gpcbench.trajectory.FileTrajectory` with the same samples and columns as the
+    trajectory.csv that ``gpcbench plan`` writes (motion, then ``plan.hold`` at rest).
+    """
     from gpcbench import trajectory as T
 
     if isinstance(traj, C.SCurveConfig):
@@ -107,7 +114,54 @@ def build_trajectory(traj: C.TrajectoryConfig):
         )
     if isinstance(traj, C.FileTrajectoryConfig):
         return T.FileTrajectory.from_csv(traj.path)
+    if isinstance(traj, C.PlannedTrajectoryConfig):
+        from gpcbench.errors import ConfigError
+        from gpcbench.planning import drive_columns
+
+        if cfg is None or cfg.plan is None:
+            raise ConfigError(
+                "trajectory type 'planned' needs the experiment config with a plan section"
+            )
+        plan = build_plan(cfg)
+        s = plan.with_hold(cfg.plan.hold)
+        return T.FileTrajectory(s["t"], s["pos"], s["vel"], s["acc"], hold=traj.hold,
+                                extra=drive_columns(build_robot(cfg), s["pos"], s["actuator"]),
+                                source="plan")
     raise TypeError(f"unknown trajectory config {type(traj).__name__}")  # pragma: no cover
+
+
+#: RK4 sub-steps per sample when the planner simulates the nominal robot.
+PLAN_SUBSTEPS = 10
+
+
+@functools.lru_cache(maxsize=8)
+def _plan_cached(plan: C.PlanConfig, robot_cfg: C.RobotConfig, sample_time: float):
+    from gpcbench.model import RobotModel
+    from gpcbench.planning import plan_trajectory, robot_dynamics
+
+    robot = SlidingStar(robot_parameters(robot_cfg))
+    # The nominal robot: the plan knows nothing of the plant's mismatch.
+    model = RobotModel(robot, inputs="drives", gravity_scale=1.0)
+    qy = np.array(plan.output_weight, dtype=float)
+    return plan_trajectory(
+        model, plan.start, plan.end, sample_time, plan.horizon(sample_time), plan.min_horizon,
+        variant=plan.variant, shrinking=plan.shrinking, output_weight=qy,
+        input_weight=plan.input_weight, dynamics=robot_dynamics(robot, model),
+        substeps=PLAN_SUBSTEPS,
+    )
+
+
+def build_plan(cfg: C.ExperimentConfig):
+    """Plan ``cfg.plan`` on the nominal robot at ``cfg.simulation.sample_time``.
+
+    Returns a :class:`~gpcbench.planning.PlanResult` (read-only arrays). Results are cached
+    per (plan, robot, sample time), so validating a config and then running it plans once.
+    """
+    from gpcbench.errors import ConfigError
+
+    if cfg.plan is None:
+        raise ConfigError("no plan section")
+    return _plan_cached(cfg.plan, cfg.robot, float(cfg.simulation.sample_time))
 
 
 def build_model(cfg: C.ExperimentConfig, robot: SlidingStar):
@@ -219,7 +273,7 @@ class Experiment:
 def build_experiment(cfg: C.ExperimentConfig) -> Experiment:
     """Build and initialise everything :func:`gpcbench.simulate.simulate` needs."""
     robot = build_robot(cfg)
-    reference = build_trajectory(cfg.trajectory)
+    reference = build_trajectory(cfg.trajectory, cfg)
     plant = build_plant(cfg)
     start = np.asarray(reference.evaluate(0.0)[0], dtype=float).reshape(3)
     plant.reset(start + np.asarray(cfg.simulation.initial_pose_offset))
@@ -240,17 +294,46 @@ def build_experiment(cfg: C.ExperimentConfig) -> Experiment:
 def check_experiment(cfg: C.ExperimentConfig) -> str | None:
     """Cross-field rules needing the numerics; a problem message or None.
 
-    Checks that the reference (sampled every 10 ms) stays inside
+    Checks that ``plan.start`` and ``plan.end`` (when there is a plan section) lie inside
+    ``robot.geometry.workspace``, within the stroke and away from singular poses; that the
+    reference (sampled every 10 ms; a ``planned`` one is planned here) stays inside
     ``robot.geometry.workspace``, that its drive positions stay within the
     stroke, that cond(J) stays below the safety limit, and that the initial
     pose is inside the workspace.
     """
-    try:
-        reference = build_trajectory(cfg.trajectory)
-    except (ValueError, OSError) as exc:
-        return f"trajectory: {exc}"
+    from gpcbench.errors import SimulationError
+
     robot = build_robot(cfg)
     ws = np.asarray(cfg.robot.geometry.workspace)
+    if cfg.plan is not None:
+        for field in ("start", "end"):
+            pose = np.asarray(getattr(cfg.plan, field), dtype=float)
+            over = np.abs(pose) > ws + 1e-12
+            if over.any():
+                j = int(np.argmax(over))
+                scale, unit = ((1e3, "mm"), (1e3, "mm"), (180 / np.pi, "deg"))[j]
+                return (
+                    f"plan.{field}: pose outside the workspace: |{('x', 'z', 'psi')[j]}| = "
+                    f"{abs(pose[j]) * scale:.2f} {unit} > robot.geometry.workspace "
+                    f"{ws[j] * scale:.2f} {unit}"
+                )
+            q = robot.inverse_kinematics(pose)
+            stroke = cfg.robot.geometry.stroke
+            if np.max(np.abs(q)) > stroke:
+                j = int(np.argmax(np.abs(q)))
+                return (
+                    f"plan.{field}: drive {j + 1} outside its stroke (|q| = "
+                    f"{abs(q[j]) * 1e3:.1f} mm > robot.geometry.stroke {stroke * 1e3:.1f} mm)"
+                )
+            cond = robot.condition_number(pose)
+            if cond > cfg.simulation.safety.max_condition_number:
+                return f"plan.{field}: near-singular pose (cond J = {cond:.3g})"
+    try:
+        reference = build_trajectory(cfg.trajectory, cfg)
+    except (ValueError, OSError) as exc:
+        return f"trajectory: {exc}"
+    except SimulationError as exc:
+        return f"plan: planning failed: {exc}"
     t = np.arange(0.0, cfg.total_time + 1e-9, 0.01)
     pos, _, _ = reference.evaluate(t)
     pos = np.atleast_2d(pos)

@@ -467,9 +467,9 @@ class PlanConfig(_Model):
     def _horizons(self) -> PlanConfig:
         if self.duration is None and self.max_horizon is None:
             raise ValueError("give plan.duration or plan.max_horizon")
-        if self.max_horizon is not None and self.max_horizon > 5 * MAX_PREDICTION_HORIZON:
+        if self.max_horizon is not None and self.max_horizon > MAX_PREDICTION_HORIZON:
             raise ValueError(
-                f"max_horizon ({self.max_horizon}) exceeds the supported maximum {5 * MAX_PREDICTION_HORIZON}"
+                f"max_horizon ({self.max_horizon}) exceeds the supported maximum {MAX_PREDICTION_HORIZON}"
             )
         k = 2 if self.variant == "absolute" else 3
         if self.min_horizon <= k:
@@ -743,6 +743,8 @@ def format_validation_error(exc: ValidationError, origin: str) -> str:
     text = "; ".join(parts[:3])
     if len(parts) > 3:
         text += f"; and {len(parts) - 3} more"
+    # user-typed keys and values may hold control characters: the error stays one line
+    text = "".join(ch if ch.isprintable() else repr(ch)[1:-1] for ch in text)
     return f"{origin}: {text}"
 
 

@@ -1,0 +1,313 @@
+"""``gpcbench plan``: config → quadratically-optimal plan → a complete plan directory.
+
+:func:`run_plan` plans ``cfg.plan`` on the nominal robot (:func:`gpcbench.build.build_plan`,
+paper §3.3) and writes, under a temporary name renamed when complete
+(:mod:`gpcbench.rundir`),
+
+``<out>/<UTC %Y%m%d-%H%M%S>_<name>-plan_<config-hash8>/``
+    ``trajectory.csv``  t; x, z, psi; velocities; accelerations; q1..q4 [m]; F1..F4 [N]
+    (:func:`gpcbench.trajectory.write_trajectory_csv`; usable as
+    ``trajectory: {type: file, path: ...}``), the motion then ``plan.hold`` at rest;
+    ``plan.mcap``  the planned samples on ``/reference``, ``/state``,
+    ``/control/drive_force``, ``/controller/stats``, ``/tf``, ``/robot/scene``, ``/log``, with
+    ``config.yaml`` attached;
+    ``config.yaml``  the resolved config;
+    ``plan.json``  the summary (:func:`plan_summary`);
+    ``figures/``  differences and path figures (:mod:`gpcbench.plan_report`, drawn from
+    trajectory.csv and plan.json).
+"""
+
+from __future__ import annotations
+
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gpcbench import rundir
+from gpcbench.build import build_plan, build_robot
+from gpcbench.config import ExperimentConfig
+from gpcbench.errors import ConfigError
+from gpcbench.planning import STAGES, PlanResult, drive_columns, progress, reference_progress
+
+__all__ = ["MONOTONE_TOL", "PlanRun", "plan_summary", "run_plan"]
+
+#: Progress counts as monotone when no sample falls back by more than this fraction of the
+#: distance (2 µm on a 0.2 m move; the absolute plans fall back ~1e-9, the incremental ones
+#: overshoot by ~1e-6 in their last samples).
+MONOTONE_TOL = 1e-5
+
+
+@dataclass
+class PlanRun:
+    """What :func:`run_plan` returns."""
+
+    plan_dir: Path
+    summary: dict
+    result: PlanResult
+
+
+def _schedule_text(N: np.ndarray) -> str:
+    """``"100 -> 12 (89 solves), then 12 (11 solves)"``-style description of the horizons."""
+    if N.size == 1:
+        return f"{int(N[0])} (one shot, applied open loop)"
+    parts = []
+    i = 0
+    while i < N.size:
+        j = i
+        step = int(N[i + 1] - N[i]) if i + 1 < N.size else 0
+        if step not in (0, -1):
+            step = 0
+        while j + 1 < N.size and int(N[j + 1] - N[j]) == step:
+            j += 1
+        count = j - i + 1
+        if step == -1:
+            parts.append(f"{int(N[i])} -> {int(N[j])} ({count} solves)")
+        else:
+            parts.append(f"{int(N[i])} ({count} solve{'s' if count > 1 else ''})")
+        i = j + 1
+    return ", then ".join(parts)
+
+
+def _progress_stats(result: PlanResult) -> dict:
+    """Maximum deviation from the reference polynomial and monotonicity, per coordinate set."""
+    s = result.t / result.duration
+    ref = reference_progress(s, result.order)
+    out: dict = {"reference": "3s^2 - 2s^3" if result.order == 2 else "10s^3 - 15s^4 + 6s^5",
+                 "normalised_time": "s = t / (N_max sample_time)"}
+    for key, cols in (("position", slice(0, 2)), ("rotation", slice(2, 3))):
+        p = progress(result.pos[:, cols], result.start[cols], result.end[cols])
+        if np.all(np.isfinite(p)):
+            out[f"{key}_max_deviation"] = float(np.max(np.abs(p - ref)))
+            out[f"{key}_monotone"] = bool(np.min(np.diff(p)) >= -MONOTONE_TOL)
+            out[f"{key}_min_step"] = float(np.min(np.diff(p)))
+        else:  # no motion in this coordinate
+            out[f"{key}_max_deviation"] = None
+            out[f"{key}_monotone"] = None
+            out[f"{key}_min_step"] = None
+    return out
+
+
+def plan_summary(cfg: ExperimentConfig, result: PlanResult, wall_time_s: float) -> dict:
+    """The plan.json summary of one plan.
+
+    Parameters
+    ----------
+    cfg : ExperimentConfig
+        The config (with a plan section) the plan came from.
+    result : PlanResult
+        The plan.
+    wall_time_s : float
+        Planning time [s].
+
+    Returns
+    -------
+    dict
+        JSON-ready: horizons, terminal miss [mm, mrad], drive forces [N], progress against
+        3s² − 2s³ (absolute) or 10s³ − 15s⁴ + 6s⁵ (incremental), workspace and stroke use,
+        timing.
+    """
+    plan = cfg.plan
+    assert plan is not None
+    robot = build_robot(cfg)
+    err = result.terminal_error
+    forces = result.actuator
+    limit = cfg.simulation.safety.max_drive_force
+    ws = np.asarray(cfg.robot.geometry.workspace)
+    q = np.array([robot.inverse_kinematics(p) for p in result.pos])
+    cond = np.array([robot.condition_number(p) for p in result.pos])
+    internal = np.array([robot.internal_force(p, f) for p, f in zip(result.pos, forces,
+                                                                     strict=True)])
+    solve_us = result.stage_times.sum(axis=1) * 1e6
+    first_min = np.flatnonzero(result.horizons == result.min_horizon)
+    return {
+        "status": "completed",
+        "name": cfg.name,
+        "variant": result.variant,
+        "model_order": result.order,
+        "shrinking": result.shrinking,
+        "sample_time_s": result.dt,
+        "max_horizon": result.max_horizon,
+        "min_horizon": result.min_horizon,
+        "duration_s": result.duration,
+        "hold_s": plan.hold,
+        "start": result.start.tolist(),
+        "end": result.end.tolist(),
+        "output_weight": plan.output_weight if isinstance(plan.output_weight, float)
+        else list(plan.output_weight),
+        "input_weight": plan.input_weight,
+        "terminal": {
+            "position_miss_mm": float(np.hypot(err[0], err[1]) * 1e3),
+            "rotation_miss_mrad": float(abs(err[2]) * 1e3),
+            "error_mm_mm_mrad": (err * 1e3).tolist(),
+            "speed_mm_s": float(np.hypot(*result.vel[-1, :2]) * 1e3),
+            "angular_speed_mrad_s": float(abs(result.vel[-1, 2]) * 1e3),
+        },
+        "effort": {
+            "drive_force_max_N": float(np.max(np.abs(forces))),
+            "drive_force_limit_N": float(limit),
+            "within_limit": bool(np.max(np.abs(forces)) <= limit),
+            "drive_force_rms_N": float(np.sqrt(np.mean(forces**2))),
+            "internal_force_max_N": float(np.max(np.abs(internal))),
+        },
+        "progress": _progress_stats(result),
+        "path": {
+            "workspace": ws.tolist(),
+            "inside_workspace": bool(np.all(np.abs(result.pos) <= ws + 1e-12)),
+            "max_abs_mm_mm_mrad": (np.max(np.abs(result.pos), axis=0) * 1e3).tolist(),
+            "max_abs_drive_position_mm": float(np.max(np.abs(q)) * 1e3),
+            "within_stroke": bool(np.max(np.abs(q)) <= cfg.robot.geometry.stroke),
+            "max_condition_number": float(np.max(cond)),
+        },
+        "horizons": {
+            "schedule": _schedule_text(result.horizons),
+            "min_horizon_from_step": int(first_min[0]) if first_min.size else None,
+            "N": result.horizons.tolist(),
+            "No": result.insensitivity.tolist(),
+            "last_row": result.last_rows.tolist(),
+        },
+        "cost": {"first": float(result.cost[0]), "last": float(result.cost[-1])},
+        "timing": {
+            "plan_wall_time_s": float(wall_time_s),
+            "solves": int(result.horizons.size),
+            "solve_median_us": float(np.median(solve_us)),
+            "solve_max_us": float(np.max(solve_us)),
+        },
+    }
+
+
+def _write_mcap(path: Path, cfg: ExperimentConfig, result: PlanResult, samples: dict,
+                extra: dict, run_meta: dict[str, str], config_yaml: str, summary: dict) -> None:
+    """plan.mcap: the planned samples on the run topics (see the module docstring)."""
+    from gpcbench import scene
+    from gpcbench.runlog import RunLogger
+
+    robot = build_robot(cfg)
+    geo = cfg.robot.geometry
+    limit = cfg.simulation.safety.max_drive_force
+    t, pos, vel, acc, forces = (samples[k] for k in ("t", "pos", "vel", "acc", "actuator"))
+    q = np.column_stack([extra[f"q{j}"] for j in range(1, 5)])
+    dt_ns = int(round(result.dt * 1e9))
+    with RunLogger(path, sample_time=result.dt, metadata=run_meta,
+                   attachments={"config.yaml": ("application/yaml", config_yaml.encode())}) as log:
+        log.log_event(0, 2, f"plan {run_meta['run_id']}: {result.variant} model, "
+                            f"horizons {summary['horizons']['schedule']}")
+        for k in range(t.size):
+            y, v, a = pos[k], vel[k], acc[k]
+            tk = float(t[k])
+            log.log("/reference", k, {"t": tk, "x": y[0], "z": y[1], "psi": y[2], "vx": v[0],
+                                      "vz": v[1], "omega": v[2], "ax": a[0], "az": a[1],
+                                      "alpha": a[2]})
+            log.log("/state", k, {"t": tk, "x": y[0], "z": y[1], "psi": y[2], "vx": v[0],
+                                  "vz": v[1], "omega": v[2], "q": q[k],
+                                  "dq": robot.drive_velocity(y, v)})
+            f = forces[k]
+            log.log("/control/drive_force", k, {
+                "t": tk, "applied": f, "commanded": f, "saturated": (np.abs(f) > limit).tolist(),
+                "internal_force": robot.internal_force(y, f)})
+            if k < result.horizons.size:
+                st = result.stage_times[k]
+                total = float(st.sum())
+                stages: dict[str, float | None] = {name: float(st[j] * 1e6)
+                                                   for j, name in enumerate(STAGES)}
+                stages["observer"] = None
+                log.log("/controller/stats", k, {"t": tk, "cost": float(result.cost[k]),
+                                                 "step_time_us": total * 1e6,
+                                                 "deadline_miss": total > result.dt,
+                                                 "stages": stages})
+            t_ns = k * dt_ns
+            log.log("/tf", k, scene.frame_transform(t_ns, y[0], y[1], y[2]))
+            if k == 0:
+                log.log("/robot/scene", k, scene.static_scene(
+                    t_ns, geo.guide_half_distance_x, geo.guide_half_distance_z, geo.arm_length,
+                    geo.stroke, pos[:, :2]))
+            log.log("/robot/scene", k, scene.dynamic_scene(
+                t_ns, q[k], geo.guide_half_distance_x, geo.guide_half_distance_z, f, limit,
+                y[:2]))
+            if k == summary["horizons"]["min_horizon_from_step"] and result.shrinking:
+                log.log_event(k, 2, f"horizon reached N_min = {result.min_horizon} at "
+                                    f"t = {tk:.2f} s; the end window stays at N_max")
+        n = result.max_horizon
+        term = summary["terminal"]
+        log.log_event(n, 2, f"end of the planned motion at t = {n * result.dt:.2f} s: miss "
+                            f"{term['position_miss_mm']:.3g} mm, {term['rotation_miss_mrad']:.3g} "
+                            f"mrad; max drive force {summary['effort']['drive_force_max_N']:.1f} N")
+        if not summary["effort"]["within_limit"]:
+            log.log_event(n, 3, f"planned drive forces exceed {limit:g} N")
+        if not summary["path"]["inside_workspace"]:
+            log.log_event(n, 3, "the planned path leaves robot.geometry.workspace")
+
+
+def run_plan(cfg: ExperimentConfig, out: str | Path = "runs", *, name: str | None = None,
+             argv: list[str] | None = None, figures: bool = True) -> PlanRun:
+    """Plan ``cfg.plan`` and write its plan directory.
+
+    Parameters
+    ----------
+    cfg : ExperimentConfig
+        Validated config with a ``plan`` section.
+    out : str or Path
+        Parent folder of the plan directory.
+    name : str, optional
+        Name used in the directory name (default ``cfg.name``).
+    argv : list of str, optional
+        Command line recorded in plan.json.
+    figures : bool, optional
+        Draw ``figures/`` (default True).
+
+    Returns
+    -------
+    PlanRun
+        The final directory, the plan.json summary and the plan.
+
+    Raises
+    ------
+    ConfigError
+        The config has no plan section, or ``out`` cannot be used.
+    SimulationError
+        The planning diverged (no directory is left behind).
+    """
+    if cfg.plan is None:
+        raise ConfigError("the config has no plan section (add e.g. plan: {start: [-0.08, "
+                          "-0.08, 0], end: [0.08, 0.08, 0.087], duration: 2.0})")
+    from gpcbench.trajectory import write_trajectory_csv
+
+    run_name = rundir.check_run_name(name or cfg.name)
+    sha = cfg.sha256()
+    base_name = f"{rundir.utc_stamp()}_{run_name}-plan_{sha[:8]}"
+    temp = rundir.make_temp_dir(out)
+    try:
+        t0 = time.perf_counter()
+        result = build_plan(cfg)
+        wall = time.perf_counter() - t0
+        samples = result.with_hold(cfg.plan.hold)
+        extra = drive_columns(build_robot(cfg), samples["pos"], samples["actuator"])
+        write_trajectory_csv(temp / "trajectory.csv", samples["t"], samples["pos"],
+                             samples["vel"], samples["acc"], extra=extra)
+        config_yaml = cfg.to_yaml()
+        (temp / "config.yaml").write_text(config_yaml, encoding="utf-8")
+        summary = plan_summary(cfg, result, wall)
+        git = rundir.git_info()
+        summary.update(
+            run_id=base_name, config_sha256=sha, created_utc=rundir.utc_iso(),
+            gpcbench_version=rundir.package_versions().get("gpcbench"), git=git,
+            argv=list(argv) if argv is not None else None,
+        )
+        run_meta = {"run_id": base_name, "controller": f"plan-{result.variant}",
+                    "config_sha256": sha, "git_commit": str(git["commit"]), "name": run_name,
+                    "seed": str(cfg.simulation.seed),
+                    "gpcbench_version": str(summary["gpcbench_version"])}
+        _write_mcap(temp / "plan.mcap", cfg, result, samples, extra, run_meta, config_yaml,
+                    summary)
+        rundir.write_json(temp / "plan.json", summary)
+        if figures:
+            from gpcbench.plan_report import write_plan_figures
+
+            write_plan_figures(temp, temp / "figures")
+    except BaseException:
+        shutil.rmtree(temp, ignore_errors=True)
+        raise
+    final = rundir.finalize(temp, out, base_name)
+    return PlanRun(plan_dir=final, summary=summary, result=result)
