@@ -1,0 +1,152 @@
+"""Reports of logged runs: figures, metrics tables and one ``report.md`` to open.
+
+A report is made from each run's ``run.mcap`` and ``metrics.json`` only, so any old run can
+be re-plotted. One run gets the paper's Fig. 5/6 layout (path, position error, desired
+rotation, rotation error; the four drive forces) plus the controller's step time against the
+sample time and, for GPC, the cost; several runs are overlaid, one colour per run, with their
+metrics side by side.
+
+Modules: :mod:`~gpcbench.report.data` (loading), :mod:`~gpcbench.report.figures` (matplotlib
+figures, returned unsaved), :mod:`~gpcbench.report.document` (report.md, metrics.csv).
+
+Examples
+--------
+>>> from gpcbench.report import write_report                    # doctest: +SKIP
+>>> report = write_report(["runs/20250101-120000_paper-incremental_c573828f"])
+>>> report.index                                                 # doctest: +SKIP
+PosixPath('runs/20250101-120000_paper-incremental_c573828f/figures/report.md')
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from gpcbench.errors import ConfigError
+from gpcbench.report.data import RunRecord, load_run, load_runs, run_label
+from gpcbench.report.document import write_markdown, write_metrics_csv
+from gpcbench.report.figures import build_figures, controller_figure, overview_figure
+
+__all__ = ["FORMATS", "Report", "RunRecord", "build_figures", "controller_figure",
+           "default_out", "load_run", "load_runs", "overview_figure", "parse_formats",
+           "run_label", "write_report"]
+
+#: Figure formats ``--format`` accepts.
+FORMATS = ("png", "svg", "pdf")
+#: Resolution of the PNG files [dots per inch].
+PNG_DPI = 130
+
+
+@dataclass
+class Report:
+    """What :func:`write_report` wrote.
+
+    Attributes
+    ----------
+    out : Path
+        The report folder.
+    index : Path
+        ``report.md``, the file to open.
+    metrics_csv : Path
+        One row per run.
+    figures : dict of str to list of Path
+        Saved files per figure (``overview``, ``controller``), in the order of ``formats``.
+    runs : list of RunRecord
+        The runs, as loaded.
+    """
+
+    out: Path
+    index: Path
+    metrics_csv: Path
+    figures: dict[str, list[Path]] = field(default_factory=dict)
+    runs: list[RunRecord] = field(default_factory=list)
+
+
+def parse_formats(formats: str | Iterable[str]) -> tuple[str, ...]:
+    """``"png,svg"`` or ``["png", "svg"]`` as a checked tuple of formats.
+
+    Raises
+    ------
+    ConfigError
+        A format is not one of :data:`FORMATS`, or none is given.
+    """
+    items = formats.split(",") if isinstance(formats, str) else list(formats)
+    out = tuple(dict.fromkeys(f.strip().lower().lstrip(".") for f in items if f.strip()))
+    bad = [f for f in out if f not in FORMATS]
+    if bad or not out:
+        shown = ", ".join(bad) if bad else "(empty)"
+        raise ConfigError(f"--format {shown}: expected a comma-separated list of "
+                          f"{', '.join(FORMATS)}")
+    return out
+
+
+def default_out(run_dirs: Sequence[str | Path], reports_root: str | Path = "reports") -> Path:
+    """Where a report goes by default.
+
+    One run: ``RUN_DIR/figures``. Several: ``reports/<UTC %Y%m%d-%H%M%S>`` (``-2``, ``-3``, ...
+    if that folder exists), so successive comparisons never overwrite each other.
+    """
+    if len(run_dirs) == 1:
+        path = Path(run_dirs[0])
+        return (path if path.is_dir() else path.parent) / "figures"
+    from gpcbench.rundir import utc_stamp
+
+    base = Path(reports_root) / utc_stamp()
+    out, n = base, 1
+    while out.exists():
+        n += 1
+        out = base.with_name(f"{base.name}-{n}")
+    return out
+
+
+def write_report(
+    run_dirs: Sequence[str | Path],
+    out: str | Path | None = None,
+    formats: str | Iterable[str] = ("png",),
+) -> Report:
+    """Draw the figures of one or several runs and write report.md and metrics.csv.
+
+    Parameters
+    ----------
+    run_dirs : sequence of str or Path
+        Run directories (or their run.mcap files). One: the detailed single-run report;
+        several: overlays, one colour per run, and the metrics side by side.
+    out : str or Path, optional
+        Report folder; default :func:`default_out`. Created if needed; files of an earlier
+        report there are replaced.
+    formats : str or iterable of str
+        Figure formats, from :data:`FORMATS` (``"png,svg"`` works too).
+
+    Returns
+    -------
+    Report
+
+    Raises
+    ------
+    RunLogError
+        A run directory or its run.mcap is missing, truncated or corrupt.
+    ConfigError
+        An unknown format, or ``out`` cannot be created.
+    """
+    fmts = parse_formats(formats)
+    run_dirs = list(run_dirs)
+    runs = load_runs(run_dirs)
+    out_dir = Path(out) if out is not None else default_out(run_dirs)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out {out_dir}: cannot create the report folder "
+                          f"({exc.strerror or exc})") from None
+    saved: dict[str, list[Path]] = {}
+    for stem, fig in build_figures(runs).items():
+        saved[stem] = []
+        for fmt in fmts:
+            path = out_dir / f"{stem}.{fmt}"
+            # No creation date in SVG/PDF: the same run gives the same file.
+            meta = {"Date": None} if fmt in ("svg", "pdf") else {}
+            fig.savefig(path, format=fmt, dpi=PNG_DPI, metadata=meta)
+            saved[stem].append(path)
+    csv_path = write_metrics_csv(out_dir / "metrics.csv", runs)
+    index = write_markdown(out_dir / "report.md", runs, saved, csv_path)
+    return Report(out=out_dir, index=index, metrics_csv=csv_path, figures=saved, runs=runs)
