@@ -1,0 +1,297 @@
+"""Sweep outputs: summary rows, summary.csv/json, the gate report, and merging shards.
+
+A sweep directory holds::
+
+    sweep.json       the expanded sweep (variants, overrides, config hashes, gates)
+    runs/<variant>/  one complete run directory per variant (config.yaml, meta.json, run.mcap,
+                     metrics.json)
+    summary.csv      one row per variant: index, name, overrides, each swept field, status,
+    summary.json     stop_reason, run_dir (relative to the sweep folder), controller, every metric
+    gates.json       per gate: variants checked, passed, failed, worst value
+    gates.md         the same as a Markdown table (for CI job summaries)
+    figures/         each gated metric against each swept field (PNG)
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from gpcbench.errors import ConfigError
+from gpcbench.metrics import METRIC_KEYS, TIMING_KEYS
+from gpcbench.rundir import write_json
+from gpcbench.sweep.gates import evaluate_gates
+from gpcbench.sweep.spec import format_value
+
+MANIFEST = "sweep.json"
+RUNS = "runs"
+ROW_COLUMNS = ("index", "name", "overrides", "status", "stop_reason", "run_dir", "controller")
+
+
+@dataclass
+class SweepResult:
+    """What :func:`~gpcbench.sweep.run_sweep` and :func:`merge_sweeps` return."""
+
+    out: Path
+    rows: list[dict[str, Any]]
+    gates: list[dict[str, Any]]
+    figures: list[Path] = field(default_factory=list)
+    wall_time_s: float = 0.0
+    ran: list[int] = field(default_factory=list)
+    skipped: list[int] = field(default_factory=list)
+
+    @property
+    def failed_rows(self) -> list[dict[str, Any]]:
+        """Rows of variants that did not complete."""
+        return [r for r in self.rows if r["status"] != "completed"]
+
+    @property
+    def gates_passed(self) -> bool:
+        """True if no gate failed."""
+        return all(g["status"] != "fail" for g in self.gates)
+
+    @property
+    def exit_code(self) -> int:
+        """0 when every gate passed and every variant completed, else 1."""
+        return 0 if self.gates_passed and not self.failed_rows else 1
+
+
+def flatten_metrics(metrics: dict[str, Any] | None) -> dict[str, Any]:
+    """Every key of :data:`~gpcbench.metrics.METRIC_KEYS` from metrics.json (None if absent)."""
+    out: dict[str, Any] = {}
+    for key in METRIC_KEYS:
+        node: Any = metrics or {}
+        for part in key.split("."):
+            node = node.get(part) if isinstance(node, dict) else None
+        out[key] = node
+    return out
+
+
+def make_row(
+    variant: dict[str, Any],
+    fields: list[str],
+    metrics: dict[str, Any] | None,
+    *,
+    status: str | None = None,
+    stop_reason: str | None = None,
+    run_dir: str | None = None,
+) -> dict[str, Any]:
+    """One summary row from a manifest variant entry and its metrics.json (or a failure)."""
+    m = metrics or {}
+    row: dict[str, Any] = {
+        "index": variant["index"],
+        "name": variant["name"],
+        "overrides": variant["overrides"],
+        "status": status or m.get("status", "failed"),
+        "stop_reason": stop_reason if stop_reason is not None else m.get("stop_reason"),
+        "run_dir": run_dir,
+        "controller": m.get("controller"),
+    }
+    for f in fields:
+        row[f] = variant["overrides"].get(f)
+    row.update(flatten_metrics(metrics))
+    return row
+
+
+def comparable(row: dict[str, Any]) -> dict[str, Any]:
+    """A row without its timing metrics and run directory (machine-dependent parts)."""
+    return {k: v for k, v in row.items() if k not in TIMING_KEYS and k != "run_dir"}
+
+
+# --------------------------------------------------------------------------- reading run dirs
+def read_variant(run_dir: Path, config_sha256: str) -> dict[str, Any] | None:
+    """The metrics of a variant directory written for this exact config, else None."""
+    try:
+        meta = json.loads((run_dir / "meta.json").read_text(encoding="utf-8"))
+        metrics = json.loads((run_dir / "metrics.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(meta, dict) or not isinstance(metrics, dict):
+        return None
+    if meta.get("config_sha256") != config_sha256:
+        return None
+    return metrics
+
+
+def read_manifest(directory: Path) -> dict[str, Any]:
+    """The sweep.json of a sweep directory (ConfigError if it is not one)."""
+    path = Path(directory) / MANIFEST
+    if not Path(directory).is_dir():
+        raise ConfigError(f"{directory}: no such sweep directory")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except OSError:
+        raise ConfigError(f"{directory}: not a sweep directory (no {MANIFEST})") from None
+    except ValueError as exc:
+        raise ConfigError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(data, dict) or "spec_sha256" not in data or "variants" not in data:
+        raise ConfigError(f"{path}: not a gpcbench sweep manifest")
+    return data
+
+
+# --------------------------------------------------------------------------- writing
+def _csv_value(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else ""
+    if isinstance(value, dict | list):
+        return json.dumps(value, separators=(",", ":"))
+    return str(value)
+
+
+def write_outputs(out: Path, manifest: dict[str, Any], rows: list[dict[str, Any]]) -> tuple[list, list[Path]]:
+    """Write summary.csv/json, gates.json/md and the figures; return (gate results, figures)."""
+    rows = sorted(rows, key=lambda r: r["index"])
+    gates = evaluate_gates(manifest["gates"], rows)
+    fields = list(manifest["fields"])
+    columns = [*ROW_COLUMNS[:3], *fields, *ROW_COLUMNS[3:], *METRIC_KEYS]
+    with open(out / "summary.csv", "w", newline="", encoding="utf-8") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(columns)
+        for row in rows:
+            writer.writerow([_csv_value(row.get(c)) for c in columns])
+    completed = sum(r["status"] == "completed" for r in rows)
+    gates_ok = all(g["status"] != "fail" for g in gates)
+    write_json(
+        out / "summary.json",
+        {
+            "sweep": manifest["sweep"],
+            "spec_sha256": manifest["spec_sha256"],
+            "shard": manifest.get("shard"),
+            "variants": len(rows),
+            "completed": completed,
+            "not_completed": len(rows) - completed,
+            "gates_passed": gates_ok,
+            "passed": gates_ok and completed == len(rows),
+            "rows": rows,
+        },
+    )
+    write_json(out / "gates.json", {"sweep": manifest["sweep"], "passed": gates_ok, "gates": gates})
+    (out / "gates.md").write_text(gates_markdown(manifest["sweep"], gates, rows), encoding="utf-8")
+    from gpcbench.sweep_report import write_sweep_figures
+
+    figures = write_sweep_figures(rows, manifest, out / "figures")
+    return gates, figures
+
+
+def format_number(value: Any) -> str:
+    """Short text of a metric value."""
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
+
+
+def _detail(gate: dict[str, Any]) -> str:
+    parts = [f"{gate[k]} {k}" for k in ("failed", "missing") if gate[k]]
+    return f" ({', '.join(parts)})" if parts else ""
+
+
+def condition_text(gate: dict[str, Any]) -> str:
+    """``check`` and the ``when`` clause of a gate result: ``steps == 300 when controller.variant=absolute``."""
+    where = ", ".join(f"{k}={format_value(v)}" for k, v in gate["when"].items())
+    return gate["check"] + (f" when {where}" if where else "")
+
+
+def gates_markdown(sweep: str, gates: list[dict[str, Any]], rows: list[dict[str, Any]]) -> str:
+    """The gate report as Markdown."""
+    lines = [f"# Gates: {sweep}", ""]
+    if gates:
+        lines += [
+            "| gate | condition | checked | result | worst value | worst variant |",
+            "| --- | --- | ---: | --- | ---: | --- |",
+        ]
+        for g in gates:
+            result = g["status"].upper() + _detail(g)
+            lines.append(
+                f"| {g['gate']} | `{condition_text(g)}` | {g['checked']} | {result} "
+                f"| {format_number(g['worst_value'])} | {g['worst_variant'] or '-'} |"
+            )
+    else:
+        lines.append("No gates.")
+    bad = [r for r in rows if r["status"] != "completed"]
+    lines += ["", f"{len(rows) - len(bad)} of {len(rows)} variants completed."]
+    if bad:
+        lines += ["", "| variant | status | reason |", "| --- | --- | --- |"]
+        lines += [f"| {r['name']} | {r['status']} | {r['stop_reason'] or ''} |" for r in bad]
+    return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------- merging shards
+def merge_sweeps(dirs: list[Path] | list[str], out: Path | str) -> SweepResult:
+    """Combine the outputs of sweep shards (or partial runs) into one sweep directory.
+
+    Parameters
+    ----------
+    dirs : list of path
+        Sweep directories of one sweep (their sweep.json must agree).
+    out : path
+        Merged sweep directory; variant run directories are copied into ``out/runs``.
+
+    Returns
+    -------
+    SweepResult
+        Rows for every variant of the sweep; a variant found in no input is ``missing``.
+
+    Raises
+    ------
+    ConfigError
+        An input is not a sweep directory, or the inputs belong to different sweeps.
+    """
+    dirs = [Path(d) for d in dirs]
+    if not dirs:
+        raise ConfigError("sweep merge: give at least one sweep directory")
+    out = Path(out)
+    manifests = [read_manifest(d) for d in dirs]
+    first = manifests[0]
+    for d, m in zip(dirs, manifests, strict=True):
+        if m["spec_sha256"] != first["spec_sha256"]:
+            raise ConfigError(
+                f"{d}: a different sweep ({m['sweep']}, spec {m['spec_sha256'][:8]}) than "
+                f"{dirs[0]} ({first['sweep']}, spec {first['spec_sha256'][:8]})"
+            )
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out}: exists and is not a directory")
+    if (out / MANIFEST).exists() and read_manifest(out)["spec_sha256"] != first["spec_sha256"]:
+        raise ConfigError(f"--out {out}: holds a different sweep; choose another --out")
+    (out / RUNS).mkdir(parents=True, exist_ok=True)
+    rows = []
+    for variant in first["variants"]:
+        found: tuple[Path, dict] | None = None
+        for d in dirs:
+            metrics = read_variant(d / RUNS / variant["name"], variant["config_sha256"])
+            if metrics is not None and (found is None or metrics.get("status") == "completed"):
+                found = (d / RUNS / variant["name"], metrics)
+                if metrics.get("status") == "completed":
+                    break
+        if found is None:
+            rows.append(
+                make_row(
+                    variant,
+                    first["fields"],
+                    None,
+                    status="missing",
+                    stop_reason="no run directory for this variant in any input",
+                )
+            )
+            continue
+        source, metrics = found
+        target = out / RUNS / variant["name"]
+        if source.resolve() != target.resolve():
+            if target.exists():
+                shutil.rmtree(target)
+            shutil.copytree(source, target)
+        rows.append(make_row(variant, first["fields"], metrics, run_dir=f"{RUNS}/{variant['name']}"))
+    manifest = {**first, "shard": None, "merged_from": [str(d) for d in dirs]}
+    write_json(out / MANIFEST, manifest)
+    gates, figures = write_outputs(out, manifest, rows)
+    return SweepResult(out=out, rows=rows, gates=gates, figures=figures)
