@@ -107,3 +107,23 @@ def test_fuzzed_config_dicts_validate_or_raise_config_error(data: dict) -> None:
     assert isinstance(cfg, ExperimentConfig)
     # a valid config survives its own YAML round trip
     assert config_from_dict(yaml.safe_load(cfg.to_yaml())) == cfg
+
+
+# ------------------------------------------------------------------ sweep files
+SWEEPS = sorted((Path(__file__).parent / "data" / "hostile-sweeps").iterdir())
+
+
+@pytest.mark.parametrize("path", SWEEPS, ids=lambda p: p.name)
+def test_hostile_sweep_file_exits_2_with_one_line(tmp_path: Path, path: Path) -> None:
+    out = tmp_path / "sweep"
+    res = runner.invoke(app, ["sweep", str(path), "--out", str(out), "-q"])
+    assert res.exit_code == 2, res.output
+    lines = [line for line in res.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, res.stderr
+    assert expected_text(path) in lines[0]
+    assert "Traceback" not in res.output
+    assert not out.exists()
+
+
+def test_corpus_of_configs_and_sweeps_is_large_enough() -> None:
+    assert len(FILES) + len(SWEEPS) >= 30 and len(SWEEPS) >= 10

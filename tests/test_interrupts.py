@@ -68,3 +68,34 @@ def test_kill_9_leaves_nothing_that_looks_complete(tmp_path: Path) -> None:
     proc.kill()
     proc.communicate(timeout=30)
     assert [p for p in tmp_path.iterdir() if not p.name.startswith(".incomplete-")] == []
+
+
+def test_sigint_during_a_sweep_keeps_completed_variants_and_resume_finishes(tmp_path: Path) -> None:
+    sweep = tmp_path / "sweep.yaml"
+    paper = Path(__file__).resolve().parents[1] / "configs" / "paper" / "absolute.yaml"
+    sweep.write_text(
+        f"base: {paper}\n"
+        "set: {simulation.duration: 3.0, simulation.steady_state_window: 0.5}\n"
+        "grid: {controller.prediction_horizon: [10, 11, 12, 13, 14, 15, 16, 17]}\n"
+    )
+    out = tmp_path / "out"
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", MPLBACKEND="Agg")
+    cmd = [sys.executable, "-m", "gpcbench.cli", "sweep", str(sweep), "--out", str(out), "--workers", "1", "-q"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not list(out.glob("runs/0*/metrics.json")):
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode != 0 and "Traceback" not in stderr
+    done = sorted(p.parent.name for p in out.glob("runs/0*/metrics.json"))
+    assert 1 <= len(done) < 8
+    before = {name: (out / "runs" / name / "metrics.json").stat().st_mtime_ns for name in done}
+    res = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, env=env, timeout=300)
+    assert res.returncode == 0, res.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    rows = summary["rows"] if isinstance(summary, dict) else summary
+    assert len(rows) == 8 and all(r["status"] == "completed" for r in rows)
+    # the variants finished before the signal were not run again
+    assert {name: (out / "runs" / name / "metrics.json").stat().st_mtime_ns for name in done} == before

@@ -1,0 +1,3 @@
+# expect: empty
+base: ../../../configs/paper/absolute.yaml
+grid: {controller.prediction_horizon: []}

@@ -1,0 +1,2 @@
+# expect: base
+grid: {controller.prediction_horizon: [10]}

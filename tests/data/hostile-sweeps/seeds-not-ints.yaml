@@ -1,0 +1,3 @@
+# expect: seeds
+base: ../../../configs/paper/absolute.yaml
+seeds: [zero]
