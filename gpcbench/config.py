@@ -837,8 +837,10 @@ def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -
         One line naming the file and the field.
     """
     data = read_yaml_mapping(path)
+    # A path written in the file is relative to the file; one given with --set, to the shell's cwd.
+    data = _resolve_paths(data, Path(path).parent)
     data = apply_overrides(data, list(overrides), origin=f"{path}: --set")
-    return config_from_dict(data, origin=str(path), base_dir=Path(path).parent)
+    return config_from_dict(data, origin=str(path), base_dir=Path.cwd())
 
 
 def default_config(overrides: list[str] | tuple[str, ...] = ()) -> ExperimentConfig:

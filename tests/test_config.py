@@ -183,3 +183,15 @@ def test_bad_run_name_refused(tmp_path: Path) -> None:
     assert res.exit_code == 2
     assert "--name" in res.stderr
     assert not (tmp_path / "r").exists()
+
+
+def test_trajectory_paths_resolve_against_file_or_cwd(tmp_path: Path, monkeypatch) -> None:
+    csv = "t,x,z,psi\n0,0,0,0\n1,0.01,0,0\n"
+    (tmp_path / "cfgdir").mkdir()
+    (tmp_path / "cfgdir" / "near.csv").write_text(csv)
+    (tmp_path / "cwd.csv").write_text(csv)
+    cfg_path = write(tmp_path / "cfgdir", "trajectory: {type: file, path: near.csv}\n")
+    monkeypatch.chdir(tmp_path)
+    assert load_config(cfg_path).trajectory.path == str(tmp_path / "cfgdir" / "near.csv")
+    cfg = load_config(cfg_path, ["trajectory.path=cwd.csv"])
+    assert cfg.trajectory.path == str(tmp_path / "cwd.csv")
