@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -68,7 +69,7 @@ def build_plant(cfg: C.ExperimentConfig):
         friction=FrictionParameters(**pl.friction.model_dump()),
         encoders=EncoderParameters(
             counts_per_rev=pl.encoders.counts_per_rev,
-            zero_offsets=tuple(pl.encoders.zero_offsets),
+            zero_offsets=pl.encoders.zero_offsets,
             noise=pl.encoders.noise,
         ),
         drives=DriveParameters(max_force=cfg.robot.drives.max_force, current_lag=pl.current_lag),
@@ -201,9 +202,10 @@ def build_policy(cfg: C.ExperimentConfig, robot: SlidingStar, reference):
     if isinstance(ctrl, C.GPCConfig):
         from gpcbench.gpc import GPCController
 
-        qu = ctrl.input_weight
-        if isinstance(qu, list):
-            qu = np.array(qu[0] if len(qu) == 1 else qu, dtype=float)
+        weights = ctrl.input_weight
+        if isinstance(weights, list) and len(weights) == 1:
+            weights = weights[0]
+        qu = np.array(weights, dtype=float)
         qy = np.array(ctrl.output_weight, dtype=float)
         gpc = GPCController(
             model,
@@ -239,7 +241,7 @@ def build_safety(cfg: C.ExperimentConfig) -> SafetyMonitor:
     return SafetyMonitor(
         SafetyLimits(
             max_drive_force=s.max_drive_force,
-            position_limit=tuple(s.position_limit),
+            position_limit=s.position_limit,
             rotation_limit=s.rotation_limit,
             stroke=cfg.robot.geometry.stroke,
             max_condition_number=s.max_condition_number,
@@ -260,10 +262,10 @@ class Experiment:
     """Every numeric object of one closed-loop experiment."""
 
     robot: SlidingStar
-    plant: object
-    observer: object
-    policy: object
-    reference: object
+    plant: Any
+    observer: Any
+    policy: Any
+    reference: Any
     safety: SafetyMonitor
     n_steps: int
     dt: float

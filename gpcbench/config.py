@@ -54,23 +54,23 @@ NonNegFloat = Annotated[float, BeforeValidator(_not_bool), Field(ge=0, allow_inf
 FiniteFloat = Annotated[float, BeforeValidator(_not_bool), Field(allow_inf_nan=False)]
 
 
-def Bounded(lo: float, hi: float) -> Any:  # noqa: N802 - reads as a type in annotations
-    """A float in [lo, hi]: physical parameters get ranges so that absurd values (1e-300 m screw
-    leads, 1e300 kg payloads) are refused here instead of overflowing inside the numerics."""
-    return Annotated[float, BeforeValidator(_not_bool), Field(ge=lo, le=hi, allow_inf_nan=False)]
+#: Before-validator refusing booleans; physical parameters also get [lo, hi] ranges so that absurd
+#: values (1e-300 m screw leads, 1e300 kg payloads) are refused here instead of overflowing in the
+#: numerics.
+_NB = BeforeValidator(_not_bool)
 
 
 # --------------------------------------------------------------------------- robot
 class GeometryConfig(_Model):
     """Guide layout of the 4-PRP Sliding Star (plant.md §9.1)."""
 
-    guide_half_distance_x: Bounded(0.01, 10.0) = 0.35
+    guide_half_distance_x: Annotated[float, _NB, Field(ge=0.01, le=10.0, allow_inf_nan=False)] = 0.35
     """a [m]: the vertical guides of drives 1 and 2 are at x = -a and x = +a."""
-    guide_half_distance_z: Bounded(0.01, 10.0) = 0.35
+    guide_half_distance_z: Annotated[float, _NB, Field(ge=0.01, le=10.0, allow_inf_nan=False)] = 0.35
     """b [m]: the horizontal guides of drives 3 and 4 are at z = +b and z = -b."""
-    arm_length: Bounded(0.01, 20.0) = 0.55
+    arm_length: Annotated[float, _NB, Field(ge=0.01, le=20.0, allow_inf_nan=False)] = 0.55
     """L_arm [m]: platform centre to arm tip (used for drawing and stroke checks)."""
-    stroke: Bounded(0.001, 10.0) = 0.20
+    stroke: Annotated[float, _NB, Field(ge=0.001, le=10.0, allow_inf_nan=False)] = 0.20
     """Carriage stroke [m]: each drive position q_i must stay within +-stroke."""
     workspace: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = (0.12, 0.12, 0.17453292519943295)
     """Workspace half-widths [m, m, rad] for |x|, |z|, |psi|; every reference pose must lie inside."""
@@ -79,30 +79,30 @@ class GeometryConfig(_Model):
 class PlatformConfig(_Model):
     """The moving platform: hub and four arms."""
 
-    mass: Bounded(0.01, 1e4) = 3.0
+    mass: Annotated[float, _NB, Field(ge=0.01, le=1e4, allow_inf_nan=False)] = 3.0
     """m_p [kg]: platform mass (hub + 4 arms)."""
-    inertia: Bounded(1e-6, 1e4) = 0.12
+    inertia: Annotated[float, _NB, Field(ge=1e-6, le=1e4, allow_inf_nan=False)] = 0.12
     """I_p [kg m^2]: platform inertia about its centre."""
-    sleeve_inertia: Bounded(0.0, 1e3) = 2.0e-4
+    sleeve_inertia: Annotated[float, _NB, Field(ge=0.0, le=1e3, allow_inf_nan=False)] = 2.0e-4
     """I_s [kg m^2]: inertia of each of the 4 pivoting sleeves (rotates with psi)."""
 
 
 class DrivesConfig(_Model):
     """The four identical ball-screw drives (DC motor, gear, screw, carriage)."""
 
-    carriage_mass: Bounded(0.0, 1e3) = 0.8
+    carriage_mass: Annotated[float, _NB, Field(ge=0.0, le=1e3, allow_inf_nan=False)] = 0.8
     """m_c [kg]: carriage + sleeve mass of each drive."""
-    motor_inertia: Bounded(0.0, 1.0) = 1.1e-6
+    motor_inertia: Annotated[float, _NB, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 1.1e-6
     """J_m [kg m^2]: motor rotor inertia."""
-    gear_ratio: Bounded(0.01, 1e4) = 3.0
+    gear_ratio: Annotated[float, _NB, Field(ge=0.01, le=1e4, allow_inf_nan=False)] = 3.0
     """i [-]: gear ratio motor : screw."""
-    screw_lead: Bounded(1e-4, 1.0) = 0.010
+    screw_lead: Annotated[float, _NB, Field(ge=1e-4, le=1.0, allow_inf_nan=False)] = 0.010
     """h [m/rev]: screw lead."""
-    screw_inertia: Bounded(0.0, 1.0) = 4.6e-6
+    screw_inertia: Annotated[float, _NB, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 4.6e-6
     """J_s [kg m^2]: screw inertia."""
     efficiency: Annotated[float, BeforeValidator(_not_bool), Field(gt=0, le=1)] = 0.85
     """eta [-]: screw + gear efficiency; drive force F = eta i (2 pi / h) tau."""
-    peak_torque: Bounded(1e-4, 1e4) = 0.10
+    peak_torque: Annotated[float, _NB, Field(ge=1e-4, le=1e4, allow_inf_nan=False)] = 0.10
     """tau_pk [N m]: peak motor torque; sets the physical drive-force limit (~160 N)."""
 
     @property
@@ -121,7 +121,7 @@ class RobotConfig(_Model):
 
     configuration: Literal["vertical", "horizontal"] = "vertical"
     """vertical: the x-z plane is vertical and gravity acts along -z; horizontal: no gravity."""
-    gravity: Bounded(0.01, 100.0) = 9.81
+    gravity: Annotated[float, _NB, Field(ge=0.01, le=100.0, allow_inf_nan=False)] = 9.81
     """g [m/s^2]: gravitational acceleration."""
     geometry: GeometryConfig = GeometryConfig()
     """Guide layout and workspace."""
@@ -135,15 +135,15 @@ class RobotConfig(_Model):
 class FrictionConfig(_Model):
     """Per-drive friction of the simulated plant (never in the controller's model)."""
 
-    coulomb: Bounded(0.0, 1e4) = 0.0
+    coulomb: Annotated[float, _NB, Field(ge=0.0, le=1e4, allow_inf_nan=False)] = 0.0
     """F_c [N]: Coulomb friction force per drive."""
-    viscous: Bounded(0.0, 1e6) = 0.0
+    viscous: Annotated[float, _NB, Field(ge=0.0, le=1e6, allow_inf_nan=False)] = 0.0
     """b_v [N s/m]: viscous friction per drive."""
-    stiction: Bounded(0.0, 1e4) = 0.0
+    stiction: Annotated[float, _NB, Field(ge=0.0, le=1e4, allow_inf_nan=False)] = 0.0
     """F_s [N]: breakaway (static) friction per drive; 0 disables it, otherwise >= coulomb."""
-    stribeck_velocity: Bounded(1e-9, 10.0) = 1.0e-3
+    stribeck_velocity: Annotated[float, _NB, Field(ge=1e-9, le=10.0, allow_inf_nan=False)] = 1.0e-3
     """v_s [m/s]: velocity over which stiction decays to Coulomb friction."""
-    smoothing_velocity: Bounded(1e-9, 10.0) = 5.0e-4
+    smoothing_velocity: Annotated[float, _NB, Field(ge=1e-9, le=10.0, allow_inf_nan=False)] = 5.0e-4
     """v_eps [m/s]: smoothing of sign(v) as tanh(v / v_eps); smaller is stiffer and needs more RK4 sub-steps."""
 
     @model_validator(mode="after")
@@ -162,7 +162,7 @@ class EncoderConfig(_Model):
     """Counts per motor revolution (500 lines x 4); resolution h / (i counts) ~ 1.67 um."""
     zero_offsets: Vec4 = (0.0, 0.0, 0.0, 0.0)
     """Zero offsets of the 4 drive measurements [m] (calibration error)."""
-    noise: Bounded(0.0, 1e6) = 0.0
+    noise: Annotated[float, _NB, Field(ge=0.0, le=1e6, allow_inf_nan=False)] = 0.0
     """Standard deviation of additive measurement noise [counts]."""
 
 
@@ -178,9 +178,9 @@ class IntegratorConfig(_Model):
 class PlantConfig(_Model):
     """The simulated "real robot": the nominal robot plus mismatch the controller does not know."""
 
-    payload_mass: Bounded(0.0, 1e4) = 0.0
+    payload_mass: Annotated[float, _NB, Field(ge=0.0, le=1e4, allow_inf_nan=False)] = 0.0
     """Unmodelled payload on the platform [kg] (adds weight and inertia)."""
-    payload_inertia: Bounded(0.0, 1e4) = 0.0
+    payload_inertia: Annotated[float, _NB, Field(ge=0.0, le=1e4, allow_inf_nan=False)] = 0.0
     """Unmodelled payload inertia about the platform centre [kg m^2]."""
     mass_error: Annotated[float, BeforeValidator(_not_bool), Field(gt=-1.0, allow_inf_nan=False)] = 0.0
     """Relative error of the true platform and carriage masses: m_true = (1 + e) m_nominal."""
@@ -190,9 +190,9 @@ class PlantConfig(_Model):
     """Drive friction (plant only)."""
     encoders: EncoderConfig = EncoderConfig()
     """Drive position measurement."""
-    external_force: tuple[Bounded(-1e5, 1e5), Bounded(-1e5, 1e5), Bounded(-1e5, 1e5)] = (0.0, 0.0, 0.0)
+    external_force: tuple[Annotated[float, _NB, Field(ge=-1e5, le=1e5, allow_inf_nan=False)], Annotated[float, _NB, Field(ge=-1e5, le=1e5, allow_inf_nan=False)], Annotated[float, _NB, Field(ge=-1e5, le=1e5, allow_inf_nan=False)]] = (0.0, 0.0, 0.0)
     """Constant external load on the platform [N, N, N m] along x, z and about psi."""
-    current_lag: Bounded(0.0, 1.0) = 0.0
+    current_lag: Annotated[float, _NB, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 0.0
     """Time constant of the drives' current loop [s]; 0 = ideal force source."""
     integrator: IntegratorConfig = IntegratorConfig()
     """Plant integrator."""
@@ -204,13 +204,13 @@ class KalmanObserverConfig(_Model):
 
     type: Literal["kalman"] = "kalman"
     """Observer type."""
-    measurement_std: Bounded(1e-12, 1.0) = 1.5e-6
+    measurement_std: Annotated[float, _NB, Field(ge=1e-12, le=1.0, allow_inf_nan=False)] = 1.5e-6
     """Standard deviation of the forward-kinematics position measurement [m] (x, z)."""
-    rotation_measurement_std: Bounded(1e-12, 1.0) = 5.0e-6
+    rotation_measurement_std: Annotated[float, _NB, Field(ge=1e-12, le=1.0, allow_inf_nan=False)] = 5.0e-6
     """Standard deviation of the measured rotation psi [rad]."""
-    jerk_std: Bounded(1e-6, 1e9) = 1.0e3
+    jerk_std: Annotated[float, _NB, Field(ge=1e-6, le=1e9, allow_inf_nan=False)] = 1.0e3
     """Process noise: standard deviation of the white jerk driving x and z [m/s^3]."""
-    rotation_jerk_std: Bounded(1e-6, 1e9) = 3.0e3
+    rotation_jerk_std: Annotated[float, _NB, Field(ge=1e-6, le=1e9, allow_inf_nan=False)] = 3.0e3
     """Process noise of psi [rad/s^3]."""
 
 
@@ -245,7 +245,7 @@ class GPCConfig(_Model):
     then the minimum-norm distribution to the drives."""
     linearization: Literal["difference", "tangent"] = "difference"
     """difference: the paper's exact linearization by differences (eqs. 4-12); tangent: Jacobian at the point."""
-    kappa: Bounded(1e-15, 1e-3) = 1.0e-8
+    kappa: Annotated[float, _NB, Field(ge=1e-15, le=1e-3, allow_inf_nan=False)] = 1.0e-8
     """kappa: substitute for zero state components in the difference linearization."""
     gravity_feedforward: bool = True
     """Add the model's gravity drive forces F_g (paper eq. 3); false only for studies."""
@@ -291,13 +291,13 @@ class PSDConfig(_Model):
 
     type: Literal["psd"] = "psd"
     """Controller type."""
-    gain: Bounded(1e-6, 1e9) = 5.0e3
+    gain: Annotated[float, _NB, Field(ge=1e-6, le=1e9, allow_inf_nan=False)] = 5.0e3
     """K_p [N/m]: proportional gain of each drive loop."""
-    integral_time: Bounded(1e-6, 1e6) | None = 0.16
+    integral_time: Annotated[float, _NB, Field(ge=1e-6, le=1e6, allow_inf_nan=False)] | None = 0.16
     """T_i [s]: integral time; null disables the summation term."""
-    derivative_time: Bounded(0.0, 1e3) = 0.064
+    derivative_time: Annotated[float, _NB, Field(ge=0.0, le=1e3, allow_inf_nan=False)] = 0.064
     """T_d [s]: derivative time."""
-    derivative_filter: Bounded(1e-3, 1e6) = 10.0
+    derivative_filter: Annotated[float, _NB, Field(ge=1e-3, le=1e6, allow_inf_nan=False)] = 10.0
     """N_f [-]: derivative filter, T_d s / (1 + T_d s / N_f)."""
     gravity_feedforward: bool = False
     """Add the model's gravity drive forces; the classical PSD has none (integrators take up gravity)."""
@@ -393,7 +393,7 @@ class FileTrajectoryConfig(_TrajectoryBase):
 class SafetyConfig(_Model):
     """Limits of the safety logic; crossing one ends the run with status safety_stop."""
 
-    max_drive_force: Bounded(1e-3, 1e7) = 160.0
+    max_drive_force: Annotated[float, _NB, Field(ge=1e-3, le=1e7, allow_inf_nan=False)] = 160.0
     """Commanded drive forces are clipped to +-this [N]; each clipped step is counted."""
     position_limit: tuple[PositiveFloat, PositiveFloat] = (0.15, 0.15)
     """|x|, |z| limits of the true platform pose [m]."""
@@ -410,7 +410,7 @@ class SafetyConfig(_Model):
 class SimulationConfig(_Model):
     """Closed-loop timing, seed and safety."""
 
-    sample_time: Bounded(1e-5, 10.0) = 0.02
+    sample_time: Annotated[float, _NB, Field(ge=1e-5, le=10.0, allow_inf_nan=False)] = 0.02
     """t_s [s]: control sample time (the paper's 20 ms)."""
     duration: PositiveFloat | None = None
     """Simulated time [s]; default trajectory duration + hold."""

@@ -19,6 +19,7 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -109,7 +110,8 @@ def write(name: str, golden_dir: Path, metrics: dict, trace: dict[str, np.ndarra
     """Store the golden files of one config."""
     golden_dir.mkdir(parents=True, exist_ok=True)
     (golden_dir / f"{name}.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
-    np.savez(golden_dir / f"{name}.npz", **trace)
+    arrays: dict[str, Any] = dict(trace)
+    np.savez(golden_dir / f"{name}.npz", **arrays)
 
 
 def main(argv: list[str] | None = None) -> int:
