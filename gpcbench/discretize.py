@@ -59,11 +59,13 @@ class _SeriesEvaluator:
         np.multiply(aug, dt, out=P[1])
         filled = 2
         while filled < k1:
-            power = P[filled - 1] @ P[1]
+            # 2-D ndarray.dot (the stacked powers as one (cnt·n, n) block): half the call
+            # overhead of a batched matmul at these sizes.
+            power = P[filled - 1].dot(P[1])
             cnt = min(filled, k1 - filled)
-            np.matmul(P[:cnt], power, out=P[filled : filled + cnt])
+            P[:cnt].reshape(cnt * n, n).dot(power, out=P[filled : filled + cnt].reshape(cnt * n, n))
             filled += cnt
-        E = (self.coef @ P.reshape(k1, -1)).reshape(n, n)
+        E = self.coef.dot(P.reshape(k1, -1)).reshape(n, n)
         return E[: self.nx, : self.nx], E[: self.nx, self.nx :]
 
 

@@ -68,34 +68,37 @@ class McapRecorder:
         """Log one sample on every topic."""
         k, t = r.k, r.t
         log = self.log
-        ref, v, a = r.ref, r.ref_vel, r.ref_acc
+        # Plain floats: cheaper to index and to encode than numpy scalars, same JSON.
+        ref, v, a = r.ref.tolist(), r.ref_vel.tolist(), r.ref_acc.tolist()
         log("/reference", k, {"t": t, "x": ref[0], "z": ref[1], "psi": ref[2], "vx": v[0], "vz": v[1],
                               "omega": v[2], "ax": a[0], "az": a[1], "alpha": a[2]})
-        y, yd = r.y, r.ydot
+        y, yd = r.y.tolist(), r.ydot.tolist()
         log("/state", k, {"t": t, "x": y[0], "z": y[1], "psi": y[2], "vx": yd[0], "vz": yd[1], "omega": yd[2],
                           "q": r.q.tolist(), "dq": r.dq.tolist()})
-        ym = r.y_meas
+        ym = r.y_meas.tolist()
         log("/measurement", k, {"t": t, "q": r.q_meas.tolist(), "x": ym[0], "z": ym[1], "psi": ym[2],
                                 "fk_residual": r.fk_residual, "consistency_residual": r.consistency_residual})
-        xh = r.x_hat
+        xh = r.x_hat.tolist()
         log("/estimate", k, {"t": t, "x": xh[0], "z": xh[1], "psi": xh[2], "vx": xh[3], "vz": xh[4],
                              "omega": xh[5], "ax": xh[6], "az": xh[7], "alpha": xh[8]})
         log("/control/drive_force", k, {"t": t, "applied": r.applied.tolist(), "commanded": r.commanded.tolist(),
                                         "saturated": r.saturated.tolist(), "internal_force": r.internal_force})
-        e = ref - y
-        log("/tracking/error", k, {"t": t, "ex": e[0], "ez": e[1], "epsi": e[2],
-                                   "position": float(np.hypot(e[0], e[1])), "rotation": abs(float(e[2]))})
+        ex, ez, epsi = ref[0] - y[0], ref[1] - y[1], ref[2] - y[2]
+        log("/tracking/error", k, {"t": t, "ex": ex, "ez": ez, "epsi": epsi,
+                                   "position": float(np.hypot(ex, ez)), "rotation": abs(epsi)})
         stages = {name: (r.stage_times[name] * 1e6 if name in r.stage_times else None) for name in self.STAGES}
         stages["observer"] = r.observer_time * 1e6
         log("/controller/stats", k, {"t": t, "cost": r.cost, "step_time_us": r.step_time * 1e6,
                                      "deadline_miss": r.step_time > self.dt, "stages": stages})
         t_ns = k * self.dt_ns
-        log("/tf", k, self.scene.frame_transform(t_ns, y[0], y[1], y[2]))
+        # The two Foxglove messages are formatted from templates: the same bytes as encoding
+        # frame_transform()/dynamic_scene(), ~5x cheaper (the scene is the largest message).
+        self.logger.log_encoded("/tf", k, self.scene.frame_transform_json(t_ns, y[0], y[1], y[2]))
         if k == 0:
             log("/robot/scene", k, self.scene.static_scene(t_ns, self.a, self.b, self.arm, self.stroke,
                                                            self.reference_xz))
-        log("/robot/scene", k, self.scene.dynamic_scene(t_ns, r.q, self.a, self.b, r.applied, self.max_force,
-                                                        ref[:2]))
+        self.logger.log_encoded("/robot/scene", k, self.scene.dynamic_scene_json(
+            t_ns, r.q, self.a, self.b, r.applied, self.max_force, ref[:2]))
         saturated = bool(r.saturated.any())
         if saturated and not self._was_saturated:
             drives = ", ".join(str(i + 1) for i in np.flatnonzero(r.saturated))

@@ -11,6 +11,7 @@ minimized in its square-root form by an orthogonal-triangular decomposition
 from __future__ import annotations
 
 import functools
+import math
 import time
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
@@ -29,6 +30,7 @@ from gpcbench.discretize import (
 from gpcbench.errors import ConfigError, SimulationError
 from gpcbench.linearize import (
     _difference,
+    _difference_batched,
     _evaluator,
     check_array,
     check_int,
@@ -196,7 +198,8 @@ def _g_index(N: int, No: int, Nu: int, incremental: bool, ny: int, nu: int) -> N
     i = np.arange(Nu)[None, :]
     lag = j - i
     blk = np.where(lag >= 0, 1 + lag, 0)
-    if not incremental:
+    if not incremental and Nu < N:
+        # With Nu = N the held last input only reaches lag 0, where S_0 = H_0.
         blk[:, Nu - 1] = np.where(lag[:, Nu - 1] >= 0, 1 + N + lag[:, Nu - 1], 0)
     # Entry (r*ny + a, i*nu + b) of G is Z[blk[r, i], a, b].
     a = np.arange(ny)[None, :, None, None]
@@ -213,6 +216,8 @@ class _Predictor:
     def __init__(self, N: int, No: int, Nu: int, incremental: bool, nx: int, ny: int, nu: int):
         self.N, self.No, self.Nu = N, No, Nu
         self.incremental = incremental
+        # Cumulative sums S_k are only gathered for move blocking (absolute, Nu < N).
+        self.blocking = not incremental and Nu < N
         self.idx = _g_index(N, No, Nu, incremental, ny, nu)
         self.O = np.empty((N + 1, ny, nx))  # O[k] = C A^k
         self.Z = np.zeros((2 * N + 1, ny, nu))
@@ -221,22 +226,26 @@ class _Predictor:
     def build(self, A: Array, B: Array, C: Array) -> tuple[Array, Array]:
         """Fill and return (F, G) (views of internal buffers)."""
         N, O, Z = self.N, self.O, self.Z
-        # Powers C A^k by doubling: O[n:2n] = O[0:n] A^n (log2 N products).
+        ny, nx = O.shape[1], O.shape[2]
+        # Powers C A^k by doubling: O[n:2n] = O[0:n] A^n (log2 N products). The stacked
+        # blocks are multiplied as one 2-D (cnt·ny, nx) matrix with ndarray.dot, which has
+        # half the call overhead of a batched matmul at these sizes.
         O[0] = C
         power = A
         filled = 1
         while True:
             cnt = min(filled, N + 1 - filled)
-            np.matmul(O[:cnt], power, out=O[filled : filled + cnt])
+            O[:cnt].reshape(cnt * ny, nx).dot(power, out=O[filled : filled + cnt].reshape(cnt * ny, nx))
             filled += cnt
             if filled > N:
                 break
-            power = power @ power
+            power = power.dot(power)
         # Markov parameters H_k = C A^k B once; cumulative sums for move blocking.
-        np.matmul(O[:N], B, out=Z[1 : N + 1])
-        if not self.incremental:
+        O[:N].reshape(N * ny, nx).dot(B, out=Z[1 : N + 1].reshape(N * ny, -1))
+        if self.blocking:
             np.cumsum(Z[1 : N + 1], axis=0, out=Z[N + 1 :])
-        np.take(Z.reshape(-1), self.idx, out=self.G)
+        # mode="clip" (the indices are valid) skips numpy's buffered bounds-checked path.
+        Z.reshape(-1).take(self.idx, out=self.G, mode="clip")
         F = O[self.No + 1 :].reshape(-1, O.shape[2])
         return F, self.G
 
@@ -321,21 +330,33 @@ def prediction_matrices(
 
 
 class _SquareRootSolver:
-    """LAPACK square-root (QR) least squares for fixed sizes and weights."""
+    """LAPACK square-root (QR) least squares for fixed sizes and weights.
+
+    One Householder QR (``dgeqrf``) of the bordered matrix ``[A | b]`` with
+    ``A = [Qy G; Qu]`` and ``b = [Qy (w - F x); 0]``: its triangular factor is
+    ``[[R1, c1], [0, ±‖c2‖]]`` (paper eqs. 28-29), so ``Qᵀ b`` comes out of the
+    same factorization and the cost is the square of one entry. Then one
+    back-substitution (``dtrtrs``, eq. 30). LAPACK's unblocked QR skips the
+    trailing zero rows of each Householder vector, which the diagonal Qu block
+    provides, so this is cheaper than ``dgels`` (which adds norm scaling and a
+    separate ``dormqr``) on these sizes, with the same arithmetic on A.
+    """
 
     def __init__(self, rows: int, cols: int, qy: Array, qu: Array):
         self.R, self.M = rows, cols
         self.qy = qy
         self.qu = qu
         self.qy_col = qy[:, None]
+        self.unit_qy = bool(np.all(qy == 1.0))  # λy = 1 (the default): skip the products
         self.qu_min = float(qu.min())
         self.qu_norm2 = float(qu @ qu)
         self.qy_max2 = float(qy.max()) ** 2
-        # Stacked [Qy G; Qu I] in Fortran order so dgels works in place.
-        self.stack = np.zeros((rows + cols, cols), order="F")
+        # [[Qy G, Qy (w - F x)], [Qu, 0]] in Fortran order so dgeqrf works in place.
+        self.stack = np.zeros((rows + cols, cols + 1), order="F")
         self.lower = np.asfortranarray(np.diag(qu))
-        self.rhs = np.zeros((rows + cols, 1), order="F")
-        work, info = lapack.dgels_lwork(rows + cols, cols, 1)
+        #: Free response F x of the last solve (the prediction reuses it).
+        self.free = np.empty(rows)
+        work, _ = lapack.dgeqrf_lwork(rows + cols, cols + 1)
         self.lwork = max(int(work), 1)
 
     def _well_posed(self, G: Array) -> bool:
@@ -348,36 +369,37 @@ class _SquareRootSolver:
         if self.qu_min <= 0.0:
             return False
         g = G.reshape(-1)
-        bound2 = self.qy_max2 * float(g @ g) + self.qu_norm2
+        bound2 = self.qy_max2 * float(g.dot(g)) + self.qu_norm2
         return bound2 < (self.qu_min / RCOND_TOL) ** 2
-
-    def _system(self, G: Array) -> Array:
-        out = self.stack
-        np.multiply(self.qy_col, G, out=out[: self.R])
-        out[self.R :] = self.lower
-        return out
 
     def solve(self, F: Array, G: Array, x: Array, w: Array) -> tuple[Array, float, bool]:
         """Return (U, cost, fallback_used) for the rows/columns of this solver."""
         R, M = self.R, self.M
-        a = self._system(G)
-        rhs = self.rhs
-        r_top = rhs[:R, 0]
-        np.matmul(F, x, out=r_top)
-        np.subtract(w, r_top, out=r_top)
-        r_top *= self.qy
-        rhs[R:] = 0.0
+        a = self.stack
+        if self.unit_qy:
+            a[:R, :M] = G
+        else:
+            np.multiply(self.qy_col, G, out=a[:R, :M])
+        a[R:, :M] = self.lower
+        r_top = a[:R, M]
+        F.dot(x, out=self.free)
+        np.subtract(w, self.free, out=r_top)
+        if not self.unit_qy:
+            r_top *= self.qy
+        a[R:, M] = 0.0
         # Cheap sufficient test for a well-conditioned R1 (see _well_posed).
         well_posed = self._well_posed(G)
-        lqr, sol, info = lapack.dgels(a, rhs, lwork=self.lwork, overwrite_a=1, overwrite_b=1)
+        qr, _, _, info = lapack.dgeqrf(a, lwork=self.lwork, overwrite_a=1)
         if info == 0 and not well_posed:
             # dtrcon's wrapper needs the square block (it ignores a leading dimension > n).
-            rcond, _ = lapack.dtrcon(np.asfortranarray(lqr[:M]), norm="1", uplo="U", diag="N")
+            rcond, _ = lapack.dtrcon(np.asfortranarray(qr[:M, :M]), norm="1", uplo="U", diag="N")
             well_posed = rcond > RCOND_TOL
         if info == 0 and well_posed:
-            u = sol[:M, 0].copy()
-            tail = sol[M:, 0]
-            return u, float(tail @ tail), False
+            # R1 u = c1 on the leading M rows (lda = R + M: no copy of R1).
+            sol, info = lapack.dtrtrs(qr[:, :M], qr[:, M:], lda=R + M)
+            if info == 0:
+                c2 = float(qr[M, M])
+                return sol[:M, 0], c2 * c2, False
         return *self._min_norm(F, G, x, w), True
 
     def _min_norm(self, F: Array, G: Array, x: Array, w: Array) -> tuple[Array, float]:
@@ -438,7 +460,8 @@ def solve_square_root(
     ``A = [Qy G; Qu I]`` and ``b = [Qy (w - F x); 0]`` (eqs. 26-27) is reduced by a
     Householder QR, ``Qᵀ A = [R1; 0]``, ``Qᵀ b = [c1; c2]`` (eqs. 28-29), and
     ``u = R1⁻¹ c1`` by back-substitution (eq. 30; the paper's "R1ᵀ c1" is a
-    typo). This is one LAPACK call (``dgels``), which never forms Q.
+    typo). This is one LAPACK QR (``dgeqrf``) of ``[A | b]``, whose last column
+    gives ``Qᵀ b`` (Q is never formed), and one ``dtrtrs`` back-substitution.
 
     Rank deficiency: with ``qu = 0`` and more inputs than outputs (4 drives, 3
     DOF), or weights that leave some moves out of the criterion, R1 is
@@ -659,6 +682,10 @@ class GPCController:
             self._a2_cols = slice(ny, 2 * ny)
         self._series = _SeriesEvaluator(nx, nu, self.series_order)
         self._drift = _evaluator(model.drift, ny, finite=False)
+        # Batched drift (RobotModel.drift_batch): the whole velocity path of the
+        # difference linearization in one call, M(y) factored once.
+        batch = getattr(model, "drift_batch", None)
+        self._drift_batch = batch if callable(batch) else None
         self._C = np.zeros((ny, nx))
         self._C[:, :ny] = np.eye(ny)
         self._x = np.zeros(nx)
@@ -666,7 +693,6 @@ class GPCController:
             self._x[-1] = 1.0
         self._predictor = _Predictor(N, No, Nu, self.incremental, nx, ny, nu)
         self._solver = _SquareRootSolver(rows, cols, self._qy, self._qu)
-        self._w = np.empty(rows)
         self._u_prev = np.zeros(nu)
         #: Number of samples solved with the minimum-norm fallback (singular R1).
         self.fallback_count = 0
@@ -719,7 +745,7 @@ class GPCController:
         if xa.shape != (3 * ny,) and (self.incremental or xa.shape != (2 * ny,)):
             alt = "" if self.incremental else f" or ({2 * ny},)"
             raise ConfigError(f"x_hat: expected shape ({3 * ny},){alt}, got {xa.shape}")
-        if not np.isfinite(xa).all():
+        if not all(map(math.isfinite, xa.tolist())):
             raise ConfigError("x_hat must be finite (no NaN or inf)")
         w_all = check_array("w_preview", w_preview, (self.N, ny))
         y = xa[:ny].copy()
@@ -729,7 +755,10 @@ class GPCController:
         # Linearization of the drift at the current state (eqs. 4-12).
         t0 = clock()
         if self.linearization == "difference":
-            a1, a2 = _difference(self._drift, y, ydot, self.kappa)
+            if self._drift_batch is not None:
+                a1, a2 = _difference_batched(self._drift_batch, self._drift, y, ydot, self.kappa)
+            else:
+                a1, a2 = _difference(self._drift, y, ydot, self.kappa)
             d = None
         else:
             a1, a2, d = tangent_linearization(self.model.drift, y, ydot)
@@ -739,12 +768,12 @@ class GPCController:
         # Shape only: a non-finite g shows up as a non-finite cost below.
         g = check_array("model.input_matrix(y)", self.model.input_matrix(y), (ny, nu), finite=False)
         acc = self._acc
-        Ac, Bc = self._Ac, self._Bc
+        Ac = self._Ac
         Ac[acc, self._a1_cols] = a1
         Ac[acc, self._a2_cols] = a2
         if self._affine:
             Ac[acc, -1] = d
-        Bc[acc] = g
+        self._Bc[acc] = g
         x = self._x
         x[: 2 * ny] = xa[: 2 * ny]
         if self.incremental:
@@ -764,24 +793,23 @@ class GPCController:
         t4 = clock()
 
         # Square-root solve (eqs. 26-30).
-        w = self._w
-        w[:] = w_all[self.No :].reshape(-1)
-        U, cost, fallback = self._solver.solve(F, G, x, w)
+        U, cost, fallback = self._solver.solve(F, G, x, w_all[self.No :].reshape(-1))
         t5 = clock()
         if fallback:
             self.fallback_count += 1
-        if not np.isfinite(cost):
+        if not math.isfinite(cost):
             raise SimulationError("GPC solve produced a non-finite cost; check the model")
 
-        first = U[:nu]
         if self.incremental:
-            du = first.copy()
+            du = U[:nu].copy()
             u = self._u_prev + self.dt * du
         else:
             du = None
-            u = first.copy()
+            u = U[:nu].copy()
         self._u_prev = u
-        predicted = (F @ x + G @ U).reshape(self.N - self.No, ny)
+        # ŷ = F x + G U; F x is the solver's free response of this sample.
+        predicted = G.dot(U)
+        predicted += self._solver.free
         actuator = np.asarray(self.model.to_actuator(u.copy(), y), dtype=float)
         return GPCStep(
             actuator=actuator,
@@ -795,5 +823,5 @@ class GPCController:
                 "prediction": t4 - t3,
                 "solve": t5 - t4,
             },
-            predicted=predicted,
+            predicted=predicted.reshape(self.N - self.No, ny),
         )

@@ -17,6 +17,7 @@ checkers shared by the numerics modules (``linearize``, ``discretize``, ``gpc``,
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -65,13 +66,16 @@ def check_array(
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"{name}: expected a numeric array, got {type(value).__name__}") from exc
-    if arr.ndim != len(shape) or any(
+    if arr.shape != shape and (arr.ndim != len(shape) or any(
         s is not None and s != a for s, a in zip(shape, arr.shape, strict=False)
-    ):
+    )):
         want = "(" + ", ".join("n" if s is None else str(s) for s in shape)
         want += ",)" if len(shape) == 1 else ")"
         raise ConfigError(f"{name}: expected shape {want}, got {arr.shape}")
-    if finite and not np.isfinite(arr).all():
+    # Small arrays (states, references): math.isfinite beats the ufunc's call overhead.
+    if finite and not (
+        all(map(math.isfinite, arr.ravel().tolist())) if arr.size <= 16 else np.isfinite(arr).all()
+    ):
         raise ConfigError(f"{name} must be finite (no NaN or inf)")
     return arr
 
@@ -264,6 +268,78 @@ def _difference(
 
     # Positions on f(., 0) against y_r = 0; zero numerators (eq. 12) give a1 = 0.
     if f_rest.any():
+        zero_v = np.zeros(n)
+        _telescope(lambda q: fe(q, zero_v), y, f_rest, kappa, a1)
+    return a1, a2
+
+
+def _difference_batched(
+    fb: Callable[[NDArray, NDArray], ArrayLike],
+    fe: Callable[[NDArray, NDArray], NDArray],
+    y: NDArray[np.float64],
+    ydot: NDArray[np.float64],
+    kappa: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`_difference` with the whole velocity path in one batched call.
+
+    ``fb(y, V)`` returns f(y, V[i]) for every row of V (k, n) as a (k, m) array, e.g.
+    :meth:`gpcbench.model.RobotModel.drift_batch`, which factors M(y) once for all rows.
+    Every point of the velocity path is known in advance (P_{-1} = ẏ, P_j = ẏ with
+    components 0..j zeroed, plus the ±kappa points of the zero rule), so this is one call
+    instead of n + 1. The differences and divisions are the same operations as in
+    :func:`_telescope`, so the result equals :func:`_difference` exactly when the rows of
+    ``fb`` equal ``f``. The position part (only needed when f(y, 0) != 0) uses ``fe``.
+    """
+    n = y.shape[0]
+    vl = ydot.tolist()
+    # Rows: P_{-1} = ẏ, then the path points P_j whose component j is non-zero (a zero
+    # component leaves the point unchanged and reuses the previous value), then the
+    # zero-rule points P_j + s_j e_j.
+    path = [j for j in range(n) if vl[j] != 0.0]
+    tiny = [j for j in range(n) if abs(vl[j]) < kappa]
+    k = 1 + len(path) + len(tiny)
+    # The points as Python lists (a handful of floats: cheaper than numpy row writes).
+    rows = [vl]
+    point = list(vl)
+    for j in range(n):
+        point[j] = 0.0
+        if vl[j] != 0.0:
+            rows.append(list(point))
+    step_list = list(vl)
+    for j in tiny:
+        step_list[j] = -kappa if vl[j] < 0.0 else kappa
+        point = [0.0] * (j + 1) + vl[j + 1 :]
+        point[j] = step_list[j]
+        rows.append(point)
+    steps = np.array(step_list) if tiny else ydot
+    pts = np.array(rows)
+    res = np.asarray(fb(y, pts), dtype=float)
+    if res.ndim != 2 or res.shape[0] != k:
+        raise ConfigError(f"drift_batch(y, V): expected a result of shape ({k}, m), got {res.shape}")
+    m = res.shape[1]
+    if not tiny and len(path) == n:
+        # No zero or tiny component (the common case): the rows are the path itself.
+        vals = res
+        row = k
+    else:
+        vals = np.empty((n + 1, m))
+        vals[0] = res[0]
+        row = 1
+        for j in range(n):
+            if vl[j] != 0.0:
+                vals[j + 1] = res[row]
+                row += 1
+            else:
+                vals[j + 1] = vals[j]
+    numer = vals[:-1] - vals[1:]
+    for j in tiny:
+        numer[j] = res[row] - vals[j + 1]
+        row += 1
+    a2 = np.empty((m, n))
+    np.divide(numer.T, steps, out=a2)
+    a1 = np.zeros((m, n))
+    f_rest = vals[n]
+    if any(f_rest.tolist()):  # (list: cheaper than ndarray.any() for a few values)
         zero_v = np.zeros(n)
         _telescope(lambda q: fe(q, zero_v), y, f_rest, kappa, a1)
     return a1, a2

@@ -17,9 +17,22 @@ It holds the *nominal* robot; the plant has its own.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from gpcbench.robot import SlidingStar
+
+
+def _pose(y: np.ndarray) -> tuple[float, float, float]:
+    """(x, z, psi) as Python floats; ValueError unless y is a finite (3,) vector."""
+    arr = np.asarray(y, dtype=float)
+    if arr.shape != (3,):
+        raise ValueError(f"y must have shape (3,), got shape {arr.shape}")
+    x, z, psi = arr.tolist()
+    if not (math.isfinite(x) and math.isfinite(z) and math.isfinite(psi)):
+        raise ValueError(f"y must be finite, got {arr}")
+    return x, z, psi
 
 
 class RobotModel:
@@ -58,10 +71,26 @@ class RobotModel:
         """f(y, y') = -M^-1 c [m/s^2, rad/s^2], shape (3,); zero for y' = 0."""
         return self.robot.drift(y, ydot)
 
+    def drift_batch(self, y: np.ndarray, ydot: np.ndarray) -> np.ndarray:
+        """:meth:`drift` at one pose ``y`` (3,) for the velocities ``ydot`` (k, 3) -> (k, 3).
+
+        M(y) and J(y) are factored once for all rows and each row equals :meth:`drift`
+        exactly (:meth:`gpcbench.robot.SlidingStar.drift_batch`). The GPC controller uses
+        it to evaluate the whole velocity path of the difference linearization at once.
+        """
+        return self.robot.drift_batch(y, ydot)
+
     def input_matrix(self, y: np.ndarray) -> np.ndarray:
-        """g(y): (3, 4) M^-1 J^T for drive inputs, (3, 3) M^-1 for generalized inputs."""
+        """g(y): (3, 4) M^-1 J^T for drive inputs, (3, 3) M^-1 for generalized inputs.
+
+        For drive inputs the four columns are back-substitutions with the arrow-pattern
+        factor of M(y) (M[0, 1] = 0 for every pose), the same factor
+        :meth:`drift_batch` uses; it equals ``robot.input_matrix(y)``
+        (``numpy.linalg.solve``) to rounding.
+        """
         if self.inputs == "drives":
-            return self.robot.input_matrix(y)
+            robot = self.robot
+            return np.array(robot._input_matrix_rows(robot._pose(*_pose(y))))
         return np.linalg.inv(self.robot.mass_matrix(y))
 
     def gravity_forces(self, y: np.ndarray) -> np.ndarray:
@@ -72,11 +101,18 @@ class RobotModel:
         """Drive forces [N] (4,) from the GPC input ``u`` at pose ``y`` (paper eq. 3)."""
         u = np.asarray(u, dtype=float)
         if self.inputs == "drives":
-            forces = u.copy()
-        else:
-            # Minimum-norm distribution of the generalized force: F = J (J^T J)^-1 Q.
-            jac = self.robot.jacobian(y)
-            forces = jac @ np.linalg.solve(jac.T @ jac, u)
+            if u.shape != (4,):
+                raise ValueError(f"u must have shape (4,), got shape {u.shape}")
+            if not self.gravity_feedforward:
+                return u.copy()
+            # u + (1 + e) F_g(y), elementwise as gravity_forces() computes it.
+            scale = self.gravity_scale
+            g1, g2, g3, g4 = self.robot._gravity_drive_forces(*_pose(y))
+            u1, u2, u3, u4 = u.tolist()
+            return np.array([u1 + scale * g1, u2 + scale * g2, u3 + scale * g3, u4 + scale * g4])
+        # Minimum-norm distribution of the generalized force: F = J (J^T J)^-1 Q.
+        jac = self.robot.jacobian(y)
+        forces = jac @ np.linalg.solve(jac.T @ jac, u)
         if self.gravity_feedforward:
             forces = forces + self.gravity_forces(y)
         return forces

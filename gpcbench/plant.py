@@ -18,7 +18,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from gpcbench.errors import SimulationError
 from gpcbench.robot import SlidingStar
@@ -138,6 +137,14 @@ def _friction_law(
     bv = float(params.viscous)
     inv_eps = 1.0 / float(params.smoothing_velocity)
     tanh = math.tanh
+    if params.stiction == 0 and fc == 0.0:
+        # Viscous only: -0 * tanh(.) - bv v is exactly (-bv) v, without the tanh calls.
+        nbv = -bv
+
+        def viscous(v1: float, v2: float, v3: float, v4: float) -> tuple[float, float, float, float]:
+            return nbv * v1, nbv * v2, nbv * v3, nbv * v4
+
+        return viscous
     if params.stiction == 0:
 
         def law(v1: float, v2: float, v3: float, v4: float) -> tuple[float, float, float, float]:
@@ -278,7 +285,8 @@ def _vector(value: object, n: int, name: str) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.shape != (n,):
         raise ValueError(f"{name} must have shape ({n},), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    # math.isfinite on a handful of floats: ~10x cheaper than np.all(np.isfinite(.)).
+    if not all(map(math.isfinite, arr.tolist())):
         raise ValueError(f"{name} must be finite, got {arr}")
     return arr
 
@@ -383,6 +391,8 @@ class Plant:
         self.external_force = external_force  # validated by the setter
 
         self._friction = _friction_law(friction)
+        self._kernel: Callable[..., tuple[float, float, float]] | None = None
+        self._kernel_key: tuple[float, ...] | None = None
         self._lag = float(drives.current_lag)
         self._max_force = float(drives.max_force)
         self._offsets = np.asarray(encoders.zero_offsets, dtype=float)
@@ -553,9 +563,11 @@ class Plant:
 
     def _rk4(self, u: list[float]) -> None:
         """Classical RK4 over one sample in plain floats (the arrays are too small for numpy)."""
-        acc = self.robot._accelerations
-        fric = self._friction
-        ext = self._external
+        # The dynamics with load and friction bound once (same arithmetic as _accelerations).
+        acc = self._kernel
+        if acc is None or self._kernel_key != self._external:
+            acc = self._kernel = self.robot._acceleration_kernel(self._external, self._friction)
+            self._kernel_key = self._external
         h = self.dt / self.rk4_substeps
         h2 = 0.5 * h
         h6 = h / 6.0
@@ -572,19 +584,13 @@ class Plant:
                 f_a = [ui + di * w_a for ui, di in zip(u, d, strict=True)]
                 f_b = [ui + di * w_b for ui, di in zip(u, d, strict=True)]
                 f_c = [ui + di * w_c for ui, di in zip(u, d, strict=True)]
-            k1x, k1z, k1p = acc(x, z, p, xd, zd, pd, f_a, ext, fric)
+            k1x, k1z, k1p = acc(x, z, p, xd, zd, pd, *f_a)
             xd2, zd2, pd2 = xd + h2 * k1x, zd + h2 * k1z, pd + h2 * k1p
-            k2x, k2z, k2p = acc(
-                x + h2 * xd, z + h2 * zd, p + h2 * pd, xd2, zd2, pd2, f_b, ext, fric
-            )
+            k2x, k2z, k2p = acc(x + h2 * xd, z + h2 * zd, p + h2 * pd, xd2, zd2, pd2, *f_b)
             xd3, zd3, pd3 = xd + h2 * k2x, zd + h2 * k2z, pd + h2 * k2p
-            k3x, k3z, k3p = acc(
-                x + h2 * xd2, z + h2 * zd2, p + h2 * pd2, xd3, zd3, pd3, f_b, ext, fric
-            )
+            k3x, k3z, k3p = acc(x + h2 * xd2, z + h2 * zd2, p + h2 * pd2, xd3, zd3, pd3, *f_b)
             xd4, zd4, pd4 = xd + h * k3x, zd + h * k3z, pd + h * k3p
-            k4x, k4z, k4p = acc(
-                x + h * xd3, z + h * zd3, p + h * pd3, xd4, zd4, pd4, f_c, ext, fric
-            )
+            k4x, k4z, k4p = acc(x + h * xd3, z + h * zd3, p + h * pd3, xd4, zd4, pd4, *f_c)
             x += h6 * (xd + 2.0 * (xd2 + xd3) + xd4)
             z += h6 * (zd + 2.0 * (zd2 + zd3) + zd4)
             p += h6 * (pd + 2.0 * (pd2 + pd3) + pd4)
@@ -597,6 +603,8 @@ class Plant:
 
     def _solve_ivp(self, u: np.ndarray) -> None:
         """Reference integration of one sample with DOP853 (rtol 1e-10, atol 1e-12)."""
+        from scipy.integrate import solve_ivp  # the slow reference path only: import on use
+
         s0 = np.array(self._state + self._force) if self._lag > 0 else np.array(self._state)
         sol = solve_ivp(
             lambda _t, s: self.derivative(s, u),

@@ -6,6 +6,7 @@ import numpy as np
 
 from gpcbench.gpc import GPCController
 from gpcbench.model import RobotModel
+from gpcbench.preview import SampledReference
 from gpcbench.psd import PSDController
 from gpcbench.robot import SlidingStar
 from gpcbench.simulate import ControlAction
@@ -29,6 +30,8 @@ class GPCPolicy:
         self.reference = reference
         self.dt = float(dt)
         self.horizon = int(controller.N)
+        # Previews on the sample grid are looked up in blocks (gpcbench.preview).
+        self._grid = SampledReference(reference, self.dt)
 
     def reset(self) -> None:
         """Reset the controller (the incremental integrator starts at u = 0)."""
@@ -36,7 +39,7 @@ class GPCPolicy:
 
     def step(self, k: int, t: float, x_hat: np.ndarray, q_meas: np.ndarray) -> ControlAction:
         """Drive forces for sample k from the estimated state x_hat (9,)."""
-        preview = self.reference.preview(t, self.dt, self.horizon)
+        preview = self._grid.preview(t, self.dt, self.horizon)
         out = self.controller.step(x_hat, preview)
         return ControlAction(command=out.actuator, cost=float(out.cost), stage_times=out.stage_times)
 

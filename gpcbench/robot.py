@@ -114,7 +114,8 @@ def _vector(value: object, n: int, name: str) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.shape != (n,):
         raise ValueError(f"{name} must have shape ({n},), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    # math.isfinite on a handful of floats: ~10x cheaper than np.all(np.isfinite(.)).
+    if not all(map(math.isfinite, arr.tolist())):
         raise ValueError(f"{name} must be finite, got {arr}")
     return arr
 
@@ -174,6 +175,10 @@ class SlidingStar:
         # Null space of J^T is the same for every pose (see null_space).
         n = np.array([self._b, -self._b, -self._a, self._a])
         self._null = n / np.linalg.norm(n)
+        # Last pose factored by _pose (M(y) and J(y) terms shared by drift_batch and
+        # the controller model's input matrix; see _pose).
+        self._pose_key: tuple[float, float, float] | None = None
+        self._pose_val: tuple[float, ...] = ()
 
     def __repr__(self) -> str:
         return f"SlidingStar({self.params!r})"
@@ -201,7 +206,7 @@ class SlidingStar:
         q : (4,) ndarray
             Carriage positions along their guides [m].
         """
-        x, z, psi = _vector(y, 3, "y")
+        x, z, psi = _vector(y, 3, "y").tolist()
         t = math.tan(psi)
         a, b = self._a, self._b
         return np.array([z - (a + x) * t, z + (a - x) * t, x - (b - z) * t, x + (b + z) * t])
@@ -220,7 +225,7 @@ class SlidingStar:
             Row i is the gradient of q_i; columns in [m/m, m/m, m/rad]. J^T maps
             drive forces [N] to generalized forces [N, N, N m].
         """
-        x, z, psi = _vector(y, 3, "y")
+        x, z, psi = _vector(y, 3, "y").tolist()
         t, a1, a2, a3, a4 = self._rows(x, z, psi)
         return np.array([[-t, 1.0, a1], [-t, 1.0, a2], [1.0, t, a3], [1.0, t, a4]])
 
@@ -264,8 +269,8 @@ class SlidingStar:
             h3 = +2 z' psi' s2 - 2 (b - z) s2 t psi'^2
             h4 = +2 z' psi' s2 + 2 (b + z) s2 t psi'^2
         """
-        x, z, psi = _vector(y, 3, "y")
-        xd, zd, psid = _vector(ydot, 3, "ydot")
+        x, z, psi = _vector(y, 3, "y").tolist()
+        xd, zd, psid = _vector(ydot, 3, "ydot").tolist()
         return np.array(self._jdot_ydot(x, z, psi, xd, zd, psid))
 
     def drive_velocity(self, y: np.ndarray, ydot: np.ndarray) -> np.ndarray:
@@ -311,7 +316,7 @@ class SlidingStar:
         z - x t = (q1 + q2)/2 and x + z t = (q3 + q4)/2. It is exact for
         consistent measurements, so the iteration usually stops after one step.
         """
-        q1, q2, q3, q4 = _vector(q, 4, "q")
+        q1, q2, q3, q4 = _vector(q, 4, "q").tolist()
         if not (isinstance(tol, int | float) and tol > 0):
             raise ValueError(f"tol must be a float > 0, got {tol!r}")
         if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
@@ -325,7 +330,7 @@ class SlidingStar:
             z = m1 + x * t
             psi = math.atan(t)
         else:
-            x, z, psi = _vector(y_guess, 3, "y_guess")
+            x, z, psi = _vector(y_guess, 3, "y_guess").tolist()
         for _ in range(max_iter):
             t, a1, a2, a3, a4 = self._rows(x, z, psi)
             r1 = z - (a + x) * t - q1
@@ -349,9 +354,11 @@ class SlidingStar:
             psi -= dpsi
             if max(abs(dx), abs(dz), abs(dpsi)) <= tol:
                 break
-        y = np.array([x, z, psi])
-        residual = float(np.linalg.norm(self.inverse_kinematics(y) - np.array([q1, q2, q3, q4])))
-        return y, residual
+        # ||IK(y) - q||: the inverse kinematics inline, the norm as numpy.linalg.norm forms it.
+        t = math.tan(psi)
+        r = np.array([z - (a + x) * t - q1, z + (a - x) * t - q2,
+                      x - (b - z) * t - q3, x + (b + z) * t - q4])
+        return np.array([x, z, psi]), math.sqrt(r.dot(r))
 
     def consistency_residual(self, q: np.ndarray) -> float:
         """Disagreement of the two tan psi estimates, (q2 - q1)/(2a) - (q4 - q3)/(2b) [-].
@@ -364,7 +371,7 @@ class SlidingStar:
         q : (4,) array_like
             Drive positions [m].
         """
-        q1, q2, q3, q4 = _vector(q, 4, "q")
+        q1, q2, q3, q4 = _vector(q, 4, "q").tolist()
         return float((q2 - q1) / (2.0 * self._a) - (q4 - q3) / (2.0 * self._b))
 
     def in_workspace(
@@ -395,7 +402,7 @@ class SlidingStar:
         the two carriages on the vertical guides (their height is q1, q2). Rotor
         and screw inertia have no weight. Zero in the horizontal configuration.
         """
-        x, z, psi = _vector(y, 3, "y")
+        x, z, psi = _vector(y, 3, "y").tolist()
         t, a1, a2, _, _ = self._rows(x, z, psi)
         gc = self._g_carriage
         return np.array([-2.0 * t * gc, self._g_platform + 2.0 * gc, (a1 + a2) * gc])
@@ -406,10 +413,16 @@ class SlidingStar:
         J^T F_g = G exactly and F_g has no null-space (internal) component
         (plant.md §3.2).
         """
-        y = _vector(y, 3, "y")
-        x, z, psi = y
+        x, z, psi = _vector(y, 3, "y").tolist()
+        return np.array(self._gravity_drive_forces(x, z, psi))
+
+    def _gravity_drive_forces(
+        self, x: float, z: float, psi: float
+    ) -> tuple[float, float, float, float]:
+        """Scalar kernel of :meth:`gravity_drive_forces` (same operations as gravity())."""
         t, a1, a2, a3, a4 = self._rows(x, z, psi)
-        g0, g1, g2 = self.gravity(y)
+        gc = self._g_carriage
+        g0, g1, g2 = -2.0 * t * gc, self._g_platform + 2.0 * gc, (a1 + a2) * gc
         w0, w1, w2 = _solve_arrow(
             2.0 * (1.0 + t * t),
             -t * (a1 + a2) + a3 + a4,
@@ -419,13 +432,11 @@ class SlidingStar:
             g1,
             g2,
         )
-        return np.array(
-            [
-                -t * w0 + w1 + a1 * w2,
-                -t * w0 + w1 + a2 * w2,
-                w0 + t * w1 + a3 * w2,
-                w0 + t * w1 + a4 * w2,
-            ]
+        return (
+            -t * w0 + w1 + a1 * w2,
+            -t * w0 + w1 + a2 * w2,
+            w0 + t * w1 + a3 * w2,
+            w0 + t * w1 + a4 * w2,
         )
 
     def null_space(self, y: np.ndarray) -> np.ndarray:
@@ -461,6 +472,23 @@ class SlidingStar:
         """2-norm condition number of J(y) [-] (2.02 at the home pose for a = b = 0.35 m)."""
         s = np.linalg.svd(self.jacobian(y), compute_uv=False)
         return float(s[0] / s[-1])
+
+    def _condition_number_arrow(self, x: float, z: float, psi: float) -> float:
+        """cond2(J) in closed form from the arrow pattern of J^T J (no SVD).
+
+        J^T J = [[d, 0, e], [0, d, f], [e, f, g]] has the eigenvalue d (eigenvector
+        (f, -e, 0)) and those of [[d, r], [r, g]], r = hypot(e, f), which bracket it:
+        l+ = (d + g)/2 + sqrt(((d - g)/2)^2 + r^2) and l- = (d g - r^2) / l+ (the
+        product form avoids cancellation). cond2(J) = sqrt(l+ / l-); equal to
+        :meth:`condition_number` to rounding (tests/test_fast_path.py).
+        """
+        t, a1, a2, a3, a4 = self._rows(x, z, psi)
+        d = 2.0 * (1.0 + t * t)
+        r = math.hypot(-t * (a1 + a2) + a3 + a4, a1 + a2 + t * (a3 + a4))
+        g = a1 * a1 + a2 * a2 + a3 * a3 + a4 * a4
+        big = 0.5 * (d + g) + math.hypot(0.5 * (d - g), r)
+        small = (d * g - r * r) / big
+        return math.sqrt(big / small) if small > 0.0 else math.inf
 
     # ------------------------------------------------------------------ dynamics
     def mass_matrix(self, y: np.ndarray) -> np.ndarray:
@@ -555,6 +583,68 @@ class SlidingStar:
             r2,
         )
 
+    def _acceleration_kernel(
+        self,
+        external: Sequence[float] = (0.0, 0.0, 0.0),
+        friction: Callable[[float, float, float, float], tuple[float, float, float, float]]
+        | None = None,
+    ) -> Callable[..., tuple[float, float, float]]:
+        """:meth:`_accelerations` specialised for the integrator's inner loop.
+
+        Returns ``acc(x, z, psi, xd, zd, psid, f1, f2, f3, f4) -> (xdd, zdd, psidd)`` with
+        the load, the friction law and gravity bound once and the arrow solve inlined.
+        The floating-point operations are those of :meth:`_accelerations` (with
+        ``gravity=True``), in the same order, so the results are identical; only the
+        Python call overhead (about half the cost of an RK4 stage) is gone.
+        """
+        ex, ez, em = (float(v) for v in external)
+        a, b, md = self._a, self._b, self._md
+        mp, ir = self._mp, self._ir
+        gc = self._g_carriage
+        g_z = self._g_platform + 2.0 * gc
+        tan = math.tan
+
+        def acc(
+            x: float, z: float, psi: float, xd: float, zd: float, psid: float,
+            f1: float, f2: float, f3: float, f4: float,
+        ) -> tuple[float, float, float]:
+            t = tan(psi)
+            s2 = 1.0 + t * t
+            a1, a2, a3, a4 = -(a + x) * s2, (a - x) * s2, -(b - z) * s2, (b + z) * s2
+            if friction is not None:
+                base12 = zd - t * xd
+                base34 = xd + t * zd
+                fr1, fr2, fr3, fr4 = friction(
+                    base12 + a1 * psid, base12 + a2 * psid, base34 + a3 * psid, base34 + a4 * psid
+                )
+                f1 += fr1
+                f2 += fr2
+                f3 += fr3
+                f4 += fr4
+            w = 2.0 * s2 * psid
+            k = 2.0 * t * psid * psid
+            hx = xd * w
+            hz = zd * w
+            p1 = f1 - md * (a1 * k - hx)
+            p2 = f2 - md * (a2 * k - hx)
+            p3 = f3 - md * (a3 * k + hz)
+            p4 = f4 - md * (a4 * k + hz)
+            p12, p34 = p1 + p2, p3 + p4
+            r0 = -t * p12 + p34 + ex
+            r1 = p12 + t * p34 + ez
+            r2 = a1 * p1 + a2 * p2 + a3 * p3 + a4 * p4 + em
+            r0 += 2.0 * t * gc
+            r1 -= g_z
+            r2 -= (a1 + a2) * gc
+            d = mp + 2.0 * md * s2
+            e = md * (-t * (a1 + a2) + a3 + a4)
+            f = md * (a1 + a2 + t * (a3 + a4))
+            g = ir + md * (a1 * a1 + a2 * a2 + a3 * a3 + a4 * a4)
+            u2 = (r2 - (e * r0 + f * r1) / d) / (g - (e * e + f * f) / d)
+            return (r0 - e * u2) / d, (r1 - f * u2) / d, u2
+
+        return acc
+
     def acceleration(
         self,
         y: np.ndarray,
@@ -580,8 +670,8 @@ class SlidingStar:
         yddot : (3,) ndarray
             Acceleration [m/s^2, m/s^2, rad/s^2].
         """
-        x, z, psi = _vector(y, 3, "y")
-        xd, zd, psid = _vector(ydot, 3, "ydot")
+        x, z, psi = _vector(y, 3, "y").tolist()
+        xd, zd, psid = _vector(ydot, 3, "ydot").tolist()
         forces = _vector(drive_forces, 4, "drive_forces").tolist()
         ext = (0.0, 0.0, 0.0) if external is None else _vector(external, 3, "external").tolist()
         return np.array(self._accelerations(x, z, psi, xd, zd, psid, forces, ext))
@@ -592,8 +682,8 @@ class SlidingStar:
         Gravity is moved into the input (u = F - F_g), so f(y, 0) = 0 for every
         pose (paper eqs. (1)-(3), plant.md §3.2) [m/s^2, m/s^2, rad/s^2].
         """
-        x, z, psi = _vector(y, 3, "y")
-        xd, zd, psid = _vector(ydot, 3, "ydot")
+        x, z, psi = _vector(y, 3, "y").tolist()
+        xd, zd, psid = _vector(ydot, 3, "ydot").tolist()
         return np.array(self._accelerations(x, z, psi, xd, zd, psid, _ZERO4, gravity=False))
 
     def input_matrix(self, y: np.ndarray) -> np.ndarray:
@@ -604,3 +694,111 @@ class SlidingStar:
         jac = self.jacobian(y)
         mass = np.diag([self._mp, self._mp, self._ir]) + self._md * (jac.T @ jac)
         return np.linalg.solve(mass, jac.T)
+
+    # ------------------------------------------------------------------ factored fast paths
+    def _pose(self, x: float, z: float, psi: float) -> tuple[float, ...]:
+        """Pose-only terms of the dynamics, computed once per pose (last pose cached).
+
+        Returns ``(t, s2, A1, A2, A3, A4, d, e, f, schur)``: t = tan psi, s2 = sec^2 psi,
+        the psi column A_i of J, the arrow entries of M = M_p + m_d J^T J
+        (``[[d, 0, e], [0, d, f], [e, f, g]]``) and the Schur complement
+        ``g - (e^2 + f^2)/d`` of the last unknown. Every value is computed with
+        the same floating-point operations as in :meth:`_accelerations`, so the
+        factored paths below reproduce :meth:`drift` bit for bit.
+        """
+        key = (x, z, psi)
+        if key == self._pose_key:
+            return self._pose_val
+        a, b, md = self._a, self._b, self._md
+        t = math.tan(psi)
+        s2 = 1.0 + t * t
+        a1, a2, a3, a4 = -(a + x) * s2, (a - x) * s2, -(b - z) * s2, (b + z) * s2
+        d = self._mp + 2.0 * md * s2
+        e = md * (-t * (a1 + a2) + a3 + a4)
+        f = md * (a1 + a2 + t * (a3 + a4))
+        g = self._ir + md * (a1 * a1 + a2 * a2 + a3 * a3 + a4 * a4)
+        val = (t, s2, a1, a2, a3, a4, d, e, f, g - (e * e + f * f) / d)
+        self._pose_key, self._pose_val = key, val
+        return val
+
+    def _drift_rows(self, pose: tuple[float, ...], ydots: list) -> list[tuple[float, float, float]]:
+        """f = -M^-1 m_d J^T h for each velocity row at one factored pose (scalar kernel).
+
+        The operations (and their order) are those of :meth:`_accelerations` with zero
+        forces, no external load, no friction and no gravity, so each row equals
+        :meth:`drift` exactly.
+        """
+        t, s2, a1, a2, a3, a4, d, e, f, schur = pose
+        md = self._md
+        out = []
+        for xd, zd, psid in ydots:
+            w = 2.0 * s2 * psid
+            k = 2.0 * t * psid * psid
+            hx = xd * w
+            hz = zd * w
+            p1 = 0.0 - md * (a1 * k - hx)
+            p2 = 0.0 - md * (a2 * k - hx)
+            p3 = 0.0 - md * (a3 * k + hz)
+            p4 = 0.0 - md * (a4 * k + hz)
+            p12, p34 = p1 + p2, p3 + p4
+            r0 = -t * p12 + p34 + 0.0
+            r1 = p12 + t * p34 + 0.0
+            r2 = a1 * p1 + a2 * p2 + a3 * p3 + a4 * p4 + 0.0
+            u2 = (r2 - (e * r0 + f * r1) / d) / schur
+            out.append(((r0 - e * u2) / d, (r1 - f * u2) / d, u2))
+        return out
+
+    def drift_batch(self, y: np.ndarray, ydot: np.ndarray) -> np.ndarray:
+        """:meth:`drift` for many velocities (and optionally many poses) in one call.
+
+        Parameters
+        ----------
+        y : (3,) or (k, 3) array_like
+            One pose shared by every row (the difference linearization's case: only the
+            velocity changes along its path) or one pose per row [m, m, rad].
+        ydot : (k, 3) array_like
+            Velocities [m/s, m/s, rad/s].
+
+        Returns
+        -------
+        f : (k, 3) ndarray
+            Row i is ``drift(y, ydot[i])`` (``drift(y[i], ydot[i])``) [m/s^2, m/s^2, rad/s^2].
+
+        Notes
+        -----
+        f(y, y') = -M(y)^-1 m_d J(y)^T h(y, y'): M and J depend on the pose only, so for a
+        shared pose the pose terms (tan psi, the psi column of J, the arrow factor of M) are
+        computed once and each row costs one h and one back-substitution. The arithmetic is
+        the same as :meth:`drift`'s, so the rows are equal to it bit for bit.
+        """
+        v = np.asarray(ydot, dtype=float)
+        if v.ndim != 2 or v.shape[1] != 3:
+            raise ValueError(f"ydot must have shape (k, 3), got shape {v.shape}")
+        vl = v.tolist()
+        # The sum of finite velocities overflows only far beyond any physical value.
+        if not math.isfinite(sum(map(sum, vl))):
+            raise ValueError(f"ydot must be finite, got {v}")
+        p = np.asarray(y, dtype=float)
+        if p.shape == (3,):
+            x, z, psi = p.tolist()
+            if not (math.isfinite(x) and math.isfinite(z) and math.isfinite(psi)):
+                raise ValueError(f"y must be finite, got {p}")
+            rows = self._drift_rows(self._pose(x, z, psi), vl)
+        elif p.shape == v.shape:
+            if not np.all(np.isfinite(p)):
+                raise ValueError(f"y must be finite, got {p}")
+            rows = [self._drift_rows(self._pose(*pose), [vel])[0]
+                    for pose, vel in zip(p.tolist(), vl, strict=True)]
+        else:
+            raise ValueError(f"y must have shape (3,) or {v.shape}, got shape {p.shape}")
+        return np.array(rows, dtype=float).reshape(v.shape)
+
+    def _input_matrix_rows(self, pose: tuple[float, ...]) -> list[list[float]]:
+        """g = M^-1 J^T at a factored pose: one arrow back-substitution per drive."""
+        t, _, a1, a2, a3, a4, d, e, f, schur = pose
+        cols = []
+        for r0, r1, r2 in ((-t, 1.0, a1), (-t, 1.0, a2), (1.0, t, a3), (1.0, t, a4)):
+            u2 = (r2 - (e * r0 + f * r1) / d) / schur
+            cols.append(((r0 - e * u2) / d, (r1 - f * u2) / d, u2))
+        return [list(row) for row in zip(*cols, strict=True)]
+

@@ -23,6 +23,7 @@ array([0.])
 
 from __future__ import annotations
 
+import array
 import io
 import json
 import math
@@ -293,6 +294,26 @@ class RunLogger:
                                  sequence=step)
         self.message_counts[topic] += 1
 
+    def log_encoded(self, topic: str, step: int, data: bytes) -> None:
+        """Write one message that is already JSON bytes (see :meth:`log`).
+
+        For the per-step messages formatted from a template
+        (:func:`gpcbench.scene.dynamic_scene_json`); ``data`` must be what
+        :func:`encode_message` would give for the message.
+        """
+        channel_id = self._channel_ids.get(topic)
+        if channel_id is None:
+            raise ValueError(f"unknown topic {topic!r}; expected one of {', '.join(TOPICS)}")
+        if self._closed:
+            raise RuntimeError(f"RunLogger for {self.path} is closed")
+        step = operator.index(step)
+        if step < 0:
+            raise ValueError(f"step must be >= 0, got {step}")
+        t_ns = step * self._dt_ns
+        self._writer.add_message(channel_id, log_time=t_ns, data=data, publish_time=t_ns,
+                                 sequence=step)
+        self.message_counts[topic] += 1
+
     def log_event(self, step: int, level: int | str, message: str, name: str = "gpcbench", *,
                   file: str = "", line: int = 0) -> None:
         """Write a ``foxglove.Log`` event on ``/log``.
@@ -414,8 +435,19 @@ def read_run(path, topics: Iterable[str] | None = None) -> RunData:
     """
     path = Path(path)
     buf = _read_mcap_bytes(path)
+    requested = None if topics is None else set(topics)
+
+    def keep(topic: str) -> bool:
+        # Payloads of topics that will not be decoded are not held (the 3D scene is most
+        # of a long run's bytes); every record is still parsed and CRC-checked.
+        if topic == "/log":
+            return True
+        if requested is None:
+            return topic not in DEFAULT_SKIPPED_TOPICS
+        return topic in requested
+
     try:
-        raw, channel_topics, metadata, attachments = _read_records(buf)
+        raw, channel_topics, metadata, attachments = _read_records(buf, keep)
     except Exception as exc:  # whatever a damaged file makes the parser raise
         raise RunLogError(f"{path}: unreadable MCAP file ({describe_error(exc)})") from exc
     # The mcap reader does not check the summary CRC.
@@ -423,6 +455,7 @@ def read_run(path, topics: Iterable[str] | None = None) -> RunData:
     summary_start, _, summary_crc = struct.unpack_from("<QQI", buf, footer_at + 9)
     if summary_start and summary_crc and zlib.crc32(buf[summary_start:-12]) != summary_crc:
         raise RunLogError(f"{path}: summary section fails its CRC (file corrupted)")
+    del buf  # the payloads are separate objects now; the file's bytes are not needed
 
     present = set(channel_topics.values())
     if topics is None:
@@ -437,12 +470,14 @@ def read_run(path, topics: Iterable[str] | None = None) -> RunData:
     for channel_id, topic in channel_topics.items():
         if topic not in wanted and topic != "/log":
             continue
-        times, payloads = raw.get(channel_id, ([], []))
+        # pop: each topic's payloads are freed once decoded (peak memory of long runs).
+        times, packed, ends = raw.pop(channel_id, ([], bytearray(b"["), array.array("Q")))
         try:
-            messages = [json.loads(p) for p in payloads]
+            messages = _decode_packed(packed, ends)
         except ValueError as exc:
             raise RunLogError(f"{path}: a {topic} message is not valid JSON "
                               f"({describe_error(exc)})") from exc
+        del packed, ends
         if topic == "/log":
             data.events = messages
         if topic in wanted:
@@ -473,26 +508,59 @@ def _read_mcap_bytes(path: Path) -> bytes:
     return buf
 
 
-def _read_records(buf: bytes):
+def _decode_packed(packed: bytearray, ends: array.array) -> list:
+    """The JSON messages packed by :func:`_read_records`, decoded as one array.
+
+    ``packed`` is ``[m0,m1,...,`` (each payload followed by a comma) and ``ends[i]`` the
+    offset just past payload i. One ``json.loads`` of the whole array gives the same values
+    as decoding each payload; if that fails or the count differs (a payload that is not one
+    JSON value), each payload is decoded alone so that the error names the bad one.
+    """
+    if not ends:
+        return []
+    packed[-1:] = b"]"
+    try:
+        messages = json.loads(packed)
+        if isinstance(messages, list) and len(messages) == len(ends):
+            return messages
+    except ValueError:
+        pass
+    starts = [1, *(e + 1 for e in ends[:-1])]
+    return [json.loads(bytes(packed[a:b])) for a, b in zip(starts, ends, strict=True)]
+
+
+def _read_records(buf: bytes, keep=None):
     """One stream pass: messages per channel, channel topics, metadata, attachments.
 
     The stream reader checks every chunk CRC and the data-section CRC, and raises on a record
-    that runs past the end of the file or a stream that ends before the footer.
+    that runs past the end of the file or a stream that ends before the footer. With
+    ``keep(topic) -> bool``, only the messages of kept topics are collected (a message
+    whose channel record has not been seen yet is kept).
     """
-    raw: dict[int, tuple[list[int], list[bytes]]] = {}
+    dropped: set[int] = set()
+    # Per channel: log times, the payloads packed as "[p0,p1,..." (no object per message:
+    # a 10-minute run holds ~240k of them) and the offset past each payload.
+    raw: dict[int, tuple[list[int], bytearray, array.array]] = {}
     channel_topics: dict[int, str] = {}
     metadata: dict[str, dict[str, str]] = {}
     attachments: dict[str, bytes] = {}
     saw_data_end = False
     for record in StreamReader(io.BytesIO(buf), validate_crcs=True).records:
         if isinstance(record, Message):
+            if record.channel_id in dropped:
+                continue
             entry = raw.get(record.channel_id)
             if entry is None:
-                entry = raw[record.channel_id] = ([], [])
+                entry = raw[record.channel_id] = ([], bytearray(b"["), array.array("Q"))
             entry[0].append(record.log_time)
-            entry[1].append(record.data)
+            packed = entry[1]
+            packed += record.data
+            entry[2].append(len(packed))
+            packed += b","
         elif isinstance(record, Channel):
             channel_topics[record.id] = record.topic
+            if keep is not None and not keep(record.topic):
+                dropped.add(record.id)
         elif isinstance(record, Metadata):
             metadata[record.name] = dict(record.metadata)
         elif isinstance(record, Attachment):

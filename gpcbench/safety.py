@@ -8,6 +8,7 @@ stop, with a reason a user can act on.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -80,7 +81,9 @@ class SafetyMonitor:
             Euclidean (x, z) tracking error [m].
         """
         lim = self.limits
-        if not (np.all(np.isfinite(y)) and np.all(np.isfinite(q))):
+        # Plain floats: a handful of values, checked every sample.
+        y_list, q_list = np.asarray(y, dtype=float).tolist(), np.asarray(q, dtype=float).tolist()
+        if not (all(map(math.isfinite, y_list)) and all(map(math.isfinite, q_list))):
             return "non-finite plant state (the simulation diverged)"
         for axis, value, bound in (("x", y[0], lim.position_limit[0]), ("z", y[1], lim.position_limit[1])):
             if abs(value) > bound:
@@ -90,8 +93,9 @@ class SafetyMonitor:
                 f"workspace limit: |psi| = {np.degrees(abs(y[2])):.2f} deg > "
                 f"{np.degrees(lim.rotation_limit):.2f} deg"
             )
-        worst = int(np.argmax(np.abs(q)))
-        if abs(q[worst]) > lim.stroke:
+        q_abs = [abs(v) for v in q_list]
+        worst = q_abs.index(max(q_abs))
+        if q_abs[worst] > lim.stroke:
             return (
                 f"drive stroke limit: |q{worst + 1}| = {abs(q[worst]) * 1e3:.1f} mm > "
                 f"{lim.stroke * 1e3:.1f} mm"
@@ -122,13 +126,14 @@ class SafetyMonitor:
         reason : str or None
             Stop reason (non-finite command, or too many saturated samples).
         """
-        if not np.all(np.isfinite(command)):
+        if not all(map(math.isfinite, np.asarray(command, dtype=float).ravel().tolist())):
             return np.zeros_like(command), np.zeros(command.shape, dtype=bool), (
                 "non-finite drive-force command from the controller"
             )
         bound = self.limits.max_drive_force
         saturated = np.abs(command) > bound
-        applied = np.clip(command, -bound, bound)
+        # Same values as np.clip(command, -bound, bound) for finite input, without its wrapper.
+        applied = np.minimum(np.maximum(command, -bound), bound)
         reason = None
         if saturated.any():
             self.saturated_steps += 1

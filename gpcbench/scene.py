@@ -266,6 +266,83 @@ def dynamic_scene(
     }
 
 
+def _json_number(value: float) -> str:
+    # What json.dumps writes for a float (float.__repr__), with null for NaN and ±inf as
+    # gpcbench.runlog.encode_message does.
+    return repr(value) if math.isfinite(value) else "null"
+
+
+def dynamic_scene_json(
+    t_ns: int,
+    q,
+    a: float,
+    b: float,
+    forces,
+    max_force: float,
+    ref_xz,
+    *,
+    carriage_size: float = 0.04,
+    marker_size: float = 0.015,
+) -> bytes:
+    """:func:`dynamic_scene` already encoded: the bytes of ``encode_message(dynamic_scene(...))``.
+
+    The message has the same structure every step and only 26 numbers change, so it is
+    formatted from a fixed template instead of walking ~200 dict entries through the JSON
+    encoder (about 8x cheaper; it is the largest message of a step). The output is
+    byte-identical to encoding :func:`dynamic_scene` (tests/test_fast_path.py).
+    """
+    sec, nsec = divmod(int(t_ns), 1_000_000_000)
+    if sec < 0:
+        raise ValueError(f"t_ns must be >= 0, got {t_ns}")
+    stamp = f'{{"sec":{sec},"nsec":{nsec}}}'
+    num = _json_number
+    size_c = num(float(carriage_size))
+    size_m = num(float(marker_size))
+    cubes = []
+    for (x, z), f in zip(_carriage_xz(q, a, b), _floats(forces, 4, "forces"), strict=True):
+        r, g, bl, al = force_color(f, max_force)
+        cubes.append(
+            f'{{"pose":{{"position":{{"x":{num(x)},"y":0.0,"z":{num(z)}}},'
+            f'"orientation":{{"x":0.0,"y":0.0,"z":0.0,"w":1.0}}}},'
+            f'"size":{{"x":{size_c},"y":{size_c},"z":{size_c}}},'
+            f'"color":{{"r":{num(r)},"g":{num(g)},"b":{num(bl)},"a":{num(al)}}}}}'
+        )
+    rx, rz = _floats(ref_xz, 2, "ref_xz")
+    wr, wg, wb, wa = (num(c) for c in _REF_NOW_COLOR)
+    sphere = (
+        f'{{"pose":{{"position":{{"x":{num(rx)},"y":0.0,"z":{num(rz)}}},'
+        f'"orientation":{{"x":0.0,"y":0.0,"z":0.0,"w":1.0}}}},'
+        f'"size":{{"x":{size_m},"y":{size_m},"z":{size_m}}},'
+        f'"color":{{"r":{wr},"g":{wg},"b":{wb},"a":{wa}}}}}'
+    )
+    empty = '"arrows":[],'
+    tail = '"cylinders":[],"lines":[],"triangles":[],"texts":[],"models":[]'
+    head = '"frame_id":"' + WORLD_FRAME + '",'
+    meta = '"lifetime":{"sec":0,"nsec":0},"frame_locked":false,"metadata":[],'
+    return (
+        f'{{"deletions":[],"entities":['
+        f'{{"timestamp":{stamp},{head}"id":"carriages",{meta}{empty}'
+        f'"cubes":[{",".join(cubes)}],"spheres":[],{tail}}},'
+        f'{{"timestamp":{stamp},{head}"id":"ref_now",{meta}{empty}'
+        f'"cubes":[],"spheres":[{sphere}],{tail}}}]}}'
+    ).encode()
+
+
+def frame_transform_json(t_ns: int, x: float, z: float, psi: float) -> bytes:
+    """:func:`frame_transform` already encoded (byte-identical to ``encode_message`` of it)."""
+    sec, nsec = divmod(int(t_ns), 1_000_000_000)
+    if sec < 0:
+        raise ValueError(f"t_ns must be >= 0, got {t_ns}")
+    qx, qy, qz, qw = platform_rotation(psi)
+    num = _json_number
+    return (
+        f'{{"timestamp":{{"sec":{sec},"nsec":{nsec}}},"parent_frame_id":"{WORLD_FRAME}",'
+        f'"child_frame_id":"{PLATFORM_FRAME}",'
+        f'"translation":{{"x":{num(float(x))},"y":0.0,"z":{num(float(z))}}},'
+        f'"rotation":{{"x":{num(qx)},"y":{num(qy)},"z":{num(qz)},"w":{num(qw)}}}}}'
+    ).encode()
+
+
 def _time(t_ns: int) -> dict:
     sec, nsec = divmod(int(t_ns), 1_000_000_000)
     if sec < 0:

@@ -17,6 +17,7 @@ Sample k, at t_k = k dt:
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -25,6 +26,7 @@ from typing import Protocol
 import numpy as np
 
 from gpcbench.errors import SimulationError
+from gpcbench.preview import SampledReference
 from gpcbench.robot import SlidingStar
 from gpcbench.safety import SafetyMonitor
 
@@ -160,6 +162,8 @@ def simulate(
     """
     policy.reset()
     safety.reset()
+    # w(t_k) by lookup in blocks evaluated at once (bit-for-bit the trajectory's values).
+    grid = SampledReference(reference, dt)
     y_guess: np.ndarray | None = None
     status, reason = "completed", None
     steps = 0
@@ -169,7 +173,7 @@ def simulate(
             status, reason = "interrupted", "interrupted by signal"
             break
         t = k * dt
-        ref, ref_vel, ref_acc = (np.asarray(a, dtype=float).reshape(3) for a in reference.evaluate(t))
+        ref, ref_vel, ref_acc = (np.asarray(a, dtype=float).reshape(3) for a in grid.evaluate(t))
         q_meas = plant.measure()
         y_meas, fk_residual = robot.forward_kinematics(q_meas, y_guess=y_guess)
         y_guess = y_meas
@@ -194,8 +198,11 @@ def simulate(
         dq = plant.robot.jacobian(y) @ ydot
         err = ref - y
         position_error = float(np.hypot(err[0], err[1]))
-        state_reason = safety.check_state(y, robot_true_q, plant.robot.condition_number(y), position_error)
-        internal = float(plant.robot.internal_force(y, applied)) if np.all(np.isfinite(y)) else float("nan")
+        finite = all(map(math.isfinite, y.tolist()))
+        # cond(J) in closed form (equal to the SVD's to rounding, ~10x cheaper).
+        cond_j = plant.robot._condition_number_arrow(*y.tolist()) if finite else float("nan")
+        state_reason = safety.check_state(y, robot_true_q, cond_j, position_error)
+        internal = float(plant.robot.internal_force(y, applied)) if finite else float("nan")
 
         record = StepRecord(
             k=k, t=t, ref=ref, ref_vel=ref_vel, ref_acc=ref_acc, y=y, ydot=ydot, q=q, dq=dq,

@@ -19,12 +19,15 @@ from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from os import PathLike
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import BPoly, CubicHermiteSpline, CubicSpline
 
 from gpcbench.errors import ConfigError
+
+if TYPE_CHECKING:  # scipy.interpolate costs ~0.3 s to import: only FileTrajectory needs it
+    from scipy.interpolate import BPoly, CubicHermiteSpline, CubicSpline
 
 __all__ = [
     "CSV_COLUMNS",
@@ -616,6 +619,8 @@ class FileTrajectory(Trajectory):
                 raise ConfigError(f"{where}: extra[{name!r}]: expected shape ({m},) but found "
                                   f"{col.shape}")
             self.extra[str(name)] = col.copy()
+
+        from scipy.interpolate import BPoly, CubicHermiteSpline, CubicSpline
 
         spline: CubicSpline | CubicHermiteSpline | BPoly
         if self.vel is not None and self.acc is not None:
