@@ -472,16 +472,19 @@ def read_run(path, topics: Iterable[str] | None = None) -> RunData:
             continue
         # pop: each topic's payloads are freed once decoded (peak memory of long runs).
         times, packed, ends = raw.pop(channel_id, ([], bytearray(b"["), array.array("Q")))
+        schema = TOPICS.get(topic, ("", {}))[1]
         try:
-            messages = _decode_packed(packed, ends)
+            if topic == "/log":
+                data.events = _decode_packed(packed, ends)
+                columns = _columns(data.events, schema) if topic in wanted else None
+            else:
+                columns = _decode_columns(packed, ends, schema)
         except ValueError as exc:
             raise RunLogError(f"{path}: a {topic} message is not valid JSON "
                               f"({describe_error(exc)})") from exc
         del packed, ends
-        if topic == "/log":
-            data.events = messages
-        if topic in wanted:
-            data.topics[topic] = _columns(messages, TOPICS.get(topic, ("", {}))[1])
+        if topic in wanted and columns is not None:
+            data.topics[topic] = columns
             data.log_time_ns[topic] = np.array(times, dtype=np.int64)
     return data
 
@@ -506,6 +509,30 @@ def _read_mcap_bytes(path: Path) -> bytes:
     if len(buf) < 2 * len(MCAP_MAGIC) + FOOTER_RECORD_SIZE or not buf.endswith(MCAP_MAGIC):
         raise RunLogError(f"{path}: truncated MCAP file (no footer; the writer did not finish)")
     return buf
+
+
+#: Messages decoded into Python objects at a time: a 10-minute run has 30 000 per topic, and
+#: holding them all as dicts at once would double the reader's peak memory.
+DECODE_BATCH = 4096
+
+
+def _decode_columns(packed: bytearray, ends: array.array, schema: dict) -> dict[str, np.ndarray]:
+    """Columns of the packed messages, decoded :data:`DECODE_BATCH` messages at a time."""
+    if len(ends) <= DECODE_BATCH:
+        return _columns(_decode_packed(packed, ends), schema)
+    parts = []
+    start = 0  # offset of the '[' or ',' before the batch's first payload
+    for first in range(0, len(ends), DECODE_BATCH):
+        batch_ends = ends[first:first + DECODE_BATCH]
+        stop = batch_ends[-1]
+        chunk = bytearray(b"[") + packed[start + 1:stop] + b","
+        parts.append(_columns(_decode_packed(chunk, array.array("Q", (e - start for e in batch_ends))), schema))
+        start = stop
+    keys = list(parts[0])
+    if any(list(p) != keys for p in parts):
+        # Messages with optional fields: one pass over everything keeps the columns aligned.
+        return _columns(_decode_packed(packed, ends), schema)
+    return {key: np.concatenate([p[key] for p in parts]) for key in keys}
 
 
 def _decode_packed(packed: bytearray, ends: array.array) -> list:
