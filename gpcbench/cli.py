@@ -105,7 +105,9 @@ def _metrics_table(metrics: dict, title: str):
 
 @app.command()
 def run(
-    config: Annotated[Path | None, typer.Argument(help="Experiment YAML; omitted: the built-in paper incremental GPC.")] = None,
+    config: Annotated[
+        Path | None, typer.Argument(help="Experiment YAML; omitted: the built-in paper incremental GPC.")
+    ] = None,
     out: Annotated[Path, typer.Option("--out", help="Parent folder of the run directory.")] = Path("runs"),
     set_: SetOption = None,
     name: Annotated[str | None, typer.Option("--name", help="Run name (default: the config's name).")] = None,
@@ -129,8 +131,8 @@ def run(
             else:
                 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-                columns = (TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                           TimeElapsedColumn(), TimeRemainingColumn())
+                columns = (TextColumn("[bold]{task.description}"), BarColumn(),
+                           TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(), TimeRemainingColumn())
                 with Progress(*columns, console=console, transient=True) as bar:
                     task = bar.add_task(f"{cfg.name}", total=n_steps)
 

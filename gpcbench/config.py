@@ -175,6 +175,9 @@ class IntegratorConfig(_Model):
     """RK4 sub-steps per sample; the integrator step is sample_time / substeps."""
 
 
+_Load = Annotated[float, _NB, Field(ge=-1e5, le=1e5, allow_inf_nan=False)]
+
+
 class PlantConfig(_Model):
     """The simulated "real robot": the nominal robot plus mismatch the controller does not know."""
 
@@ -190,7 +193,7 @@ class PlantConfig(_Model):
     """Drive friction (plant only)."""
     encoders: EncoderConfig = EncoderConfig()
     """Drive position measurement."""
-    external_force: tuple[Annotated[float, _NB, Field(ge=-1e5, le=1e5, allow_inf_nan=False)], Annotated[float, _NB, Field(ge=-1e5, le=1e5, allow_inf_nan=False)], Annotated[float, _NB, Field(ge=-1e5, le=1e5, allow_inf_nan=False)]] = (0.0, 0.0, 0.0)
+    external_force: tuple[_Load, _Load, _Load] = (0.0, 0.0, 0.0)
     """Constant external load on the platform [N, N, N m] along x, z and about psi."""
     current_lag: Annotated[float, _NB, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 0.0
     """Time constant of the drives' current loop [s]; 0 = ideal force source."""

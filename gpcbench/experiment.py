@@ -170,7 +170,9 @@ def run_experiment(
         with RunLogger(temp / "run.mcap", sample_time=exp.dt, metadata=run_meta,
                        attachments={"config.yaml": ("application/yaml", config_yaml.encode())}) as logger:
             recorder = McapRecorder(logger, cfg, ref_xz)
-            callbacks = [recorder, metrics_acc] + ([progress] if progress else [])
+            callbacks: list[Callable[[StepRecord], None]] = [recorder, metrics_acc]
+            if progress is not None:
+                callbacks.append(progress)
 
             def on_step(rec: StepRecord) -> None:
                 for cb in callbacks:
