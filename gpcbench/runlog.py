@@ -24,7 +24,6 @@ array([0.])
 from __future__ import annotations
 
 import array
-import io
 import json
 import math
 import operator
@@ -434,7 +433,7 @@ def read_run(path, topics: Iterable[str] | None = None) -> RunData:
         and names the file.
     """
     path = Path(path)
-    buf = _read_mcap_bytes(path)
+    size = _check_mcap_file(path)
     requested = None if topics is None else set(topics)
 
     def keep(topic: str) -> bool:
@@ -446,16 +445,40 @@ def read_run(path, topics: Iterable[str] | None = None) -> RunData:
             return topic not in DEFAULT_SKIPPED_TOPICS
         return topic in requested
 
+    # Column parts per channel, decoded DECODE_BATCH messages at a time while the stream is read,
+    # so that a long run's payloads are never all held at once.
+    parts: dict[int, list[dict[str, np.ndarray]]] = {}
+
+    def flush(channel_id: int, topic: str, packed: bytearray, ends: array.array) -> bool:
+        if topic == "/log":
+            return False  # events stay whole: they are few and kept as dicts
+        schema = TOPICS.get(topic, ("", {}))[1]
+        parts.setdefault(channel_id, []).append(_columns(_decode_packed(packed, ends), schema))
+        return True
+
     try:
-        raw, channel_topics, metadata, attachments = _read_records(buf, keep)
+        # Streamed from disk: a 10-minute run.mcap is ~25 MB that need not be held.
+        with open(path, "rb") as fh:
+            raw, channel_topics, metadata, attachments = _read_records(fh, keep, flush)
+    except RunLogError:
+        raise
+    except ValueError as exc:
+        if isinstance(exc, json.JSONDecodeError):
+            raise RunLogError(f"{path}: a message is not valid JSON ({describe_error(exc)})") from exc
+        raise RunLogError(f"{path}: unreadable MCAP file ({describe_error(exc)})") from exc
     except Exception as exc:  # whatever a damaged file makes the parser raise
         raise RunLogError(f"{path}: unreadable MCAP file ({describe_error(exc)})") from exc
     # The mcap reader does not check the summary CRC.
-    footer_at = len(buf) - len(MCAP_MAGIC) - FOOTER_RECORD_SIZE
-    summary_start, _, summary_crc = struct.unpack_from("<QQI", buf, footer_at + 9)
-    if summary_start and summary_crc and zlib.crc32(buf[summary_start:-12]) != summary_crc:
+    with open(path, "rb") as fh:
+        fh.seek(size - len(MCAP_MAGIC) - FOOTER_RECORD_SIZE + 9)
+        summary_start, _, summary_crc = struct.unpack("<QQI", fh.read(20))
+        summary = b""
+        if summary_start and summary_crc and summary_start < size:
+            fh.seek(summary_start)
+            summary = fh.read(size - 12 - summary_start)
+    if summary_start and summary_crc and zlib.crc32(summary) != summary_crc:
         raise RunLogError(f"{path}: summary section fails its CRC (file corrupted)")
-    del buf  # the payloads are separate objects now; the file's bytes are not needed
+    del summary
 
     present = set(channel_topics.values())
     if topics is None:
@@ -478,7 +501,9 @@ def read_run(path, topics: Iterable[str] | None = None) -> RunData:
                 data.events = _decode_packed(packed, ends)
                 columns = _columns(data.events, schema) if topic in wanted else None
             else:
-                columns = _decode_columns(packed, ends, schema)
+                if ends or channel_id not in parts:
+                    flush(channel_id, topic, packed, ends)
+                columns = _concat_columns(parts.pop(channel_id))
         except ValueError as exc:
             raise RunLogError(f"{path}: a {topic} message is not valid JSON "
                               f"({describe_error(exc)})") from exc
@@ -495,20 +520,28 @@ def describe_error(exc: BaseException) -> str:
     return text if len(text) <= 160 else text[:157] + "..."
 
 
-def _read_mcap_bytes(path: Path) -> bytes:
+def _check_mcap_file(path: Path) -> int:
+    """Size of ``path`` after checking it is a finished MCAP file (magic at both ends)."""
     try:
-        buf = path.read_bytes()
+        size = path.stat().st_size
+        with open(path, "rb") as fh:
+            head = fh.read(len(MCAP_MAGIC))
+            if size >= 2 * len(MCAP_MAGIC) + FOOTER_RECORD_SIZE:
+                fh.seek(size - len(MCAP_MAGIC))
+            tail = fh.read(len(MCAP_MAGIC))
     except FileNotFoundError:
         raise RunLogError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise RunLogError(f"{path}: is a directory, expected run.mcap") from None
     except OSError as exc:
         raise RunLogError(f"{path}: cannot read ({exc.strerror or exc})") from None
-    if not buf:
+    if size == 0:
         raise RunLogError(f"{path}: file is empty")
-    if not buf.startswith(MCAP_MAGIC):
+    if head != MCAP_MAGIC:
         raise RunLogError(f"{path}: not an MCAP file (bad magic)")
-    if len(buf) < 2 * len(MCAP_MAGIC) + FOOTER_RECORD_SIZE or not buf.endswith(MCAP_MAGIC):
+    if size < 2 * len(MCAP_MAGIC) + FOOTER_RECORD_SIZE or tail != MCAP_MAGIC:
         raise RunLogError(f"{path}: truncated MCAP file (no footer; the writer did not finish)")
-    return buf
+    return size
 
 
 #: Messages decoded into Python objects at a time: a 10-minute run has 30 000 per topic, and
@@ -516,23 +549,23 @@ def _read_mcap_bytes(path: Path) -> bytes:
 DECODE_BATCH = 4096
 
 
-def _decode_columns(packed: bytearray, ends: array.array, schema: dict) -> dict[str, np.ndarray]:
-    """Columns of the packed messages, decoded :data:`DECODE_BATCH` messages at a time."""
-    if len(ends) <= DECODE_BATCH:
-        return _columns(_decode_packed(packed, ends), schema)
-    parts = []
-    start = 0  # offset of the '[' or ',' before the batch's first payload
-    for first in range(0, len(ends), DECODE_BATCH):
-        batch_ends = ends[first:first + DECODE_BATCH]
-        stop = batch_ends[-1]
-        chunk = bytearray(b"[") + packed[start + 1:stop] + b","
-        parts.append(_columns(_decode_packed(chunk, array.array("Q", (e - start for e in batch_ends))), schema))
-        start = stop
-    keys = list(parts[0])
-    if any(list(p) != keys for p in parts):
-        # Messages with optional fields: one pass over everything keeps the columns aligned.
-        return _columns(_decode_packed(packed, ends), schema)
-    return {key: np.concatenate([p[key] for p in parts]) for key in keys}
+def _concat_columns(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """Join column parts decoded batch by batch (a field a batch lacks is NaN there)."""
+    if len(parts) == 1:
+        return parts[0]
+    keys = list(dict.fromkeys(k for p in parts for k in p))
+    out = {}
+    for key in keys:
+        like = next(p[key] for p in parts if key in p)
+        pieces = []
+        for p in parts:
+            if key in p:
+                pieces.append(p[key])
+            else:
+                n = len(next(iter(p.values()))) if p else 0
+                pieces.append(np.full((n, *like.shape[1:]), np.nan))
+        out[key] = np.concatenate(pieces)
+    return out
 
 
 def _decode_packed(packed: bytearray, ends: array.array) -> list:
@@ -556,7 +589,7 @@ def _decode_packed(packed: bytearray, ends: array.array) -> list:
     return [json.loads(bytes(packed[a:b])) for a, b in zip(starts, ends, strict=True)]
 
 
-def _read_records(buf: bytes, keep=None):
+def _read_records(stream, keep=None, flush=None):
     """One stream pass: messages per channel, channel topics, metadata, attachments.
 
     The stream reader checks every chunk CRC and the data-section CRC, and raises on a record
@@ -572,7 +605,7 @@ def _read_records(buf: bytes, keep=None):
     metadata: dict[str, dict[str, str]] = {}
     attachments: dict[str, bytes] = {}
     saw_data_end = False
-    for record in StreamReader(io.BytesIO(buf), validate_crcs=True).records:
+    for record in StreamReader(stream, validate_crcs=True).records:
         if isinstance(record, Message):
             if record.channel_id in dropped:
                 continue
@@ -584,6 +617,10 @@ def _read_records(buf: bytes, keep=None):
             packed += record.data
             entry[2].append(len(packed))
             packed += b","
+            if flush is not None and len(entry[2]) >= DECODE_BATCH:
+                topic = channel_topics.get(record.channel_id, "")
+                if flush(record.channel_id, topic, packed, entry[2]):
+                    raw[record.channel_id] = (entry[0], bytearray(b"["), array.array("Q"))
         elif isinstance(record, Channel):
             channel_topics[record.id] = record.topic
             if keep is not None and not keep(record.topic):
