@@ -411,3 +411,18 @@ def test_run_writes_its_report_unless_told_not_to(tmp_path):
     assert result.exit_code == 0, result.output
     (run_dir,) = (tmp_path / "b").iterdir()
     assert not (run_dir / "figures").exists()
+
+
+def test_long_lines_are_drawn_as_their_envelope_with_every_peak() -> None:
+    from gpcbench.report.figures import MAX_LINE_POINTS, _envelope
+
+    t = np.arange(30_000) * 0.02
+    y = np.sin(t) * 1e-3
+    y[12_345] = 0.5  # a one-sample spike
+    y[777] = np.nan
+    tt, yy = _envelope(t, y)
+    assert len(yy) <= MAX_LINE_POINTS + 2 and np.all(np.diff(tt) > 0)
+    assert np.nanmax(yy) == 0.5 and np.nanmin(yy) == np.nanmin(y)
+    short_t, short_y = _envelope(t[:100], y[:100])
+    np.testing.assert_array_equal(short_t, t[:100])
+    np.testing.assert_array_equal(short_y, y[:100])

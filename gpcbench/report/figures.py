@@ -39,6 +39,27 @@ _REF_STYLE: dict[str, Any] = {"color": "0.55", "lw": 4.0, "alpha": 0.45, "solid_
 _SS_STYLE: dict[str, Any] = {"color": "0.5", "alpha": 0.12, "lw": 0}
 
 
+#: Lines longer than this many points are drawn as their min/max envelope per bucket of samples:
+#: a 10-minute run has 30 000 samples per line for ~1500 pixels, and every peak stays visible.
+MAX_LINE_POINTS = 6000
+
+
+def _envelope(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(t, y) thinned to at most ~MAX_LINE_POINTS points keeping each bucket's min and max."""
+    y = np.asarray(y, dtype=float)
+    n = len(y)
+    if n <= MAX_LINE_POINTS:
+        return t, y
+    size = -(-n // (MAX_LINE_POINTS // 2))
+    m = n // size * size
+    buckets = y[:m].reshape(-1, size)
+    low = np.argmin(np.where(np.isnan(buckets), np.inf, buckets), axis=1)
+    high = np.argmax(np.where(np.isnan(buckets), -np.inf, buckets), axis=1)
+    base = np.arange(0, m, size)
+    idx = np.unique(np.concatenate([base + low, base + high, np.arange(m, n)]))
+    return np.asarray(t)[idx], y[idx]
+
+
 def _color(i: int) -> str:
     return RUN_COLORS[i % len(RUN_COLORS)]
 
@@ -262,9 +283,9 @@ def _draw_position_error(ax: Axes, runs: Sequence[RunRecord]) -> None:
         run = runs[0]
         unit, scale = _length_unit(late or peak)
         ax.axhline(0.0, color="0.6", lw=0.6)
-        ax.plot(run.t, run.error[:, 0] * scale, color="#1f77b4", lw=0.9, label="e$_x$")
-        ax.plot(run.t, run.error[:, 1] * scale, color="#ff7f0e", lw=0.9, label="e$_z$")
-        ax.plot(run.t, run.position_error * scale, color="k", lw=1.4, label="|e|")
+        ax.plot(*_envelope(run.t, run.error[:, 0] * scale), color="#1f77b4", lw=0.9, label="e$_x$")
+        ax.plot(*_envelope(run.t, run.error[:, 1] * scale), color="#ff7f0e", lw=0.9, label="e$_z$")
+        ax.plot(*_envelope(run.t, run.position_error * scale), color="k", lw=1.4, label="|e|")
         _shade_steady_state(ax, runs, label=True)
         _clip_transient(ax, peak, late, scale, "length")
         # Headroom for a one-row legend above the curves.
@@ -275,7 +296,7 @@ def _draw_position_error(ax: Axes, runs: Sequence[RunRecord]) -> None:
     else:
         unit, scale = "mm", 1e3
         for i, run in enumerate(runs):
-            ax.plot(run.t, run.position_error * scale, color=_color(i), ls=_linestyle(i), lw=1.1)
+            ax.plot(*_envelope(run.t, run.position_error * scale), color=_color(i), ls=_linestyle(i), lw=1.1)
         ax.set_yscale("log")
         _shade_steady_state(ax, runs, label=True)
         _clip_transient(ax, peak, late, scale, "length", log=True)
@@ -291,7 +312,7 @@ def _draw_rotation(ax: Axes, runs: Sequence[RunRecord]) -> None:
     for i, run in enumerate(runs):
         if i == 0 or not shared:
             color = "k" if shared else _color(i)
-            ax.plot(run.t, run.ref[:, 2] * 1e3, color=color, ls=_linestyle(i), lw=1.3)
+            ax.plot(*_envelope(run.t, run.ref[:, 2] * 1e3), color=color, ls=_linestyle(i), lw=1.3)
     ax.set_ylabel("ψ$_{ref}$ [mrad]")
     _title(ax, "desired rotation")
 
@@ -302,14 +323,14 @@ def _draw_rotation_error(ax: Axes, runs: Sequence[RunRecord]) -> None:
         run = runs[0]
         unit, scale = _angle_unit(late or peak)
         ax.axhline(0.0, color="0.6", lw=0.6)
-        ax.plot(run.t, run.error[:, 2] * scale, color="k", lw=1.2, label="e$_ψ$")
+        ax.plot(*_envelope(run.t, run.error[:, 2] * scale), color="k", lw=1.2, label="e$_ψ$")
         _shade_steady_state(ax, runs, label=False)
         _clip_transient(ax, peak, late, scale, "angle")
         _title(ax, "rotation error e$_ψ$ (reference − true)")
     else:
         unit, scale = "mrad", 1e3
         for i, run in enumerate(runs):
-            ax.plot(run.t, np.abs(run.error[:, 2]) * scale, color=_color(i), ls=_linestyle(i),
+            ax.plot(*_envelope(run.t, np.abs(run.error[:, 2]) * scale), color=_color(i), ls=_linestyle(i),
                     lw=1.1)
         ax.set_yscale("log")
         _shade_steady_state(ax, runs, label=False)
@@ -329,12 +350,12 @@ def _draw_drive_forces(axes: Sequence[Axes], runs: Sequence[RunRecord]) -> None:
         peak, late = _peaks(runs, lambda r, d=d: r.applied[:, d])
         for i, run in enumerate(runs):
             color = DRIVE_COLORS[d] if single else _color(i)
-            ax.plot(run.t, run.applied[:, d], color=color, ls=_linestyle(i),
+            ax.plot(*_envelope(run.t, run.applied[:, d]), color=color, ls=_linestyle(i),
                     lw=1.2 if single else _overlay_width(i, len(runs)),
                     label="applied" if single else None)
             sat = run.saturated[:, d]
             if single and sat.any():
-                ax.plot(run.t, run.commanded[:, d], color="0.35", ls="--", lw=0.8,
+                ax.plot(*_envelope(run.t, run.commanded[:, d]), color="0.35", ls="--", lw=0.8,
                         label="commanded")
                 ax.fill_between(run.t, 0, 1, where=sat, step="mid", color="#d62728",
                                 alpha=0.15, lw=0, transform=ax.get_xaxis_transform(),
@@ -370,7 +391,7 @@ def _draw_drive_forces(axes: Sequence[Axes], runs: Sequence[RunRecord]) -> None:
 def _draw_internal_force(ax: Axes, runs: Sequence[RunRecord]) -> None:
     peak, late = _peaks(runs, lambda r: r.internal_force)
     for i, run in enumerate(runs):
-        ax.plot(run.t, run.internal_force, color="k" if len(runs) == 1 else _color(i),
+        ax.plot(*_envelope(run.t, run.internal_force), color="k" if len(runs) == 1 else _color(i),
                 ls=_linestyle(i), lw=1.2 if len(runs) == 1 else _overlay_width(i, len(runs)))
     ax.axhline(0.0, color="0.6", lw=0.6)
     if peak < 1e-6:
@@ -435,7 +456,7 @@ def _draw_step_time(ax: Axes, runs: Sequence[RunRecord]) -> None:
         if not ok.any():
             continue
         color = "#1f77b4" if single else _color(i)
-        ax.plot(run.t[ok], step[ok], color=color, ls=_linestyle(i), lw=0.7,
+        ax.plot(*_envelope(run.t[ok], step[ok]), color=color, ls=_linestyle(i), lw=0.7,
                 alpha=0.9 if single else 0.75, label="step time" if single else None)
         median = float(np.median(step[ok]))
         if single:
@@ -494,7 +515,7 @@ def _draw_stages(ax: Axes, runs: Sequence[RunRecord]) -> None:
 def _draw_cost(ax: Axes, gpc: Sequence[tuple[int, RunRecord]], single: bool) -> None:
     for i, run in gpc:
         cost = np.where(run.cost > 0, run.cost, np.nan)
-        ax.plot(run.t, cost, color="k" if single else _color(i), ls=_linestyle(i), lw=1.1)
+        ax.plot(*_envelope(run.t, cost), color="k" if single else _color(i), ls=_linestyle(i), lw=1.1)
     ax.set_yscale("log")
     ax.set_ylabel("criterion J [-]")
     title = "GPC criterion at the optimum, J = ‖Q$_y$(ŷ − w)‖² + ‖Q$_u$u‖²"
