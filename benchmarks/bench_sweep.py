@@ -84,7 +84,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--executor", choices=("local", "dask"), default="local")
-    parser.add_argument("--simulated", type=float, default=2.0, help="simulated seconds per variant")
+    parser.add_argument("--simulated", type=float, default=6.0,
+                        help="simulated seconds per variant (6 s: the paper experiment's length)")
     parser.add_argument("--repeat", type=int, default=3, help="timings per worker count (best is kept)")
     parser.add_argument("--json", type=Path, help="also write the results here")
     args = parser.parse_args(argv)
