@@ -39,12 +39,8 @@ from typing import Annotated, Any
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from gpcbench.config import (
-    ExperimentConfig,
-    config_from_dict,
-    format_validation_error,
-    read_yaml_mapping,
-)
+from gpcbench.config import ExperimentConfig
+from gpcbench.configload import config_from_dict, format_validation_error, read_yaml_mapping, set_field
 from gpcbench.errors import ConfigError
 from gpcbench.sweep.gates import Condition, parse_condition
 
@@ -294,21 +290,6 @@ def variant_name(index: int, overrides: dict[str, Any]) -> str:
         digest = hashlib.sha256(json.dumps(overrides, sort_keys=True).encode()).hexdigest()[:8]
         name = name[: MAX_NAME_LENGTH - 10].rstrip("._=+-") + "_h" + digest
     return name
-
-
-def set_field(data: dict[str, Any], key: str, value: Any, origin: str) -> None:
-    """Set a dotted field in a raw config mapping, creating sections as needed."""
-    parts = key.split(".")
-    node = data
-    for depth, part in enumerate(parts[:-1]):
-        nxt = node.get(part)
-        if nxt is None:
-            nxt = {}
-            node[part] = nxt
-        if not isinstance(nxt, dict):
-            raise ConfigError(f"{origin}: {'.'.join(parts[: depth + 1])} is not a section (setting {key})")
-        node = nxt
-    node[parts[-1]] = copy.deepcopy(value)
 
 
 def lookup(config: dict[str, Any], key: str) -> tuple[bool, Any]:
