@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gpcbench.errors import SimulationError
-from gpcbench.robot import SlidingStar
+from gpcbench.robot import SlidingStar, _vector
 
 __all__ = [
     "DriveParameters",
@@ -278,17 +278,6 @@ def _lag_stage_weights(ratio: float) -> tuple[float, float, float]:
     w_b = 0.5 * (6.0 * phi1 - w_c - 6.0 * phi2)
     w_a = 6.0 * phi2 - 2.0 * w_b
     return w_a, w_b, w_c
-
-
-def _vector(value: object, n: int, name: str) -> np.ndarray:
-    """Return ``value`` as a finite float array of shape (n,), or raise ValueError."""
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (n,):
-        raise ValueError(f"{name} must have shape ({n},), got shape {arr.shape}")
-    # math.isfinite on a handful of floats: ~10x cheaper than np.all(np.isfinite(.)).
-    if not all(map(math.isfinite, arr.tolist())):
-        raise ValueError(f"{name} must be finite, got {arr}")
-    return arr
 
 
 class Plant:

@@ -276,22 +276,12 @@ class RunLogger:
         message : dict
             JSON-ready dict (numpy scalars and arrays allowed; non-finite floats become null).
         """
-        channel_id = self._channel_ids.get(topic)
-        if channel_id is None:
-            raise ValueError(f"unknown topic {topic!r}; expected one of {', '.join(TOPICS)}")
-        if self._closed:
-            raise RuntimeError(f"RunLogger for {self.path} is closed")
-        step = operator.index(step)
-        if step < 0:
-            raise ValueError(f"step must be >= 0, got {step}")
+        channel_id, step = self._channel_and_step(topic, step)
         try:
             data = encode_message(message)
         except TypeError as exc:
             raise TypeError(f"{topic} step {step}: {exc}") from None
-        t_ns = step * self._dt_ns
-        self._writer.add_message(channel_id, log_time=t_ns, data=data, publish_time=t_ns,
-                                 sequence=step)
-        self.message_counts[topic] += 1
+        self._write(topic, channel_id, step, data)
 
     def log_encoded(self, topic: str, step: int, data: bytes) -> None:
         """Write one message that is already JSON bytes (see :meth:`log`).
@@ -300,6 +290,11 @@ class RunLogger:
         (:func:`gpcbench.scene.dynamic_scene_json`); ``data`` must be what
         :func:`encode_message` would give for the message.
         """
+        channel_id, step = self._channel_and_step(topic, step)
+        self._write(topic, channel_id, step, data)
+
+    def _channel_and_step(self, topic: str, step: int) -> tuple[int, int]:
+        """The channel of ``topic`` and ``step`` as an int, after the checks both log paths share."""
         channel_id = self._channel_ids.get(topic)
         if channel_id is None:
             raise ValueError(f"unknown topic {topic!r}; expected one of {', '.join(TOPICS)}")
@@ -308,6 +303,10 @@ class RunLogger:
         step = operator.index(step)
         if step < 0:
             raise ValueError(f"step must be >= 0, got {step}")
+        return channel_id, step
+
+    def _write(self, topic: str, channel_id: int, step: int, data: bytes) -> None:
+        # log_time = publish_time from the integer step, never an accumulated float.
         t_ns = step * self._dt_ns
         self._writer.add_message(channel_id, log_time=t_ns, data=data, publish_time=t_ns,
                                  sequence=step)
