@@ -40,7 +40,7 @@ bench: install
 	$(PY) benchmarks/run.py --out bench.json
 
 golden: install
-	$(PY) -m gpcbench.golden --write tests/data/golden
+	PYTHONPATH=tests $(PY) -m support.golden --write tests/data/golden
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .mypy_cache .hypothesis build dist *.egg-info bench.json

@@ -137,7 +137,7 @@ PLAN_SUBSTEPS = 10
 
 @functools.lru_cache(maxsize=8)
 def _plan_cached(plan: C.PlanConfig, robot_cfg: C.RobotConfig, sample_time: float):
-    from gpcbench.model import RobotModel
+    from gpcbench.control.model import RobotModel
     from gpcbench.planning import plan_trajectory, robot_dynamics
 
     robot = SlidingStar(robot_parameters(robot_cfg))
@@ -167,7 +167,7 @@ def build_plan(cfg: C.ExperimentConfig):
 
 def build_model(cfg: C.ExperimentConfig, robot: SlidingStar):
     """The controller's model of the robot (nominal robot, scaled gravity)."""
-    from gpcbench.model import RobotModel
+    from gpcbench.control.model import RobotModel
 
     ctrl = cfg.controller
     inputs = ctrl.inputs if isinstance(ctrl, C.GPCConfig) else "drives"
@@ -181,7 +181,7 @@ def build_model(cfg: C.ExperimentConfig, robot: SlidingStar):
 
 def build_observer(cfg: C.ExperimentConfig):
     """Kalman observer of [y, y', y''] from the forward-kinematics pose."""
-    from gpcbench.observer import KalmanObserver
+    from gpcbench.control.observer import KalmanObserver
 
     obs = cfg.controller.observer
     return KalmanObserver(
@@ -200,7 +200,7 @@ def build_policy(cfg: C.ExperimentConfig, robot: SlidingStar, reference):
     dt = cfg.simulation.sample_time
     model = build_model(cfg, robot)
     if isinstance(ctrl, C.GPCConfig):
-        from gpcbench.gpc import GPCController
+        from gpcbench.control.gpc import GPCController
 
         weights = ctrl.input_weight
         if isinstance(weights, list) and len(weights) == 1:
@@ -222,7 +222,7 @@ def build_policy(cfg: C.ExperimentConfig, robot: SlidingStar, reference):
             kappa=ctrl.kappa,
         )
         return GPCPolicy(gpc, reference, dt)
-    from gpcbench.psd import PSDController
+    from gpcbench.control.psd import PSDController
 
     psd = PSDController(
         dt,

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gpcbench import rundir
+from gpcbench.log import rundir
 from gpcbench.build import build_experiment, controller_label
 from gpcbench.config import ExperimentConfig
 from gpcbench.metrics import MetricsAccumulator
@@ -39,7 +39,7 @@ class McapRecorder:
 
     Parameters
     ----------
-    logger : gpcbench.runlog.RunLogger
+    logger : gpcbench.log.runlog.RunLogger
         Open logger.
     cfg : ExperimentConfig
         For the scene geometry and limits.
@@ -50,7 +50,7 @@ class McapRecorder:
     STAGES = ("composition", "linearization", "discretization", "prediction", "solve")
 
     def __init__(self, logger, cfg: ExperimentConfig, reference_xz: np.ndarray) -> None:
-        from gpcbench import scene
+        from gpcbench.log import scene
 
         self.log = logger.log
         self.logger = logger
@@ -142,7 +142,7 @@ def run_experiment(
     """
     from threadpoolctl import threadpool_limits
 
-    from gpcbench.runlog import RunLogger
+    from gpcbench.log.runlog import RunLogger
 
     run_name = rundir.check_run_name(name or cfg.name)
     controller = controller_label(cfg)

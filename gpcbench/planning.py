@@ -25,11 +25,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from threadpoolctl import threadpool_limits
 
-from gpcbench.discretize import check_dt, check_method, discretize
+from gpcbench.control.discretize import check_dt, check_method, discretize
 from gpcbench.errors import ConfigError, SimulationError
-from gpcbench.gpc import VARIANTS, ControllerModel, continuous_model, prediction_matrices
-from gpcbench.gpc import solve_square_root as _solve
-from gpcbench.linearize import check_array, check_int, difference_decomposition
+from gpcbench.control.gpc import VARIANTS, ControllerModel, continuous_model, prediction_matrices
+from gpcbench.control.gpc import solve_square_root as _solve
+from gpcbench.control.linearize import check_array, check_int, difference_decomposition
 
 __all__ = [
     "STAGES",
@@ -314,7 +314,7 @@ def plan_trajectory(
     ----------
     model : ControllerModel
         The controller's model ÿ = f(y, ẏ) + g(y) u (``ny``, ``nu``, ``drift``,
-        ``input_matrix``, ``to_actuator``), e.g. :class:`~gpcbench.model.RobotModel` of the
+        ``input_matrix``, ``to_actuator``), e.g. :class:`~gpcbench.control.model.RobotModel` of the
         nominal robot.
     start, end : (ny,) array_like
         Start pose (at rest) and end pose [m, m, rad].

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from gpcbench.gpc import GPCController
-from gpcbench.model import RobotModel
+from gpcbench.control.gpc import GPCController
+from gpcbench.control.model import RobotModel
 from gpcbench.preview import SampledReference
-from gpcbench.psd import PSDController
+from gpcbench.control.psd import PSDController
 from gpcbench.robot import SlidingStar
 from gpcbench.simulate import ControlAction
 

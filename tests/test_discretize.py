@@ -8,7 +8,7 @@ import control
 import numpy as np
 import pytest
 
-from gpcbench.discretize import DEFAULT_SERIES_ORDER, discretize
+from gpcbench.control.discretize import DEFAULT_SERIES_ORDER, discretize
 
 DT = 0.02
 

@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from gpcbench.gpc import GPCController, _SquareRootSolver, prediction_matrices
-from gpcbench.linearize import _difference, _difference_batched, _evaluator
-from gpcbench.model import RobotModel
+from gpcbench.control.gpc import GPCController, _SquareRootSolver, prediction_matrices
+from gpcbench.control.linearize import _difference, _difference_batched, _evaluator
+from gpcbench.control.model import RobotModel
 from gpcbench.plant import DriveParameters, FrictionParameters, Plant
 from gpcbench.preview import SampledReference
 from gpcbench.robot import SlidingStar
@@ -401,8 +401,8 @@ def test_safety_clip_equals_np_clip():
 
 
 def test_scene_templates_are_byte_identical_to_encoding_the_dicts():
-    from gpcbench import scene
-    from gpcbench.runlog import encode_message
+    from gpcbench.log import scene
+    from gpcbench.log.runlog import encode_message
 
     rng = np.random.default_rng(14)
     for i in range(300):

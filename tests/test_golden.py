@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from gpcbench.golden import PAPER_CONFIGS, compare, golden_run
+from support.golden import PAPER_CONFIGS, compare, golden_run
 
 GOLDEN = Path(__file__).parent / "data" / "golden"
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from gpcbench.discretize import discretize
-from gpcbench.gpc import (
+from gpcbench.control.discretize import discretize
+from gpcbench.control.gpc import (
     ControllerModel,
     GPCController,
     GPCStep,
@@ -18,7 +18,7 @@ from gpcbench.gpc import (
     prediction_matrices,
     solve_square_root,
 )
-from gpcbench.observer import KalmanObserver
+from gpcbench.control.observer import KalmanObserver
 
 DT = 0.02
 
@@ -373,7 +373,7 @@ def test_absolute_gpc_keeps_an_offset_that_shrinks_with_qu():
 @pytest.mark.parametrize("discretization", ["series", "zoh"])
 def test_controller_equals_the_functional_pipeline(variant, linearization, discretization):
     """The controller's fast path = continuous_model -> discretize -> prediction -> solve."""
-    from gpcbench.linearize import difference_decomposition, tangent_linearization
+    from gpcbench.control.linearize import difference_decomposition, tangent_linearization
 
     model = ToyRobot()
     N, No, Nu = 8, 1, 6

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from gpcbench.linearize import difference_decomposition, tangent_linearization
+from gpcbench.control.linearize import difference_decomposition, tangent_linearization
 
 # --------------------------------------------------------------------------- helpers
 

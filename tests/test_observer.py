@@ -6,7 +6,7 @@ import control
 import numpy as np
 import pytest
 
-from gpcbench.observer import KalmanObserver, triple_integrator
+from gpcbench.control.observer import KalmanObserver, triple_integrator
 
 DT = 0.02
 

@@ -21,7 +21,7 @@ from gpcbench import config as C
 from gpcbench.build import build_plan, build_robot, build_trajectory
 from gpcbench.cli import app
 from gpcbench.errors import ConfigError
-from gpcbench.model import RobotModel
+from gpcbench.control.model import RobotModel
 from gpcbench.planning import (
     drive_columns,
     model_order,
@@ -339,7 +339,7 @@ def test_plan_command_writes_a_plan_directory(tmp_path):
     cols = drive_columns(build_robot(cfg), s["pos"], s["actuator"])
     np.testing.assert_allclose(traj.extra["q3"], cols["q3"], rtol=1e-11, atol=1e-14)
 
-    from gpcbench.runlog import read_run
+    from gpcbench.log.runlog import read_run
 
     data = read_run(run / "plan.mcap")
     assert {"/reference", "/state", "/control/drive_force"} <= data.topics.keys()
@@ -403,7 +403,7 @@ def test_plan_and_track_example_runs(tmp_path):
 
 
 def test_plan_figures_structure():
-    from gpcbench.plan_report import plot_differences, plot_path
+    from gpcbench.plan.figures import plot_differences, plot_path
 
     plan = robot_plan(*LONG, n_max=40)
     fig = plot_differences(plan.t, plan.pos, plan.start, plan.end, plan.duration, 2, "title")

@@ -1,4 +1,4 @@
-"""Tests of gpcbench.psd: the per-drive PSD baseline."""
+"""Tests of gpcbench.control.psd: the per-drive PSD baseline."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from gpcbench.psd import PSDController, PSDStep, default_psd_gains
+from gpcbench.control.psd import PSDController, PSDStep, default_psd_gains
 
 DT = 0.02
 

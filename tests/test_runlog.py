@@ -16,9 +16,9 @@ from hypothesis import strategies as st
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
-from gpcbench import scene
+from gpcbench.log import scene
 from gpcbench.errors import RunLogError
-from gpcbench.runlog import TOPICS, RunLogger, encode_message, read_run
+from gpcbench.log.runlog import TOPICS, RunLogger, encode_message, read_run
 from gpcbench.tools.check_mcap import check_mcap, main
 
 ROOT = Path(__file__).resolve().parents[1]

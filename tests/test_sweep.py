@@ -441,7 +441,7 @@ def test_shipped_sweep_passes_its_gates(tmp_path: Path) -> None:
 
 # ------------------------------------------------------------------ figures
 def test_sweep_figure_structure() -> None:
-    from gpcbench.sweep_report import metric_label, metric_unit, sweep_figure
+    from gpcbench.sweep.figures import metric_label, metric_unit, sweep_figure
 
     rows = [{"index": i, "name": f"v{i}", "controller.variant": var, "controller.prediction_horizon": n,
              "tracking.steady_state_position_mm": (1e-4 if var == "incremental" else 0.5) * n}

@@ -90,7 +90,7 @@ def default_out(run_dirs: Sequence[str | Path], reports_root: str | Path = "repo
     if len(run_dirs) == 1:
         path = Path(run_dirs[0])
         return (path if path.is_dir() else path.parent) / "figures"
-    from gpcbench.rundir import utc_stamp
+    from gpcbench.log.rundir import utc_stamp
 
     base = Path(reports_root) / utc_stamp()
     out, n = base, 1

@@ -19,7 +19,7 @@ import numpy as np
 import yaml
 
 from gpcbench.errors import RunLogError
-from gpcbench.runlog import describe_error, read_run
+from gpcbench.log.runlog import describe_error, read_run
 
 __all__ = ["REPORT_TOPICS", "STAGES", "RunRecord", "load_run", "load_runs", "run_label",
            "format_number"]

@@ -10,7 +10,7 @@
 Modules: :mod:`~gpcbench.sweep.spec` (schema, expansion, sharding),
 :mod:`~gpcbench.sweep.gates` (conditions), :mod:`~gpcbench.sweep.execute`
 (executors, resume), :mod:`~gpcbench.sweep.summary` (summary files, merge);
-figures are in :mod:`gpcbench.sweep_report`.
+figures are in :mod:`gpcbench.sweep.figures`.
 """
 
 from __future__ import annotations

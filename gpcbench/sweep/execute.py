@@ -43,7 +43,7 @@ from typing import Any
 from gpcbench.config import ExperimentConfig
 from gpcbench.errors import ConfigError
 from gpcbench.experiment import run_experiment
-from gpcbench.rundir import write_json
+from gpcbench.log.rundir import write_json
 from gpcbench.sweep.spec import SweepPlan, load_sweep, parse_shard, select_shard
 from gpcbench.sweep.summary import (
     MANIFEST,

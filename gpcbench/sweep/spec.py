@@ -40,7 +40,7 @@ from typing import Annotated, Any
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from gpcbench.config import ExperimentConfig
-from gpcbench.configload import config_from_dict, format_validation_error, read_yaml_mapping, set_field
+from gpcbench.config.load import config_from_dict, format_validation_error, read_yaml_mapping, set_field
 from gpcbench.errors import ConfigError
 from gpcbench.sweep.gates import Condition, parse_condition
 

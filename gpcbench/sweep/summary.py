@@ -24,7 +24,7 @@ from typing import Any
 
 from gpcbench.errors import ConfigError
 from gpcbench.metrics import METRIC_KEYS, TIMING_KEYS
-from gpcbench.rundir import write_json
+from gpcbench.log.rundir import write_json
 from gpcbench.sweep.gates import evaluate_gates
 from gpcbench.sweep.spec import format_value
 
@@ -176,7 +176,7 @@ def write_outputs(out: Path, manifest: dict[str, Any], rows: list[dict[str, Any]
     )
     write_json(out / "gates.json", {"sweep": manifest["sweep"], "passed": gates_ok, "gates": gates})
     (out / "gates.md").write_text(gates_markdown(manifest["sweep"], gates, rows), encoding="utf-8")
-    from gpcbench.sweep_report import write_sweep_figures
+    from gpcbench.sweep.figures import write_sweep_figures
 
     figures = write_sweep_figures(rows, manifest, out / "figures")
     return gates, figures

@@ -120,7 +120,7 @@ def run(
     try:
         cfg = _load(config, set_)
         from gpcbench.experiment import run_experiment
-        from gpcbench.rundir import check_run_name
+        from gpcbench.log.rundir import check_run_name
 
         check_run_name(name or cfg.name)
         console = Console(stderr=True)
@@ -386,7 +386,7 @@ def plan(
         if cfg.plan is None:
             raise ConfigError(f"{config}: no plan section (add e.g. plan: {{start: [-0.08, -0.08, 0], "
                               "end: [0.08, 0.08, 0.087], duration: 2.0}})")
-        from gpcbench.plan_command import run_plan
+        from gpcbench.plan.run import run_plan
 
         result = run_plan(cfg, out, name=name, argv=sys.argv)
     except Exception as exc:  # noqa: BLE001 - mapped to exit codes in one place

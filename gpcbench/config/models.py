@@ -597,19 +597,3 @@ def _file_duration(path: str) -> float:
         return float(last.split(",")[0])
     except ValueError:
         raise ValueError(f"trajectory.path: {path!r}: bad time value in the last row") from None
-
-
-#: Loading functions, defined in :mod:`gpcbench.configload` and importable from here.
-_LOADING = frozenset({
-    "apply_overrides", "config_from_dict", "default_config", "format_validation_error", "json_schema",
-    "load_config", "read_yaml_mapping", "set_field",
-})
-
-
-def __getattr__(name: str) -> Any:
-    # Lazy re-export: configload imports the models above, so it cannot be imported eagerly here.
-    if name in _LOADING:
-        from gpcbench import configload
-
-        return getattr(configload, name)
-    raise AttributeError(f"module 'gpcbench.config' has no attribute {name!r}")

@@ -1,8 +1,8 @@
 """State-space GPC: model composition, prediction matrices, square-root solve, controller.
 
-Paper sections 2.3-3.2: the SDC model of :mod:`gpcbench.linearize` is put in
+Paper sections 2.3-3.2: the SDC model of :mod:`gpcbench.control.linearize` is put in
 state-space form (eq. 14, or eqs. 18-22 for the incremental algorithm),
-discretized (:mod:`gpcbench.discretize`, eq. 15), turned into the stacked
+discretized (:mod:`gpcbench.control.discretize`, eq. 15), turned into the stacked
 prediction ŷ = F X(k) + G U (eqs. 23-24), and the quadratic criterion (17) is
 minimized in its square-root form by an orthogonal-triangular decomposition
 (eqs. 25-30). :class:`GPCController` repeats this every sample.
@@ -21,14 +21,14 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import lapack
 
-from gpcbench.discretize import (
+from gpcbench.control.discretize import (
     DEFAULT_SERIES_ORDER,
     _SeriesEvaluator,
     check_dt,
     check_method,
 )
 from gpcbench.errors import ConfigError, SimulationError
-from gpcbench.linearize import (
+from gpcbench.control.linearize import (
     _difference,
     _difference_batched,
     _evaluator,
@@ -123,7 +123,7 @@ def continuous_model(
         False (default): absolute model, state X = [y, ẏ], input u (eq. 14).
         True: incremental model, state X̃ = [y, ẏ, ÿ], input ũ = u̇ (eqs. 18-22).
     d : (ny,) array_like, optional
-        Affine remainder of :func:`~gpcbench.linearize.tangent_linearization`
+        Affine remainder of :func:`~gpcbench.control.linearize.tangent_linearization`
         [m/s²]. Absolute model: one constant state (value 1, derivative 0) is
         appended whose column carries d into the ÿ rows, so nx = 2 ny + 1.
         Incremental model: d is constant, so it drops out of the derivative
@@ -591,7 +591,7 @@ class GPCController:
     discretization : {"series", "zoh"}, optional
         Truncated series (eq. 15, default) or exact ZOH.
     series_order : int >= 1, optional
-        Series order K (default :data:`~gpcbench.discretize.DEFAULT_SERIES_ORDER`).
+        Series order K (default :data:`~gpcbench.control.discretize.DEFAULT_SERIES_ORDER`).
     kappa : float > 0, optional
         κ of the difference linearization (default 1e-8).
 
@@ -603,7 +603,7 @@ class GPCController:
     Notes
     -----
     Per sample (:meth:`step`): compose g(y) and the continuous model (eq. 14 or
-    21-22) → linearize f with :func:`~gpcbench.linearize.difference_decomposition`
+    21-22) → linearize f with :func:`~gpcbench.control.linearize.difference_decomposition`
     → discretize (eq. 15) → F, G for rows No+1..N (eqs. 23-24) → square-root
     solve (eqs. 26-30) → apply the first move (receding horizon). Buffers, the
     G index table and the Qu block are allocated once here.
@@ -721,7 +721,7 @@ class GPCController:
         ----------
         x_hat : (3·ny,) array_like
             Estimated state [y, ẏ, ÿ] [m, m/s, m/s²] (e.g. from
-            :class:`~gpcbench.observer.KalmanObserver`). The absolute variant
+            :class:`~gpcbench.control.observer.KalmanObserver`). The absolute variant
             uses the first 2·ny entries and also accepts a (2·ny,) vector.
         w_preview : (N, ny) array_like
             References w(k+1), ..., w(k+N) [m, rad]; rows No..N-1 enter the

@@ -283,7 +283,7 @@ def _difference_batched(
     """:func:`_difference` with the whole velocity path in one batched call.
 
     ``fb(y, V)`` returns f(y, V[i]) for every row of V (k, n) as a (k, m) array, e.g.
-    :meth:`gpcbench.model.RobotModel.drift_batch`, which factors M(y) once for all rows.
+    :meth:`gpcbench.control.model.RobotModel.drift_batch`, which factors M(y) once for all rows.
     Every point of the velocity path is known in advance (P_{-1} = ẏ, P_j = ẏ with
     components 0..j zeroed, plus the ±kappa points of the zero rule), so this is one call
     instead of n + 1. The differences and divisions are the same operations as in
@@ -385,7 +385,7 @@ def tangent_linearization(
     -----
     The comparison case for the paper's exact linearization (eqs. 4-12): the
     first-order Taylor model f ≈ f(X0) + ∂f/∂X (X - X0), written in the SDC form
-    of eq. (13) plus a constant term d. See :func:`gpcbench.gpc.continuous_model`
+    of eq. (13) plus a constant term d. See :func:`gpcbench.control.gpc.continuous_model`
     for how d enters the state-space model. Costs 4n + 1 evaluations of f.
     """
     y_arr, ydot_arr = _check_state(y, ydot)

@@ -16,7 +16,7 @@ import numpy as np
 import yaml
 from pydantic import ValidationError
 
-from gpcbench.config import ExperimentConfig
+from gpcbench.config.models import ExperimentConfig
 from gpcbench.errors import ConfigError
 
 _MAX_CONFIG_BYTES = 1_000_000

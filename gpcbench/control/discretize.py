@@ -17,7 +17,7 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from gpcbench.errors import ConfigError
-from gpcbench.linearize import check_array
+from gpcbench.control.linearize import check_array
 
 __all__ = ["DEFAULT_SERIES_ORDER", "METHODS", "check_dt", "check_method", "discretize"]
 

@@ -6,7 +6,7 @@ x–z plane (``configs/foxglove/layout.json``).
 
 The functions return JSON-ready dicts shaped like Foxglove's published JSON schemas
 (``foxglove.FrameTransform`` and ``foxglove.SceneUpdate``, every required field present);
-:mod:`gpcbench.runlog` writes them to ``/tf`` and ``/robot/scene``. The JSON Schemas of those
+:mod:`gpcbench.log.runlog` writes them to ``/tf`` and ``/robot/scene``. The JSON Schemas of those
 two and of ``foxglove.Log`` are at the end of the module. Nothing here does I/O.
 
 Frames: ``world`` (fixed; guides, workspace, reference path, carriages) and ``platform``
@@ -268,7 +268,7 @@ def dynamic_scene(
 
 def _json_number(value: float) -> str:
     # What json.dumps writes for a float (float.__repr__), with null for NaN and ±inf as
-    # gpcbench.runlog.encode_message does.
+    # gpcbench.log.runlog.encode_message does.
     return repr(value) if math.isfinite(value) else "null"
 
 

@@ -14,9 +14,9 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from gpcbench.discretize import check_dt
+from gpcbench.control.discretize import check_dt
 from gpcbench.errors import ConfigError
-from gpcbench.linearize import check_array, check_int
+from gpcbench.control.linearize import check_array, check_int
 
 __all__ = ["KalmanObserver", "triple_integrator"]
 

@@ -11,7 +11,7 @@ linearization gives a1 = 0 (eq. 12). Two readings of the input are supported
 * ``generalized``: u is a generalized force (3), g = M^-1, and the drive forces
   are the minimum-norm distribution F = (J^T)^+ (u + G).
 
-This module implements the ``ControllerModel`` protocol of :mod:`gpcbench.gpc`.
+This module implements the ``ControllerModel`` protocol of :mod:`gpcbench.control.gpc`.
 It holds the *nominal* robot; the plant has its own.
 """
 

@@ -39,7 +39,7 @@ from mcap.stream_reader import StreamReader
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
-from gpcbench import scene
+from gpcbench.log import scene
 from gpcbench.errors import RunLogError
 
 __all__ = ["TOPICS", "DEFAULT_SKIPPED_TOPICS", "LOG_LEVELS", "RUN_METADATA_NAME", "RunLogger",
@@ -287,7 +287,7 @@ class RunLogger:
         """Write one message that is already JSON bytes (see :meth:`log`).
 
         For the per-step messages formatted from a template
-        (:func:`gpcbench.scene.dynamic_scene_json`); ``data`` must be what
+        (:func:`gpcbench.log.scene.dynamic_scene_json`); ``data`` must be what
         :func:`encode_message` would give for the message.
         """
         channel_id, step = self._channel_and_step(topic, step)

@@ -2,7 +2,7 @@
 
 :func:`run_plan` plans ``cfg.plan`` on the nominal robot (:func:`gpcbench.build.build_plan`,
 paper §3.3) and writes, under a temporary name renamed when complete
-(:mod:`gpcbench.rundir`),
+(:mod:`gpcbench.log.rundir`),
 
 ``<out>/<UTC %Y%m%d-%H%M%S>_<name>-plan_<config-hash8>/``
     ``trajectory.csv``  t; x, z, psi; velocities; accelerations; q1..q4 [m]; F1..F4 [N]
@@ -13,7 +13,7 @@ paper §3.3) and writes, under a temporary name renamed when complete
     ``config.yaml`` attached;
     ``config.yaml``  the resolved config;
     ``plan.json``  the summary (:func:`plan_summary`);
-    ``figures/``  differences and path figures (:mod:`gpcbench.plan_report`, drawn from
+    ``figures/``  differences and path figures (:mod:`gpcbench.plan.figures`, drawn from
     trajectory.csv and plan.json).
 """
 
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gpcbench import rundir
+from gpcbench.log import rundir
 from gpcbench.build import build_plan, build_robot
 from gpcbench.config import ExperimentConfig
 from gpcbench.errors import ConfigError
@@ -181,8 +181,8 @@ def plan_summary(cfg: ExperimentConfig, result: PlanResult, wall_time_s: float) 
 def _write_mcap(path: Path, cfg: ExperimentConfig, result: PlanResult, samples: dict,
                 extra: dict, run_meta: dict[str, str], config_yaml: str, summary: dict) -> None:
     """plan.mcap: the planned samples on the run topics (see the module docstring)."""
-    from gpcbench import scene
-    from gpcbench.runlog import RunLogger
+    from gpcbench.log import scene
+    from gpcbench.log.runlog import RunLogger
 
     robot = build_robot(cfg)
     geo = cfg.robot.geometry
@@ -303,7 +303,7 @@ def run_plan(cfg: ExperimentConfig, out: str | Path = "runs", *, name: str | Non
                     summary)
         rundir.write_json(temp / "plan.json", summary)
         if figures:
-            from gpcbench.plan_report import write_plan_figures
+            from gpcbench.plan.figures import write_plan_figures
 
             write_plan_figures(temp, temp / "figures")
     except BaseException:

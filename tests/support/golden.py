@@ -1,6 +1,6 @@
 """Golden results of the paper's three experiments: regenerate, compare, report what changed.
 
-``make golden`` (``python -m gpcbench.golden --write tests/data/golden``) runs the three paper
+``make golden`` (``python -m support.golden --write tests/data/golden``) runs the three paper
 configs through the library loop and stores, per config, the metrics without the timing group
 (``<name>.json``) and a short trace (``<name>.npz``: every 10th sample of t, the true pose, the
 applied drive forces and the estimate). ``--check`` compares a fresh run against the stored
@@ -33,7 +33,7 @@ ESTIMATE_ATOL = 1e-6  # m, m/s, m/s^2 (mixed units: loose enough for the acceler
 
 
 def _paper_dir() -> Path:
-    return Path(__file__).resolve().parents[1] / "configs" / "paper"
+    return Path(__file__).resolve().parents[2] / "configs" / "paper"
 
 
 def golden_run(name: str) -> tuple[dict, dict[str, np.ndarray]]:
@@ -115,8 +115,8 @@ def write(name: str, golden_dir: Path, metrics: dict, trace: dict[str, np.ndarra
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m gpcbench.golden (--write | --check) DIR``."""
-    parser = argparse.ArgumentParser(prog="python -m gpcbench.golden", description=__doc__.splitlines()[0])
+    """``python -m support.golden (--write | --check) DIR``."""
+    parser = argparse.ArgumentParser(prog="python -m support.golden", description=__doc__.splitlines()[0])
     mode = parser.add_mutually_exclusive_group(required=True)
     mode.add_argument("--write", metavar="DIR", type=Path, help="regenerate the golden files, print what changed")
     mode.add_argument("--check", metavar="DIR", type=Path, help="compare against the golden files, exit 1 on change")

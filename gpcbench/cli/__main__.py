@@ -1,0 +1,5 @@
+"""``python -m gpcbench.cli``: the same as the ``gpcbench`` command."""
+
+from gpcbench.cli.app import main
+
+main()

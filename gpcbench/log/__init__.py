@@ -1,0 +1,1 @@
+"""Run logging: the run.mcap message layout, writer, reader, Foxglove scene, run directories."""
