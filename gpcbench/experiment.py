@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from gpcbench.log import rundir
 from gpcbench.build import build_experiment, controller_label
 from gpcbench.config import ExperimentConfig
+from gpcbench.log import rundir
 from gpcbench.metrics import MetricsAccumulator
 from gpcbench.simulate import StepRecord, simulate
 

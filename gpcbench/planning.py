@@ -26,10 +26,10 @@ from numpy.typing import ArrayLike, NDArray
 from threadpoolctl import threadpool_limits
 
 from gpcbench.control.discretize import check_dt, check_method, discretize
-from gpcbench.errors import ConfigError, SimulationError
 from gpcbench.control.gpc import VARIANTS, ControllerModel, continuous_model, prediction_matrices
 from gpcbench.control.gpc import solve_square_root as _solve
 from gpcbench.control.linearize import check_array, check_int, difference_decomposition
+from gpcbench.errors import ConfigError, SimulationError
 
 __all__ = [
     "STAGES",

@@ -6,8 +6,8 @@ import numpy as np
 
 from gpcbench.control.gpc import GPCController
 from gpcbench.control.model import RobotModel
-from gpcbench.preview import SampledReference
 from gpcbench.control.psd import PSDController
+from gpcbench.preview import SampledReference
 from gpcbench.robot import SlidingStar
 from gpcbench.simulate import ControlAction
 

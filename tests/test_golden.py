@@ -8,7 +8,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-
 from support.golden import PAPER_CONFIGS, compare, golden_run
 
 GOLDEN = Path(__file__).parent / "data" / "golden"

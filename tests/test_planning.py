@@ -20,8 +20,8 @@ from typer.testing import CliRunner
 from gpcbench import config as C
 from gpcbench.build import build_plan, build_robot, build_trajectory
 from gpcbench.cli import app
-from gpcbench.errors import ConfigError
 from gpcbench.control.model import RobotModel
+from gpcbench.errors import ConfigError
 from gpcbench.planning import (
     drive_columns,
     model_order,

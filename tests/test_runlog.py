@@ -16,8 +16,8 @@ from hypothesis import strategies as st
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
-from gpcbench.log import scene
 from gpcbench.errors import RunLogError
+from gpcbench.log import scene
 from gpcbench.log.runlog import TOPICS, RunLogger, encode_message, read_run
 from gpcbench.tools.check_mcap import check_mcap, main
 

@@ -16,3 +16,8 @@ from gpcbench.config.load import (
 )
 from gpcbench.config.models import *  # noqa: F403
 from gpcbench.config.models import ExperimentConfig
+
+__all__ = [
+    "ExperimentConfig", "apply_overrides", "config_from_dict", "default_config", "format_validation_error",
+    "json_schema", "load_config", "read_yaml_mapping", "set_field",
+]

@@ -16,8 +16,8 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from gpcbench.errors import ConfigError
 from gpcbench.control.linearize import check_array
+from gpcbench.errors import ConfigError
 
 __all__ = ["DEFAULT_SERIES_ORDER", "METHODS", "check_dt", "check_method", "discretize"]
 

@@ -27,7 +27,6 @@ from gpcbench.control.discretize import (
     check_dt,
     check_method,
 )
-from gpcbench.errors import ConfigError, SimulationError
 from gpcbench.control.linearize import (
     _difference,
     _difference_batched,
@@ -36,6 +35,7 @@ from gpcbench.control.linearize import (
     check_int,
     tangent_linearization,
 )
+from gpcbench.errors import ConfigError, SimulationError
 
 __all__ = [
     "LINEARIZATIONS",

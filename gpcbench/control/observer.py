@@ -15,8 +15,8 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from gpcbench.control.discretize import check_dt
-from gpcbench.errors import ConfigError
 from gpcbench.control.linearize import check_array, check_int
+from gpcbench.errors import ConfigError
 
 __all__ = ["KalmanObserver", "triple_integrator"]
 

@@ -39,8 +39,8 @@ from mcap.stream_reader import StreamReader
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
-from gpcbench.log import scene
 from gpcbench.errors import RunLogError
+from gpcbench.log import scene
 
 __all__ = ["TOPICS", "DEFAULT_SKIPPED_TOPICS", "LOG_LEVELS", "RUN_METADATA_NAME", "RunLogger",
            "RunData", "encode_message", "read_run"]

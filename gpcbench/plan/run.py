@@ -26,10 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
-from gpcbench.log import rundir
 from gpcbench.build import build_plan, build_robot
 from gpcbench.config import ExperimentConfig
 from gpcbench.errors import ConfigError
+from gpcbench.log import rundir
 from gpcbench.planning import STAGES, PlanResult, drive_columns, progress, reference_progress
 
 __all__ = ["MONOTONE_TOL", "PlanRun", "plan_summary", "run_plan"]

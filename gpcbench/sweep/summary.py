@@ -23,8 +23,8 @@ from pathlib import Path
 from typing import Any
 
 from gpcbench.errors import ConfigError
-from gpcbench.metrics import METRIC_KEYS, TIMING_KEYS
 from gpcbench.log.rundir import write_json
+from gpcbench.metrics import METRIC_KEYS, TIMING_KEYS
 from gpcbench.sweep.gates import evaluate_gates
 from gpcbench.sweep.spec import format_value
 
