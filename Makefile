@@ -31,6 +31,7 @@ test-fast: install
 lint: install
 	$(VENV)/bin/ruff check gpcbench tests
 	$(VENV)/bin/mypy gpcbench
+	$(VENV)/bin/mypy --strict --follow-imports=silent gpcbench/robot gpcbench/control gpcbench/plant.py gpcbench/simulate.py
 
 demo: install
 	$(VENV)/bin/gpcbench validate $$(find configs -name '*.yaml' -not -path 'configs/sweeps/*' | sort)

@@ -51,6 +51,10 @@ __all__ = [
 
 #: Accepted values of ``variant``.
 VARIANTS = ("absolute", "incremental")
+
+#: Stages of one GPC step, in execution-report order: the keys of :attr:`GPCStep.stage_times`.
+#: The one definition; the log, the planner and the report take it from here.
+STAGES = ("composition", "linearization", "discretization", "prediction", "solve")
 #: Accepted values of ``linearization``.
 LINEARIZATIONS = ("difference", "tangent")
 #: R1 is treated as numerically singular when LAPACK's estimate of its reciprocal
