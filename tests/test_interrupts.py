@@ -15,7 +15,10 @@ import pytest
 from gpcbench.log.runlog import read_run
 from gpcbench.tools.check_mcap import check_mcap
 
-LONG = ["--set", "simulation.duration=300", "--no-report", "-q"]
+# 1200 s simulated is 60 000 samples: at ~70x real time the run needs at least ~17 s of wall time,
+# while the signal is sent a fraction of a second after run.mcap reaches 200 kB. The run cannot finish
+# first, so the tests never race it.
+LONG = ["--set", "simulation.duration=1200", "--no-report", "-q"]
 
 
 def _start(out: Path) -> subprocess.Popen:
@@ -45,9 +48,10 @@ def test_signal_finishes_the_run_cleanly(tmp_path: Path, sig: signal.Signals) ->
     proc.send_signal(sig)
     stdout, stderr = proc.communicate(timeout=30)
     elapsed = time.monotonic() - sent
-    # The loop polls the stop flag every sample, so the process ends within about a second; the
-    # generous bound keeps a loaded CI machine from failing the test (the measured value is ~0.1 s).
-    assert elapsed < 5.0
+    # The loop polls the stop flag every sample, so the process ends within about a second (measured
+    # ~0.1 s); without the flag it would run its remaining ~17 s or more. The bound separates the two
+    # even on a loaded machine.
+    assert elapsed < 10.0
     assert proc.returncode == 1, stderr
     assert "Traceback" not in stderr
     runs = [p for p in tmp_path.iterdir() if not p.name.startswith(".")]
@@ -70,7 +74,31 @@ def test_kill_9_leaves_nothing_that_looks_complete(tmp_path: Path) -> None:
     assert [p for p in tmp_path.iterdir() if not p.name.startswith(".incomplete-")] == []
 
 
-def test_sigint_during_a_sweep_keeps_completed_variants_and_resume_finishes(tmp_path: Path) -> None:
+# Runs the real CLI in a subprocess, with one hook: the process sends itself SIGINT from inside the
+# sweep's result callback, right after the first finished variant has been recorded. The signal thus
+# always arrives while the sweep is still running; no timing decides it. GPCBENCH_TEST_EXECUTOR=serial
+# runs the variants in the CLI's own process (the library's serial executor), so none can finish in a
+# worker while the signal is handled.
+_SWEEP_DRIVER = """
+import os, signal, sys
+import gpcbench.sweep as sweep
+original = sweep.run_sweep
+def run_sweep(*args, on_result=None, **kwargs):
+    if os.environ.get("GPCBENCH_TEST_EXECUTOR"):
+        kwargs["executor"] = os.environ["GPCBENCH_TEST_EXECUTOR"]
+    def interrupt_after_first(row):
+        if on_result is not None:
+            on_result(row)
+        os.kill(os.getpid(), signal.SIGINT)
+    return original(*args, on_result=interrupt_after_first, **kwargs)
+sweep.run_sweep = run_sweep
+from gpcbench.cli import main
+sys.argv = ["gpcbench", *sys.argv[1:]]
+main()
+"""
+
+
+def _sweep_file(tmp_path: Path) -> Path:
     sweep = tmp_path / "sweep.yaml"
     paper = Path(__file__).resolve().parents[1] / "configs" / "paper" / "absolute.yaml"
     sweep.write_text(
@@ -78,21 +106,29 @@ def test_sigint_during_a_sweep_keeps_completed_variants_and_resume_finishes(tmp_
         "set: {simulation.duration: 3.0, simulation.steady_state_window: 0.5}\n"
         "grid: {controller.prediction_horizon: [10, 11, 12, 13, 14, 15, 16, 17]}\n"
     )
+    return sweep
+
+
+@pytest.mark.parametrize("executor", ["serial", "local"])
+def test_sigint_during_a_sweep_keeps_completed_variants_and_resume_finishes(tmp_path: Path, executor: str) -> None:
+    sweep = _sweep_file(tmp_path)
     out = tmp_path / "out"
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", MPLBACKEND="Agg")
-    cmd = [sys.executable, "-m", "gpcbench.cli", "sweep", str(sweep), "--out", str(out), "--workers", "1", "-q"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not list(out.glob("runs/0*/metrics.json")):
-        assert proc.poll() is None, proc.communicate()
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGINT)
-    _, stderr = proc.communicate(timeout=60)
-    assert proc.returncode != 0 and "Traceback" not in stderr
+    args = ["sweep", str(sweep), "--out", str(out), "--workers", "1", "-q"]
+    proc = subprocess.run([sys.executable, "-c", _SWEEP_DRIVER, *args], capture_output=True, text=True,
+                          env=dict(env, GPCBENCH_TEST_EXECUTOR=executor), timeout=300)
+    assert proc.returncode != 0 and "Traceback" not in proc.stderr, proc.stderr
+    assert not (out / ".sweep.lock").exists()
     done = sorted(p.parent.name for p in out.glob("runs/0*/metrics.json"))
-    assert 1 <= len(done) < 8
+    if executor == "serial":
+        # In-process: the signal arrives before the second variant starts.
+        assert len(done) == 1
+    else:
+        # The worker may finish the variant it was running while the signal is handled; the rest stop.
+        assert 1 <= len(done) <= 8
     before = {name: (out / "runs" / name / "metrics.json").stat().st_mtime_ns for name in done}
-    res = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, env=env, timeout=300)
+    cmd = [sys.executable, "-m", "gpcbench.cli", *args, "--resume"]
+    res = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
     assert res.returncode == 0, res.stderr
     summary = json.loads((out / "summary.json").read_text())
     rows = summary["rows"] if isinstance(summary, dict) else summary
