@@ -255,7 +255,7 @@ def test_line_properties(start: np.ndarray, end: np.ndarray, duration: float) ->
         (lambda: SCurve(duration=math.inf), "duration"),
         (lambda: SCurve(amplitude=math.nan), "amplitude"),
         (lambda: SCurve(hold=-1.0), "hold"),
-        (lambda: Line([0, 0], [0, 0, 0]), r"start: expected shape \(3,\) but found \(2,\)"),
+        (lambda: Line([0, 0], [0, 0, 0]), r"start: expected \(3,\), got \(2,\)"),
         (lambda: Line([0, 0, 0], [0, math.nan, 0]), "end must be finite"),
         (lambda: Point([1, 2]), "target"),
         (lambda: Circle(radius=-0.01), "radius"),
@@ -373,7 +373,7 @@ def test_nan_in_extra_column_is_kept(tmp_path: Path) -> None:
     ("kwargs", "match"),
     [
         ({"t": [0.0], "pos": np.zeros((1, 3))}, "m >= 2"),
-        ({"t": [0.0, 1.0], "pos": np.zeros((2, 2))}, r"pos: expected shape \(2, 3\)"),
+        ({"t": [0.0, 1.0], "pos": np.zeros((2, 2))}, r"pos: expected \(2, 3\)"),
         ({"t": [0.0, 0.0], "pos": np.zeros((2, 3))}, "strictly increasing"),
         ({"t": [0.0, math.nan], "pos": np.zeros((2, 3))}, "t must be finite"),
         ({"t": [-1.0, 1.0], "pos": np.zeros((2, 3))}, "t must start at >= 0"),
