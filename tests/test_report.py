@@ -414,7 +414,7 @@ def test_run_writes_its_report_unless_told_not_to(tmp_path):
 
 
 def test_long_lines_are_drawn_as_their_envelope_with_every_peak() -> None:
-    from gpcbench.report.figures import MAX_LINE_POINTS, _envelope
+    from gpcbench.report.style import MAX_LINE_POINTS, _envelope
 
     t = np.arange(30_000) * 0.02
     y = np.sin(t) * 1e-3

@@ -29,7 +29,7 @@ _IGNORED_FIELDS = {"name", "description"}
 
 
 def relative_dir(run: RunRecord, out: Path) -> str:
-    """The run directory relative to the report folder (``..`` for ``RUN_DIR/figures``).
+    """Return the run directory relative to the report folder (``..`` for ``RUN_DIR/figures``).
 
     Relative, so the links survive moving both together, and the rename of a run's temporary
     directory when the report is written at the end of ``gpcbench run``.

@@ -1,0 +1,238 @@
+"""The paper's Fig. 5/6 layout of one or several runs: path, tracking errors, rotation, drive and internal forces.
+
+One run is drawn in detail (signed errors, each drive in its own colour); several runs are
+overlaid on shared axes, one colour per run, errors as magnitudes on log scales so that a
+steady-state offset and an error converging to zero are told apart at a glance.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from gpcbench.report.data import RunRecord
+from gpcbench.report.style import (
+    _REF_STYLE,
+    DRIVE_COLORS,
+    _angle_unit,
+    _clip_transient,
+    _color,
+    _envelope,
+    _figure_legend,
+    _length_unit,
+    _linestyle,
+    _log_floor,
+    _min_span,
+    _overlay_width,
+    _peaks,
+    _run_title,
+    _same_reference,
+    _shade_steady_state,
+    _time_axes,
+    _title,
+)
+
+
+def overview_figure(runs: Sequence[RunRecord]) -> Figure:
+    """Draw the paper's Fig. 5/6 layout for one run, or an overlay of several.
+
+    Left column: the x–z path against the reference [mm], the position error, the desired
+    rotation ψ_ref [mrad] and the rotation error; right column: the four drive forces [N] and
+    the internal (null-space) force.
+
+    Parameters
+    ----------
+    runs : sequence of RunRecord
+        One run (detailed: signed e_x, e_z, e_ψ, each drive its own colour, the saturation
+        limit when the forces come near it) or several (one colour per run, |e| and |e_ψ| on
+        log scales, a figure legend naming controller and parameters).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if not runs:
+        raise ValueError("overview_figure needs at least one run")
+    single = len(runs) == 1
+    fig = Figure(figsize=(12.5, 10.5) if single else (12.5, 11.0), layout="constrained")
+    outer = fig.add_gridspec(1, 2, wspace=0.06)
+    left = outer[0].subgridspec(4, 1, height_ratios=[2.2, 1, 1, 1])
+    right = outer[1].subgridspec(5, 1)
+    ax_path = fig.add_subplot(left[0], label="path")
+    ax_pos = fig.add_subplot(left[1], label="position_error")
+    ax_rot = fig.add_subplot(left[2], sharex=ax_pos, label="rotation")
+    ax_erot = fig.add_subplot(left[3], sharex=ax_pos, label="rotation_error")
+    drives = [fig.add_subplot(right[i], sharex=ax_pos, label=f"drive{i + 1}") for i in range(4)]
+    ax_int = fig.add_subplot(right[4], sharex=ax_pos, label="internal_force")
+
+    _draw_path(ax_path, runs)
+    _draw_position_error(ax_pos, runs)
+    _draw_rotation(ax_rot, runs)
+    _draw_rotation_error(ax_erot, runs)
+    _draw_drive_forces(drives, runs)
+    _draw_internal_force(ax_int, runs)
+    _time_axes([ax_pos, ax_rot, ax_erot], runs)
+    _time_axes([*drives, ax_int], runs)
+    fig.suptitle(_run_title(runs), fontsize=12)
+    if not single:
+        _figure_legend(fig, runs)
+    return fig
+
+
+def _draw_path(ax: Axes, runs: Sequence[RunRecord]) -> None:
+    single = len(runs) == 1
+    shared = _same_reference(runs)
+    for i, run in enumerate(runs):
+        if i == 0 or not shared:
+            ax.plot(run.ref[:, 0] * 1e3, run.ref[:, 1] * 1e3, **_REF_STYLE,
+                    label="reference" if i == 0 else None)
+    for i, run in enumerate(runs):
+        ax.plot(run.pose[:, 0] * 1e3, run.pose[:, 1] * 1e3, color=_color(i), ls=_linestyle(i),
+                lw=1.3 if single else _overlay_width(i, len(runs)),
+                label="true pose" if single else None)
+    ref = runs[0].ref * 1e3
+    ax.plot(ref[0, 0], ref[0, 1], "o", color="k", ms=5, label="start")
+    completed = all(r.status == "completed" for r in runs)
+    ax.plot(ref[-1, 0], ref[-1, 1], "s", color="k", ms=5, mfc="none",
+            label="end" if completed else "end of the log")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("z [mm]")
+    _title(ax, "platform path in the x–z plane")
+    ax.grid(True, lw=0.4, alpha=0.5)
+    ax.legend(loc="best", fontsize=8)
+
+
+def _draw_position_error(ax: Axes, runs: Sequence[RunRecord]) -> None:
+    peak, late = _peaks(runs, lambda r: r.position_error)
+    if len(runs) == 1:
+        run = runs[0]
+        unit, scale = _length_unit(late or peak)
+        ax.axhline(0.0, color="0.6", lw=0.6)
+        ax.plot(*_envelope(run.t, run.error[:, 0] * scale), color="#1f77b4", lw=0.9, label="e$_x$")
+        ax.plot(*_envelope(run.t, run.error[:, 1] * scale), color="#ff7f0e", lw=0.9, label="e$_z$")
+        ax.plot(*_envelope(run.t, run.position_error * scale), color="k", lw=1.4, label="|e|")
+        _shade_steady_state(ax, runs, label=True)
+        _clip_transient(ax, peak, late, scale, "length")
+        # Headroom for a one-row legend above the curves.
+        lo, hi = ax.get_ylim()
+        ax.set_ylim(lo, hi + 0.3 * (hi - lo))
+        ax.legend(loc="upper right", fontsize=8, ncol=4, borderaxespad=0.3)
+        _title(ax, "position error (reference − true)")
+    else:
+        unit, scale = "mm", 1e3
+        for i, run in enumerate(runs):
+            ax.plot(*_envelope(run.t, run.position_error * scale), color=_color(i), ls=_linestyle(i), lw=1.1)
+        ax.set_yscale("log")
+        _shade_steady_state(ax, runs, label=True)
+        _clip_transient(ax, peak, late, scale, "length", log=True)
+        _log_floor(ax, runs, lambda r: r.position_error, scale)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="best", fontsize=8)
+        _title(ax, "position error |e| (log scale)")
+    ax.set_ylabel(f"position error [{unit}]")
+
+
+def _draw_rotation(ax: Axes, runs: Sequence[RunRecord]) -> None:
+    shared = _same_reference(runs)
+    for i, run in enumerate(runs):
+        if i == 0 or not shared:
+            color = "k" if shared else _color(i)
+            ax.plot(*_envelope(run.t, run.ref[:, 2] * 1e3), color=color, ls=_linestyle(i), lw=1.3)
+    ax.set_ylabel("ψ$_{ref}$ [mrad]")
+    _title(ax, "desired rotation")
+
+
+def _draw_rotation_error(ax: Axes, runs: Sequence[RunRecord]) -> None:
+    peak, late = _peaks(runs, lambda r: r.error[:, 2])
+    if len(runs) == 1:
+        run = runs[0]
+        unit, scale = _angle_unit(late or peak)
+        ax.axhline(0.0, color="0.6", lw=0.6)
+        ax.plot(*_envelope(run.t, run.error[:, 2] * scale), color="k", lw=1.2, label="e$_ψ$")
+        _shade_steady_state(ax, runs, label=False)
+        _clip_transient(ax, peak, late, scale, "angle")
+        _title(ax, "rotation error e$_ψ$ (reference − true)")
+    else:
+        unit, scale = "mrad", 1e3
+        for i, run in enumerate(runs):
+            ax.plot(*_envelope(run.t, np.abs(run.error[:, 2]) * scale), color=_color(i), ls=_linestyle(i),
+                    lw=1.1)
+        ax.set_yscale("log")
+        _shade_steady_state(ax, runs, label=False)
+        _clip_transient(ax, peak, late, scale, "angle", log=True)
+        _log_floor(ax, runs, lambda r: np.abs(r.error[:, 2]), scale)
+        _title(ax, "rotation error |e$_ψ$| (log scale)")
+    ax.set_ylabel(f"rotation error [{unit}]")
+
+
+def _draw_drive_forces(axes: Sequence[Axes], runs: Sequence[RunRecord]) -> None:
+    single = len(runs) == 1
+    limits = {r.max_drive_force for r in runs if r.max_drive_force}
+    limit = min(limits) if limits else None
+    any_saturated = any(bool(r.saturated.any()) for r in runs)
+    legend_done = False
+    for d, ax in enumerate(axes):
+        peak, late = _peaks(runs, lambda r, d=d: r.applied[:, d])
+        for i, run in enumerate(runs):
+            color = DRIVE_COLORS[d] if single else _color(i)
+            ax.plot(*_envelope(run.t, run.applied[:, d]), color=color, ls=_linestyle(i),
+                    lw=1.2 if single else _overlay_width(i, len(runs)),
+                    label="applied" if single else None)
+            sat = run.saturated[:, d]
+            if single and sat.any():
+                ax.plot(*_envelope(run.t, run.commanded[:, d]), color="0.35", ls="--", lw=0.8,
+                        label="commanded")
+                ax.fill_between(run.t, 0, 1, where=sat, step="mid", color="#d62728",
+                                alpha=0.15, lw=0, transform=ax.get_xaxis_transform(),
+                                label="saturated")
+        # A limit line only on the side a force comes near: a distant one flattens the curve.
+        if limit is not None:
+            hi = max(float(np.nanmax(r.applied[:, d])) for r in runs)
+            lo = min(float(np.nanmin(r.applied[:, d])) for r in runs)
+            sides = [s for s, near in ((1, hi > 0.5 * limit), (-1, lo < -0.5 * limit)) if near]
+            for k, sign in enumerate(sides):
+                ax.axhline(sign * limit, color="#d62728", ls=":", lw=1.1,
+                           label=f"limit ±{limit:g} N" if k == 0 else None)
+        _min_span(ax, 1.0)
+        _clip_transient(ax, peak, late, 1.0, "force")
+        ax.set_ylabel(f"drive {d + 1} [N]")
+        # One legend, where there is more than the applied force to tell apart.
+        handles, _ = ax.get_legend_handles_labels()
+        if len(handles) > 1 and not legend_done:
+            ax.legend(loc="best", fontsize=7, ncol=2)
+            legend_done = True
+    if limit is None:
+        note = ""
+    elif any_saturated:
+        steps = sum(int(r.saturated.any(axis=1).sum()) for r in runs)
+        note = f"; saturated at ±{limit:g} N in {steps} samples"
+    elif _peaks(runs, lambda r: r.applied)[0] > 0.5 * limit:
+        note = f"; limit ±{limit:g} N"
+    else:
+        note = f"; limit ±{limit:g} N not reached"
+    _title(axes[0], f"drive forces (applied){note}")
+
+
+def _draw_internal_force(ax: Axes, runs: Sequence[RunRecord]) -> None:
+    peak, late = _peaks(runs, lambda r: r.internal_force)
+    for i, run in enumerate(runs):
+        ax.plot(*_envelope(run.t, run.internal_force), color="k" if len(runs) == 1 else _color(i),
+                ls=_linestyle(i), lw=1.2 if len(runs) == 1 else _overlay_width(i, len(runs)))
+    ax.axhline(0.0, color="0.6", lw=0.6)
+    if peak < 1e-6:
+        # Exactly zero up to rounding: a ±1 N scale instead of magnified round-off.
+        ax.set_ylim(-1.0, 1.0)
+        ax.annotate(f"zero up to round-off (max |F$_{{int}}$| = {peak:.1g} N)", xy=(0.5, 0.8),
+                    xycoords="axes fraction", ha="center", va="top", fontsize=8, color="0.3")
+    else:
+        _min_span(ax, 2.0)
+        _clip_transient(ax, peak, late, 1.0, "force")
+    ax.set_ylabel("F$_{int}$ [N]")
+    _title(ax, "internal force (null space of J$^T$: preload, moves nothing)")
+
+
+# --- controller: step time against the deadline, stage times, GPC cost -------------------------
