@@ -11,10 +11,15 @@ figures, returned unsaved), :mod:`~gpcbench.report.document` (report.md, metrics
 
 Examples
 --------
->>> from gpcbench.report import write_report                    # doctest: +SKIP
->>> report = write_report(["runs/20250101-120000_paper-incremental_c573828f"])
->>> report.index                                                 # doctest: +SKIP
-PosixPath('runs/20250101-120000_paper-incremental_c573828f/figures/report.md')
+Report the run directory shipped with the tests into a temporary folder:
+
+>>> import tempfile
+>>> from gpcbench.report import write_report
+>>> report = write_report(["tests/data/golden-run"], out=tempfile.mkdtemp())
+>>> report.index.name
+'report.md'
+>>> [path.name for path in report.figures["overview"]]
+['overview.png']
 """
 
 from __future__ import annotations
