@@ -75,7 +75,7 @@ class SampledReference:
         return getattr(self.trajectory, name)
 
     def _index(self, t) -> int | None:
-        """k with ``k * dt == t`` exactly, or None (arrays, off-grid times)."""
+        """Return the sample k with ``k * dt == t`` exactly, or None (arrays, off-grid times)."""
         if type(t) is not float:
             if isinstance(t, np.floating) and np.ndim(t) == 0:
                 t = float(t)

@@ -27,7 +27,7 @@ DEFAULT_METRIC = "tracking.position_rms_mm"
 
 
 def metric_unit(key: str) -> str:
-    """Unit of a metric from its key suffix (``samples`` for counts, ``-`` when dimensionless)."""
+    """Return the unit of a metric from its key suffix (``samples`` for counts, ``-`` when dimensionless)."""
     for suffix, unit in _UNITS:
         if key.endswith(suffix):
             return unit

@@ -38,7 +38,7 @@ class Condition(NamedTuple):
     threshold: float
 
     def holds(self, value: float) -> bool:
-        """True if ``value <op> threshold``."""
+        """Return True if ``value <op> threshold``."""
         return OPERATORS[self.op](value, self.threshold)
 
     def badness(self, value: float) -> float:

@@ -114,7 +114,7 @@ class Gate(_Model):
         return f"{self.check} when {where}"
 
     def matches(self, config: dict[str, Any]) -> bool:
-        """True if a resolved config (``model_dump(mode="json")``) satisfies ``when``."""
+        """Return True if a resolved config (``model_dump(mode="json")``) satisfies ``when``."""
         for key, allowed in self.when.items():
             found, value = lookup(config, key)
             if not found:
@@ -226,7 +226,7 @@ class SweepPlan:
         return tuple(out)
 
     def manifest(self) -> dict[str, Any]:
-        """The JSON-able description written to ``sweep.json`` (merge reads it back)."""
+        """Describe the sweep as the JSON written to ``sweep.json`` (merge reads it back)."""
         body = {
             "sweep": self.name,
             "description": self.description,
@@ -431,7 +431,7 @@ def parse_shard(text: str) -> tuple[int, int]:
 
 
 def select_shard(variants: tuple[Variant, ...] | list[Variant], shard: tuple[int, int] | None) -> list[Variant]:
-    """The variants of shard ``(i, n)``: those with ``index % n == i - 1``; all when None."""
+    """Select the variants of shard ``(i, n)``: those with ``index % n == i - 1``; all when None."""
     if shard is None:
         return list(variants)
     i, n = shard

@@ -99,13 +99,13 @@ def make_row(
 
 
 def comparable(row: dict[str, Any]) -> dict[str, Any]:
-    """A row without its timing metrics and run directory (machine-dependent parts)."""
+    """Return a row without its timing metrics and run directory (machine-dependent parts)."""
     return {k: v for k, v in row.items() if k not in TIMING_KEYS and k != "run_dir"}
 
 
 # --------------------------------------------------------------------------- reading run dirs
 def read_variant(run_dir: Path, config_sha256: str) -> dict[str, Any] | None:
-    """The metrics of a variant directory written for this exact config, else None."""
+    """Read the metrics of a variant directory written for this exact config, else None."""
     try:
         meta = json.loads((run_dir / "meta.json").read_text(encoding="utf-8"))
         metrics = json.loads((run_dir / "metrics.json").read_text(encoding="utf-8"))
@@ -119,7 +119,7 @@ def read_variant(run_dir: Path, config_sha256: str) -> dict[str, Any] | None:
 
 
 def read_manifest(directory: Path) -> dict[str, Any]:
-    """The sweep.json of a sweep directory (ConfigError if it is not one)."""
+    """Read the sweep.json of a sweep directory (ConfigError if it is not one)."""
     path = Path(directory) / MANIFEST
     if not Path(directory).is_dir():
         raise ConfigError(f"{directory}: no such sweep directory")
@@ -203,7 +203,7 @@ def condition_text(gate: dict[str, Any]) -> str:
 
 
 def gates_markdown(sweep: str, gates: list[dict[str, Any]], rows: list[dict[str, Any]]) -> str:
-    """The gate report as Markdown."""
+    """Write the gate report as Markdown."""
     lines = [f"# Gates: {sweep}", ""]
     if gates:
         lines += [
