@@ -1,28 +1,76 @@
 """Config -> numeric objects, in one place.
 
-The numerics modules take arrays and plain parameters and never see a config;
-this module is where an :class:`~gpcbench.config.ExperimentConfig` becomes a
-robot, a plant, an observer, a policy, a reference and a safety monitor. It
-also holds the cross-field checks that need those numerics (is the reference
-inside the workspace, within the drive strokes, away from singular poses).
+The numerics modules take arrays and plain parameters and never see a config; this module is
+where an :class:`~gpcbench.config.ExperimentConfig` becomes a robot, a plant, an observer, a
+policy, a reference and a safety monitor (:func:`build_experiment` makes them all).
+
+Controllers and trajectories are chosen by the ``type`` of their config section through two
+registries, :data:`CONTROLLER_BUILDERS` and :data:`TRAJECTORY_BUILDERS`: a new type is one
+function and one entry. The config models are needed here only as types; this module reads
+their fields, so the config package can use it for its numeric checks
+(:mod:`gpcbench.config.validate`) without an import cycle.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import functools
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, TypeAlias
 
 import numpy as np
 
-from gpcbench import config as C
+from gpcbench import trajectory as T
+from gpcbench.control.gpc import GPCController
+from gpcbench.control.model import RobotModel
+from gpcbench.control.observer import KalmanObserver
+from gpcbench.control.psd import PSDController
+from gpcbench.errors import ConfigError
+from gpcbench.planning import PlanResult, drive_columns, plan_trajectory, robot_dynamics
+from gpcbench.plant import DriveParameters, EncoderParameters, FrictionParameters, Plant
+from gpcbench.policy import GPCPolicy, PSDPolicy
 from gpcbench.robot import RobotParameters, SlidingStar
 from gpcbench.safety import SafetyLimits, SafetyMonitor
 
+if TYPE_CHECKING:  # the models are only types here (see the module docstring)
+    from gpcbench.config.models import (
+        ControllerConfig,
+        ExperimentConfig,
+        GPCConfig,
+        PlanConfig,
+        PSDConfig,
+        RobotConfig,
+        TrajectoryConfig,
+    )
 
-def robot_parameters(robot: C.RobotConfig) -> RobotParameters:
-    """Nominal robot parameters from the ``robot`` section."""
+__all__ = [
+    "CONTROLLER_BUILDERS", "PLAN_SUBSTEPS", "TRAJECTORY_BUILDERS", "Experiment", "Policy", "build_experiment",
+    "build_model", "build_observer", "build_plan", "build_plant", "build_plant_robot", "build_policy",
+    "build_robot", "build_safety", "build_trajectory", "controller_label", "robot_parameters",
+]
+
+#: What the loop's ``step`` sees: GPC or PSD behind one signature (:mod:`gpcbench.policy`).
+Policy: TypeAlias = GPCPolicy | PSDPolicy
+
+#: RK4 sub-steps per sample when the planner simulates the nominal robot.
+PLAN_SUBSTEPS = 10
+
+
+# --------------------------------------------------------------------------- robot and plant
+def robot_parameters(robot: RobotConfig) -> RobotParameters:
+    """Nominal robot parameters from the ``robot`` section.
+
+    Parameters
+    ----------
+    robot : RobotConfig
+        The ``robot`` section.
+
+    Returns
+    -------
+    RobotParameters
+        Geometry, masses and drive train in SI units.
+    """
     g, p, d = robot.geometry, robot.platform, robot.drives
     return RobotParameters(
         a=g.guide_half_distance_x,
@@ -40,13 +88,20 @@ def robot_parameters(robot: C.RobotConfig) -> RobotParameters:
     )
 
 
-def build_robot(cfg: C.ExperimentConfig) -> SlidingStar:
-    """The nominal robot (the controller's model and the forward kinematics)."""
+def build_robot(cfg: ExperimentConfig) -> SlidingStar:
+    """Build the nominal robot (the controller's model and the forward kinematics).
+
+    Examples
+    --------
+    >>> from gpcbench.config import ExperimentConfig
+    >>> round(build_robot(ExperimentConfig()).condition_number([0.0, 0.0, 0.0]), 3)
+    2.02
+    """
     return SlidingStar(robot_parameters(cfg.robot))
 
 
-def build_plant_robot(cfg: C.ExperimentConfig) -> SlidingStar:
-    """The true robot: nominal masses scaled by (1 + mass_error) plus the payload."""
+def build_plant_robot(cfg: ExperimentConfig) -> SlidingStar:
+    """Build the true robot: nominal masses scaled by (1 + ``plant.mass_error``) plus the payload."""
     nominal = robot_parameters(cfg.robot)
     scale = 1.0 + cfg.plant.mass_error
     true = dataclasses.replace(
@@ -58,88 +113,91 @@ def build_plant_robot(cfg: C.ExperimentConfig) -> SlidingStar:
     return SlidingStar(true)
 
 
-def build_plant(cfg: C.ExperimentConfig):
-    """The simulated plant, reset at the reference start plus the configured offset."""
-    from gpcbench.plant import DriveParameters, EncoderParameters, FrictionParameters, Plant
-
+def build_plant(cfg: ExperimentConfig) -> Plant:
+    """Build the simulated plant (not yet reset; :func:`build_experiment` resets it)."""
     pl = cfg.plant
-    plant = Plant(
+    return Plant(
         build_plant_robot(cfg),
         cfg.simulation.sample_time,
         friction=FrictionParameters(**pl.friction.model_dump()),
-        encoders=EncoderParameters(
-            counts_per_rev=pl.encoders.counts_per_rev,
-            zero_offsets=pl.encoders.zero_offsets,
-            noise=pl.encoders.noise,
-        ),
+        encoders=EncoderParameters(**pl.encoders.model_dump()),
         drives=DriveParameters(max_force=cfg.robot.drives.max_force, current_lag=pl.current_lag),
         external_force=tuple(pl.external_force),
         integrator=pl.integrator.method,
         substeps=pl.integrator.substeps,
         seed=cfg.simulation.seed,
     )
-    return plant
 
 
-def build_trajectory(traj: C.TrajectoryConfig, cfg: C.ExperimentConfig | None = None):
-    """Reference trajectory object from the ``trajectory`` section.
+# --------------------------------------------------------------------------- trajectories
+TrajectoryBuilder: TypeAlias = "Callable[[TrajectoryConfig, ExperimentConfig | None], T.Trajectory]"
 
-    ``cfg`` (the whole experiment) is needed for the type ``planned``: the trajectory is then
-    planned from ``cfg.plan`` (:func:`build_plan`) and returned as a
-    :class:`~gpcbench.trajectory.FileTrajectory` with the same samples and columns as the
-    trajectory.csv that ``gpcbench plan`` writes (motion, then ``plan.hold`` at rest).
+
+def _analytic(cls: type[T.Trajectory]) -> TrajectoryBuilder:
+    """Builder of an analytic trajectory whose constructor takes the section's fields by name."""
+
+    def build(traj: TrajectoryConfig, cfg: ExperimentConfig | None) -> T.Trajectory:
+        return cls(**traj.model_dump(exclude={"type", "hold"}))
+
+    build.__doc__ = f"Build a :class:`~gpcbench.trajectory.{cls.__name__}` from its config section."
+    return build
+
+
+def _file(traj: TrajectoryConfig, cfg: ExperimentConfig | None) -> T.Trajectory:
+    """Read a trajectory CSV (``trajectory.path``)."""
+    return T.FileTrajectory.from_csv(traj.path)  # type: ignore[union-attr]
+
+
+def _planned(traj: TrajectoryConfig, cfg: ExperimentConfig | None) -> T.Trajectory:
+    """Plan ``cfg.plan`` and track it, with the columns of the trajectory.csv ``gpcbench plan`` writes."""
+    if cfg is None or cfg.plan is None:
+        raise ConfigError("trajectory type 'planned' needs the experiment config with a plan section")
+    s = build_plan(cfg).with_hold(cfg.plan.hold)
+    return T.FileTrajectory(s["t"], s["pos"], s["vel"], s["acc"], hold=traj.hold,
+                            extra=drive_columns(build_robot(cfg), s["pos"], s["actuator"]), source="plan")
+
+
+#: ``trajectory.type`` -> builder ``(section, experiment or None) -> Trajectory``.
+TRAJECTORY_BUILDERS: dict[str, TrajectoryBuilder] = {
+    "s-curve": _analytic(T.SCurve),
+    "line": _analytic(T.Line),
+    "point": _analytic(T.Point),
+    "circle": _analytic(T.Circle),
+    "file": _file,
+    "planned": _planned,
+}
+
+
+def build_trajectory(traj: TrajectoryConfig, cfg: ExperimentConfig | None = None) -> T.Trajectory:
+    """Build the reference trajectory of a ``trajectory`` section.
+
+    Parameters
+    ----------
+    traj : TrajectoryConfig
+        The section; its ``type`` selects the builder in :data:`TRAJECTORY_BUILDERS`.
+    cfg : ExperimentConfig, optional
+        The whole experiment; needed for the type ``planned``, which is planned from
+        ``cfg.plan`` (:func:`build_plan`) and returned as a
+        :class:`~gpcbench.trajectory.FileTrajectory` with the samples and columns of the
+        trajectory.csv that ``gpcbench plan`` writes (motion, then ``plan.hold`` at rest).
+
+    Returns
+    -------
+    Trajectory
+        w(t) with ``evaluate(t) -> (pos, vel, acc)``.
+
+    Examples
+    --------
+    >>> from gpcbench.config import LineConfig
+    >>> ref = build_trajectory(LineConfig(start=(0, 0, 0), end=(0.02, 0, 0), duration=1.0))
+    >>> [round(float(v), 3) for v in ref.evaluate(0.5)[0]]
+    [0.01, 0.0, 0.0]
     """
-    from gpcbench import trajectory as T
-
-    if isinstance(traj, C.SCurveConfig):
-        return T.SCurve(
-            duration=traj.duration,
-            amplitude=traj.amplitude,
-            z_start=traj.z_start,
-            height=traj.height,
-            x_center=traj.x_center,
-            rotation_amplitude=traj.rotation_amplitude,
-        )
-    if isinstance(traj, C.LineConfig):
-        return T.Line(start=traj.start, end=traj.end, duration=traj.duration)
-    if isinstance(traj, C.PointConfig):
-        return T.Point(start=traj.start, target=traj.target, duration=traj.duration)
-    if isinstance(traj, C.CircleConfig):
-        return T.Circle(
-            center=traj.center,
-            radius=traj.radius,
-            revolutions=traj.revolutions,
-            start_angle=traj.start_angle,
-            rotation_amplitude=traj.rotation_amplitude,
-            duration=traj.duration,
-        )
-    if isinstance(traj, C.FileTrajectoryConfig):
-        return T.FileTrajectory.from_csv(traj.path)
-    if isinstance(traj, C.PlannedTrajectoryConfig):
-        from gpcbench.errors import ConfigError
-        from gpcbench.planning import drive_columns
-
-        if cfg is None or cfg.plan is None:
-            raise ConfigError(
-                "trajectory type 'planned' needs the experiment config with a plan section"
-            )
-        plan = build_plan(cfg)
-        s = plan.with_hold(cfg.plan.hold)
-        return T.FileTrajectory(s["t"], s["pos"], s["vel"], s["acc"], hold=traj.hold,
-                                extra=drive_columns(build_robot(cfg), s["pos"], s["actuator"]),
-                                source="plan")
-    raise TypeError(f"unknown trajectory config {type(traj).__name__}")  # pragma: no cover
-
-
-#: RK4 sub-steps per sample when the planner simulates the nominal robot.
-PLAN_SUBSTEPS = 10
+    return TRAJECTORY_BUILDERS[traj.type](traj, cfg)
 
 
 @functools.lru_cache(maxsize=8)
-def _plan_cached(plan: C.PlanConfig, robot_cfg: C.RobotConfig, sample_time: float):
-    from gpcbench.control.model import RobotModel
-    from gpcbench.planning import plan_trajectory, robot_dynamics
-
+def _plan_cached(plan: PlanConfig, robot_cfg: RobotConfig, sample_time: float) -> PlanResult:
     robot = SlidingStar(robot_parameters(robot_cfg))
     # The nominal robot: the plan knows nothing of the plant's mismatch.
     model = RobotModel(robot, inputs="drives", gravity_scale=1.0)
@@ -152,37 +210,34 @@ def _plan_cached(plan: C.PlanConfig, robot_cfg: C.RobotConfig, sample_time: floa
     )
 
 
-def build_plan(cfg: C.ExperimentConfig):
+def build_plan(cfg: ExperimentConfig) -> PlanResult:
     """Plan ``cfg.plan`` on the nominal robot at ``cfg.simulation.sample_time``.
 
-    Returns a :class:`~gpcbench.planning.PlanResult` (read-only arrays). Results are cached
-    per (plan, robot, sample time), so validating a config and then running it plans once.
+    Returns
+    -------
+    PlanResult
+        Read-only arrays; cached per (plan, robot, sample time), so planning and then running
+        the same plan plans once.
     """
-    from gpcbench.errors import ConfigError
-
     if cfg.plan is None:
         raise ConfigError("no plan section")
     return _plan_cached(cfg.plan, cfg.robot, float(cfg.simulation.sample_time))
 
 
-def build_model(cfg: C.ExperimentConfig, robot: SlidingStar):
-    """The controller's model of the robot (nominal robot, scaled gravity)."""
-    from gpcbench.control.model import RobotModel
-
+# --------------------------------------------------------------------------- controllers
+def build_model(cfg: ExperimentConfig, robot: SlidingStar) -> RobotModel:
+    """Build the controller's model of the robot (nominal robot, scaled gravity)."""
     ctrl = cfg.controller
-    inputs = ctrl.inputs if isinstance(ctrl, C.GPCConfig) else "drives"
     return RobotModel(
         robot,
-        inputs=inputs,
+        inputs=getattr(ctrl, "inputs", "drives"),
         gravity_scale=1.0 + cfg.plant.gravity_model_error,
         gravity_feedforward=ctrl.gravity_feedforward,
     )
 
 
-def build_observer(cfg: C.ExperimentConfig):
-    """Kalman observer of [y, y', y''] from the forward-kinematics pose."""
-    from gpcbench.control.observer import KalmanObserver
-
+def build_observer(cfg: ExperimentConfig) -> KalmanObserver:
+    """Build the Kalman observer of [y, y', y''] from the forward-kinematics pose."""
     obs = cfg.controller.observer
     return KalmanObserver(
         3,
@@ -192,51 +247,75 @@ def build_observer(cfg: C.ExperimentConfig):
     )
 
 
-def build_policy(cfg: C.ExperimentConfig, robot: SlidingStar, reference):
-    """GPC or PSD policy behind the loop's ``step`` signature."""
-    from gpcbench.policy import GPCPolicy, PSDPolicy
-
-    ctrl = cfg.controller
+def _gpc_policy(ctrl: GPCConfig, cfg: ExperimentConfig, robot: SlidingStar, reference: T.Trajectory) -> GPCPolicy:
+    """GPC (absolute or incremental) with the reference preview."""
     dt = cfg.simulation.sample_time
-    model = build_model(cfg, robot)
-    if isinstance(ctrl, C.GPCConfig):
-        from gpcbench.control.gpc import GPCController
-
-        weights = ctrl.input_weight
-        if isinstance(weights, list) and len(weights) == 1:
-            weights = weights[0]
-        qu = np.array(weights, dtype=float)
-        qy = np.array(ctrl.output_weight, dtype=float)
-        gpc = GPCController(
-            model,
-            dt,
-            prediction_horizon=ctrl.prediction_horizon,
-            control_horizon=ctrl.nu,
-            insensitivity_horizon=ctrl.insensitivity_horizon,
-            output_weight=qy,
-            input_weight=qu,
-            variant=ctrl.variant,
-            linearization=ctrl.linearization,
-            discretization=ctrl.discretization.method,
-            series_order=ctrl.discretization.order,
-            kappa=ctrl.kappa,
-        )
-        return GPCPolicy(gpc, reference, dt)
-    from gpcbench.control.psd import PSDController
-
-    psd = PSDController(
+    weights = ctrl.input_weight
+    if isinstance(weights, list) and len(weights) == 1:
+        weights = weights[0]
+    gpc = GPCController(
+        build_model(cfg, robot),
         dt,
+        prediction_horizon=ctrl.prediction_horizon,
+        control_horizon=ctrl.nu,
+        insensitivity_horizon=ctrl.insensitivity_horizon,
+        output_weight=np.array(ctrl.output_weight, dtype=float),
+        input_weight=np.array(weights, dtype=float),
+        variant=ctrl.variant,
+        linearization=ctrl.linearization,
+        discretization=ctrl.discretization.method,
+        series_order=ctrl.discretization.order,
+        kappa=ctrl.kappa,
+    )
+    return GPCPolicy(gpc, reference, dt)
+
+
+def _psd_policy(ctrl: PSDConfig, cfg: ExperimentConfig, robot: SlidingStar, reference: T.Trajectory) -> PSDPolicy:
+    """Four PSD loops on the drives, optionally with the model's gravity feed-forward."""
+    psd = PSDController(
+        cfg.simulation.sample_time,
         gain=ctrl.gain,
         integral_time=ctrl.integral_time,
         derivative_time=ctrl.derivative_time,
         derivative_filter=ctrl.derivative_filter,
         max_force=cfg.simulation.safety.max_drive_force,
     )
-    return PSDPolicy(psd, robot, reference, model if ctrl.gravity_feedforward else None)
+    model = build_model(cfg, robot) if ctrl.gravity_feedforward else None
+    return PSDPolicy(psd, robot, reference, model)
 
 
-def build_safety(cfg: C.ExperimentConfig) -> SafetyMonitor:
-    """Safety monitor from ``simulation.safety`` and the robot's stroke."""
+ControllerBuilder: TypeAlias = "Callable[[ControllerConfig, ExperimentConfig, SlidingStar, T.Trajectory], Policy]"
+
+#: ``controller.type`` -> builder ``(section, experiment, nominal robot, reference) -> Policy``.
+CONTROLLER_BUILDERS: dict[str, ControllerBuilder] = {
+    "gpc": _gpc_policy,  # type: ignore[dict-item]
+    "psd": _psd_policy,  # type: ignore[dict-item]
+}
+
+
+def build_policy(cfg: ExperimentConfig, robot: SlidingStar, reference: T.Trajectory) -> Policy:
+    """Build the controller of ``cfg.controller`` behind the loop's ``step`` signature.
+
+    Parameters
+    ----------
+    cfg : ExperimentConfig
+        The experiment; ``controller.type`` selects the builder in :data:`CONTROLLER_BUILDERS`.
+    robot : SlidingStar
+        The nominal robot.
+    reference : Trajectory
+        The reference the policy previews (GPC) or follows (PSD).
+
+    Returns
+    -------
+    GPCPolicy or PSDPolicy
+        The adapter; its ``controller`` attribute is the :class:`GPCController` or
+        :class:`PSDController`.
+    """
+    return CONTROLLER_BUILDERS[cfg.controller.type](cfg.controller, cfg, robot, reference)
+
+
+def build_safety(cfg: ExperimentConfig) -> SafetyMonitor:
+    """Build the safety monitor from ``simulation.safety`` and the robot's stroke."""
     s = cfg.simulation.safety
     return SafetyMonitor(
         SafetyLimits(
@@ -251,29 +330,65 @@ def build_safety(cfg: C.ExperimentConfig) -> SafetyMonitor:
     )
 
 
-def controller_label(cfg: C.ExperimentConfig) -> str:
-    """``gpc-absolute``, ``gpc-incremental`` or ``psd``."""
+def controller_label(cfg: ExperimentConfig) -> str:
+    """Name the controller as metrics.json does: ``gpc-absolute``, ``gpc-incremental`` or ``psd``.
+
+    Examples
+    --------
+    >>> from gpcbench.config import ExperimentConfig
+    >>> controller_label(ExperimentConfig())
+    'gpc-incremental'
+    """
     ctrl = cfg.controller
-    return f"gpc-{ctrl.variant}" if isinstance(ctrl, C.GPCConfig) else "psd"
+    return f"gpc-{ctrl.variant}" if ctrl.type == "gpc" else "psd"
 
 
+# --------------------------------------------------------------------------- the whole experiment
 @dataclass
 class Experiment:
-    """Every numeric object of one closed-loop experiment."""
+    """Every numeric object of one closed-loop experiment (the arguments of :func:`~gpcbench.simulate.simulate`)."""
 
     robot: SlidingStar
-    plant: Any
-    observer: Any
-    policy: Any
-    reference: Any
+    """The nominal robot (forward kinematics, the controller's model)."""
+    plant: Plant
+    """The simulated real robot, reset at its initial pose."""
+    observer: KalmanObserver
+    """State observer of [y, y', y''] (9,)."""
+    policy: Policy
+    """The controller behind the loop's ``step`` signature."""
+    reference: T.Trajectory
+    """Reference w(t)."""
     safety: SafetyMonitor
+    """Command clipping and stop rules."""
     n_steps: int
+    """Samples to run (logged)."""
     dt: float
+    """Sample time [s]."""
     settle_steps: int = 0
+    """Samples run before t = 0 holding the start pose (not logged)."""
 
 
-def build_experiment(cfg: C.ExperimentConfig) -> Experiment:
-    """Build and initialise everything :func:`gpcbench.simulate.simulate` needs."""
+def build_experiment(cfg: ExperimentConfig) -> Experiment:
+    """Build and initialise everything :func:`gpcbench.simulate.simulate` needs.
+
+    Parameters
+    ----------
+    cfg : ExperimentConfig
+        A validated config.
+
+    Returns
+    -------
+    Experiment
+        The numeric objects; the plant is reset at the reference start plus
+        ``simulation.initial_pose_offset``.
+
+    Examples
+    --------
+    >>> from gpcbench.config import ExperimentConfig
+    >>> exp = build_experiment(ExperimentConfig())
+    >>> exp.n_steps, exp.dt, type(exp.policy).__name__
+    (300, 0.02, 'GPCPolicy')
+    """
     robot = build_robot(cfg)
     reference = build_trajectory(cfg.trajectory, cfg)
     plant = build_plant(cfg)
@@ -291,79 +406,3 @@ def build_experiment(cfg: C.ExperimentConfig) -> Experiment:
         dt=dt,
         settle_steps=int(round(cfg.simulation.settle_time / dt)),
     )
-
-
-def check_experiment(cfg: C.ExperimentConfig) -> str | None:
-    """Cross-field rules needing the numerics; a problem message or None.
-
-    Checks that ``plan.start`` and ``plan.end`` (when there is a plan section) lie inside
-    ``robot.geometry.workspace``, within the stroke and away from singular poses; that the
-    reference (sampled every 10 ms; a ``planned`` one is planned here) stays inside
-    ``robot.geometry.workspace``, that its drive positions stay within the
-    stroke, that cond(J) stays below the safety limit, and that the initial
-    pose is inside the workspace.
-    """
-    from gpcbench.errors import SimulationError
-
-    robot = build_robot(cfg)
-    ws = np.asarray(cfg.robot.geometry.workspace)
-    if cfg.plan is not None:
-        for field in ("start", "end"):
-            pose = np.asarray(getattr(cfg.plan, field), dtype=float)
-            over = np.abs(pose) > ws + 1e-12
-            if over.any():
-                j = int(np.argmax(over))
-                scale, unit = ((1e3, "mm"), (1e3, "mm"), (180 / np.pi, "deg"))[j]
-                return (
-                    f"plan.{field}: pose outside the workspace: |{('x', 'z', 'psi')[j]}| = "
-                    f"{abs(pose[j]) * scale:.2f} {unit} > robot.geometry.workspace "
-                    f"{ws[j] * scale:.2f} {unit}"
-                )
-            q = robot.inverse_kinematics(pose)
-            stroke = cfg.robot.geometry.stroke
-            if np.max(np.abs(q)) > stroke:
-                j = int(np.argmax(np.abs(q)))
-                return (
-                    f"plan.{field}: drive {j + 1} outside its stroke (|q| = "
-                    f"{abs(q[j]) * 1e3:.1f} mm > robot.geometry.stroke {stroke * 1e3:.1f} mm)"
-                )
-            cond = robot.condition_number(pose)
-            if cond > cfg.simulation.safety.max_condition_number:
-                return f"plan.{field}: near-singular pose (cond J = {cond:.3g})"
-    try:
-        reference = build_trajectory(cfg.trajectory, cfg)
-    except (ValueError, OSError) as exc:
-        return f"trajectory: {exc}"
-    except SimulationError as exc:
-        return f"plan: planning failed: {exc}"
-    t = np.arange(0.0, cfg.total_time + 1e-9, 0.01)
-    pos, _, _ = reference.evaluate(t)
-    pos = np.atleast_2d(pos)
-    if not np.all(np.isfinite(pos)):
-        return "trajectory: the reference has non-finite values"
-    names = ("x", "z", "psi")
-    units = ((1e3, "mm"), (1e3, "mm"), (180 / np.pi, "deg"))
-    over = np.abs(pos) > ws + 1e-12
-    if over.any():
-        i, j = np.argwhere(over)[0]
-        scale, unit = units[j]
-        return (
-            f"trajectory: pose outside the workspace at t = {t[i]:.2f} s: |{names[j]}| = "
-            f"{abs(pos[i, j]) * scale:.2f} {unit} > robot.geometry.workspace {ws[j] * scale:.2f} {unit}"
-        )
-    start = pos[0] + np.asarray(cfg.simulation.initial_pose_offset)
-    if np.any(np.abs(start) > ws + 1e-12):
-        return "simulation.initial_pose_offset: the initial pose lies outside robot.geometry.workspace"
-    stroke = cfg.robot.geometry.stroke
-    for i in range(0, len(t), 5):
-        q = robot.inverse_kinematics(pos[i])
-        if np.max(np.abs(q)) > stroke:
-            j = int(np.argmax(np.abs(q)))
-            return (
-                f"trajectory: drive {j + 1} leaves its stroke at t = {t[i]:.2f} s "
-                f"(|q| = {abs(q[j]) * 1e3:.1f} mm > robot.geometry.stroke {stroke * 1e3:.1f} mm)"
-            )
-        cond = robot.condition_number(pos[i])
-        if cond > cfg.simulation.safety.max_condition_number:
-            return f"trajectory: near-singular pose at t = {t[i]:.2f} s (cond J = {cond:.3g})"
-    return None

@@ -102,7 +102,7 @@ class StepRecord:
 
 
 @dataclass
-class SimulationResult:
+class LoopOutcome:
     """How the loop ended."""
 
     status: str
@@ -125,7 +125,7 @@ def simulate(
     callback: Callable[[StepRecord], None] | None = None,
     should_stop: Callable[[], bool] | None = None,
     settle_steps: int = 0,
-) -> SimulationResult:
+) -> LoopOutcome:
     """Run the closed loop for ``n_steps`` samples.
 
     Parameters
@@ -158,7 +158,7 @@ def simulate(
 
     Returns
     -------
-    SimulationResult
+    LoopOutcome
     """
     policy.reset()
     safety.reset()
@@ -225,4 +225,4 @@ def simulate(
         except SimulationError as exc:
             status, reason = "safety_stop", f"plant diverged: {exc}"
             break
-    return SimulationResult(status=status, stop_reason=reason, steps=steps, saturated_steps=safety.saturated_steps)
+    return LoopOutcome(status=status, stop_reason=reason, steps=steps, saturated_steps=safety.saturated_steps)

@@ -1,7 +1,7 @@
 """Loading experiment configs: YAML files, dotted overrides, one-line errors, the JSON Schema.
 
-The models live in :mod:`gpcbench.config`; this module turns files and ``--set`` overrides into
-them. Every failure is a :class:`~gpcbench.errors.ConfigError` with one line naming the file,
+The models live in :mod:`gpcbench.config.models`; this module turns files, plain dicts and
+``--set`` overrides into them, and :func:`replace` derives a new validated config from one. Every failure is a :class:`~gpcbench.errors.ConfigError` with one line naming the file,
 the field and what was expected. Import the functions from :mod:`gpcbench.config` (they are
 re-exported there) or from here.
 """
@@ -9,6 +9,8 @@ re-exported there) or from here.
 from __future__ import annotations
 
 import copy
+from collections.abc import Mapping, Sequence
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +19,13 @@ import yaml
 from pydantic import ValidationError
 
 from gpcbench.config.models import ExperimentConfig
+from gpcbench.config.validate import check_experiment
 from gpcbench.errors import ConfigError
+
+__all__ = [
+    "apply_overrides", "config_from_dict", "default_config", "format_validation_error", "json_schema",
+    "load_config", "read_yaml_mapping", "replace", "set_field",
+]
 
 _MAX_CONFIG_BYTES = 1_000_000
 
@@ -233,9 +241,7 @@ def _resolve_paths(data: dict[str, Any], base_dir: str | Path | None) -> dict[st
 
 
 def _check_against_numerics(cfg: ExperimentConfig, origin: str) -> None:
-    """Cross-field rules that need the robot or trajectory numerics."""
-    from gpcbench.build import check_experiment  # local: keeps config import light
-
+    """Cross-field rules that need the robot or trajectory numerics (:mod:`gpcbench.config.validate`)."""
     try:
         problem = check_experiment(cfg)
     except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
@@ -244,15 +250,21 @@ def _check_against_numerics(cfg: ExperimentConfig, origin: str) -> None:
         raise ConfigError(f"{origin}: {problem}")
 
 
-def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> ExperimentConfig:
+def load_config(
+    path_or_dict: str | Path | Mapping[str, Any], overrides: Sequence[str] | None = None
+) -> ExperimentConfig:
     """Load, override and validate an experiment config.
 
     Parameters
     ----------
-    path : str or Path
-        YAML file.
+    path_or_dict : str, Path or dict
+        A YAML file, or a plain mapping with the same structure (e.g. ``{"controller":
+        {"prediction_horizon": 20}}``; missing sections take their defaults). A relative
+        ``trajectory.path`` is resolved against the file's folder (a mapping's: the working
+        directory).
     overrides : list of str, optional
-        Dotted ``key=value`` overrides (``--set``), applied before validation.
+        Dotted ``key=value`` overrides, as ``--set`` takes them (the value is YAML), applied
+        before validation.
 
     Returns
     -------
@@ -262,27 +274,115 @@ def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -
     Raises
     ------
     ConfigError
-        One line naming the file and the field.
+        One line naming the file, the field and what was expected.
+
+    Examples
+    --------
+    >>> cfg = load_config("configs/paper/incremental.yaml", ["controller.prediction_horizon=20"])
+    >>> cfg.controller.prediction_horizon
+    20
+    >>> load_config({"trajectory": {"type": "point", "duration": 1.0}}).total_time
+    3.0
+    >>> load_config({"controller": {"prediction_horizon": 0}})
+    Traceback (most recent call last):
+    ...
+    gpcbench.errors.ConfigError: <dict>: controller.prediction_horizon: Input should be greater than or equal to 1 (got 0)
     """
+    overrides = list(overrides or [])
+    if isinstance(path_or_dict, Mapping):
+        data = apply_overrides(dict(path_or_dict), overrides, origin="<dict>: --set")
+        return config_from_dict(data, origin="<dict>", base_dir=Path.cwd())
+    path = path_or_dict
     data = read_yaml_mapping(path)
     # A path written in the file is relative to the file; one given with --set, to the shell's cwd.
     data = _resolve_paths(data, Path(path).parent)
-    data = apply_overrides(data, list(overrides), origin=f"{path}: --set")
+    data = apply_overrides(data, overrides, origin=f"{path}: --set")
     return config_from_dict(data, origin=str(path), base_dir=Path.cwd())
 
 
-def default_config(overrides: list[str] | tuple[str, ...] = ()) -> ExperimentConfig:
-    """The built-in default experiment: the paper's incremental GPC on the S trajectory."""
-    from importlib import resources
+def replace(cfg: ExperimentConfig, **dotted_overrides: Any) -> ExperimentConfig:
+    """A new config with some fields changed, validated at once.
 
+    Unlike ``cfg.model_copy(update=...)``, which skips validation, every rule is checked again
+    (fields, cross-field rules, the numerics of :mod:`gpcbench.config.validate`), so a bad value
+    fails here and not later in a run.
+
+    Parameters
+    ----------
+    cfg : ExperimentConfig
+        The config to start from (not modified: configs are frozen).
+    **dotted_overrides
+        Field paths and their new values (Python objects, not YAML text). Dotted paths need the
+        ``**{...}`` form: ``replace(cfg, **{"controller.prediction_horizon": 20})``; a whole
+        section may be given as a dict (``trajectory={"type": "line"}``), which replaces it.
+
+    Returns
+    -------
+    ExperimentConfig
+        The new, validated config.
+
+    Raises
+    ------
+    ConfigError
+        One line naming the field and what was expected.
+
+    Examples
+    --------
+    >>> cfg = default_config()
+    >>> cfg20 = replace(cfg, **{"controller.prediction_horizon": 20, "name": "n20"})
+    >>> cfg20.controller.prediction_horizon, cfg.controller.prediction_horizon
+    (20, 10)
+    >>> replace(cfg, **{"controller.control_horizon": 12})
+    Traceback (most recent call last):
+    ...
+    gpcbench.errors.ConfigError: replace: controller: control_horizon (12) must not exceed prediction_horizon (10)
+    """
+    data = cfg.model_dump(mode="json")
+    for key, value in dotted_overrides.items():
+        parts = key.split(".")
+        if any(not part for part in parts):
+            raise ConfigError(f"replace: malformed key {key!r}")
+        set_field(data, key, value, origin="replace")
+    return config_from_dict(data, origin="replace")
+
+
+def default_config(overrides: Sequence[str] | None = None) -> ExperimentConfig:
+    """Load the built-in default experiment: the paper's incremental GPC on the S trajectory.
+
+    Parameters
+    ----------
+    overrides : list of str, optional
+        Dotted ``key=value`` overrides (``--set``).
+
+    Returns
+    -------
+    ExperimentConfig
+        The frozen, validated config.
+
+    Examples
+    --------
+    >>> default_config(["controller.variant=absolute"]).controller.variant
+    'absolute'
+    """
     text = resources.files("gpcbench").joinpath("data/paper-incremental.yaml").read_text("utf-8")
     data = yaml.safe_load(text)
-    data = apply_overrides(data, list(overrides), origin="--set")
+    data = apply_overrides(data, list(overrides or []), origin="--set")
     return config_from_dict(data, origin="<built-in default>")
 
 
 def json_schema() -> dict[str, Any]:
-    """JSON Schema of :class:`ExperimentConfig` (for editors)."""
+    """Return the JSON Schema of :class:`ExperimentConfig` (for editors).
+
+    Returns
+    -------
+    dict
+        A draft 2020-12 JSON Schema.
+
+    Examples
+    --------
+    >>> json_schema()["title"]
+    'gpcbench experiment'
+    """
     schema = ExperimentConfig.model_json_schema()
     schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
     schema["title"] = "gpcbench experiment"
