@@ -1,37 +1,35 @@
-"""One closed-loop experiment from config to a complete run directory.
+"""One closed-loop experiment: in memory (:func:`simulate_experiment`) or to a run directory.
 
-:func:`run_experiment` builds the numerics, runs :func:`gpcbench.simulate.simulate`
-with two callbacks (the MCAP logger and the metrics accumulator), and writes
-``config.yaml``, ``meta.json``, ``run.mcap`` and ``metrics.json`` into a
-temporary directory that is renamed when complete. A run stopped by the
-safety logic, a signal or an unexpected error still leaves a readable
-``run.mcap`` and a ``metrics.json`` whose status says what happened.
+The wiring build -> :func:`gpcbench.simulate.simulate` with callbacks -> metrics exists once, in
+:class:`ClosedLoop`. :func:`simulate_experiment` runs it and returns the arrays;
+:func:`run_experiment` runs it with the MCAP logger as one more callback and writes
+``config.yaml``, ``meta.json``, ``run.mcap`` and ``metrics.json`` into a temporary directory
+that is renamed when complete. A run stopped by the safety logic, a signal or an unexpected
+error still leaves a readable ``run.mcap`` and a ``metrics.json`` whose status says what
+happened.
 """
 
 from __future__ import annotations
 
 import time
 import traceback
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
-from gpcbench.build import build_experiment, controller_label
+from gpcbench.build import Experiment, build_experiment, controller_label
 from gpcbench.config import ExperimentConfig
 from gpcbench.log import rundir
+from gpcbench.log.runlog import RunLogger
 from gpcbench.metrics import MetricsAccumulator
+from gpcbench.results import RunResult, SimulationResult, TraceRecorder
 from gpcbench.simulate import StepRecord, simulate
 
+__all__ = ["ClosedLoop", "McapRecorder", "RunResult", "SimulationResult", "run_experiment", "simulate_experiment"]
 
-@dataclass
-class RunResult:
-    """What :func:`run_experiment` returns."""
-
-    run_dir: Path
-    metrics: dict
-    status: str
+Callback = Callable[[StepRecord], None]
 
 
 class McapRecorder:
@@ -106,15 +104,141 @@ class McapRecorder:
         self._was_saturated = saturated
 
 
+class ClosedLoop:
+    """One experiment built from its config and run once in memory: the one wiring of the loop.
+
+    Builds the numerics (:func:`gpcbench.build.build_experiment`), runs
+    :func:`gpcbench.simulate.simulate` with the metrics accumulator and the array recorder as
+    callbacks (plus any given), one BLAS thread and floating-point warnings off, and returns a
+    :class:`SimulationResult`. :func:`simulate_experiment`, :func:`run_experiment` and the
+    golden-result and claims tests all run experiments through it.
+
+    Parameters
+    ----------
+    cfg : ExperimentConfig
+        Validated config.
+
+    Examples
+    --------
+    >>> import gpcbench
+    >>> cfg = gpcbench.load_config({"trajectory": {"type": "point", "duration": 0.4, "hold": 0.2},
+    ...                             "simulation": {"steady_state_window": 0.1, "settle_time": 0.1}})
+    >>> loop = ClosedLoop(cfg)
+    >>> loop.build().n_steps
+    30
+    >>> loop.run().status
+    'completed'
+    """
+
+    def __init__(self, cfg: ExperimentConfig) -> None:
+        self.cfg = cfg
+        self.controller = controller_label(cfg)
+        self.experiment: Experiment | None = None
+        self.metrics = MetricsAccumulator(cfg.simulation.sample_time, cfg.simulation.steady_state_window)
+        self.trace = TraceRecorder(int(round(cfg.total_time / cfg.simulation.sample_time)))
+        self.wall_time = 0.0
+        """Wall-clock time of the loop [s]."""
+
+    def build(self) -> Experiment:
+        """Build the numeric objects (once) and return them."""
+        if self.experiment is None:
+            self.experiment = build_experiment(self.cfg)
+        return self.experiment
+
+    def run(self, callbacks: Sequence[Callback] = (), should_stop: Callable[[], bool] | None = None
+            ) -> SimulationResult:
+        """Run the loop; a KeyboardInterrupt ends it as ``interrupted``.
+
+        Parameters
+        ----------
+        callbacks : sequence of callable, optional
+            Called with each :class:`~gpcbench.simulate.StepRecord` after the metrics and arrays
+            have taken it (logging, progress bars).
+        should_stop : callable, optional
+            Polled every sample; True ends the run as ``interrupted``.
+
+        Returns
+        -------
+        SimulationResult
+        """
+        exp = self.build()
+        sinks: tuple[Callback, ...] = (self.metrics, self.trace, *callbacks)
+
+        def on_step(rec: StepRecord) -> None:
+            for sink in sinks:
+                sink(rec)
+
+        status, reason = "failed", None
+        # One BLAS thread: small solves are several times slower with two (performance.md §6).
+        with threadpool_limits(limits=1, user_api="blas"), np.errstate(all="ignore"):
+            t0 = time.perf_counter()
+            try:
+                outcome = simulate(exp.plant, exp.robot, exp.observer, exp.policy, exp.reference, exp.safety,
+                                   exp.n_steps, exp.dt, callback=on_step, should_stop=should_stop,
+                                   settle_steps=exp.settle_steps)
+                status, reason = outcome.status, outcome.stop_reason
+            except KeyboardInterrupt:
+                status, reason = "interrupted", "interrupted by signal"
+            finally:
+                self.wall_time = time.perf_counter() - t0
+        return self.result(status, reason)
+
+    @property
+    def steps(self) -> int:
+        """Samples recorded so far."""
+        return self.metrics.steps
+
+    def result(self, status: str, stop_reason: str | None) -> SimulationResult:
+        """The samples recorded so far, their metrics and the given status."""
+        metrics = self.metrics.result(status=status, stop_reason=stop_reason, controller=self.controller,
+                                      wall_time_s=self.wall_time)
+        return self.trace.result(metrics, status, stop_reason)
+
+
+def simulate_experiment(cfg: ExperimentConfig, *, callbacks: Sequence[Callback] = (),
+                        should_stop: Callable[[], bool] | None = None) -> SimulationResult:
+    """Run one closed-loop experiment in memory (no files) and return its arrays and metrics.
+
+    Parameters
+    ----------
+    cfg : ExperimentConfig
+        Validated config (:func:`gpcbench.load_config`, :func:`gpcbench.replace`).
+    callbacks : sequence of callable, optional
+        Extra per-sample callbacks, each called with a :class:`~gpcbench.simulate.StepRecord`.
+    should_stop : callable, optional
+        Polled every sample; True ends the run as ``interrupted``.
+
+    Returns
+    -------
+    SimulationResult
+        ``time`` (n,), ``outputs`` (n, 3), ``reference`` (n, 3), ``inputs`` (n, 4),
+        ``states`` (n, 6), ``estimate`` (n, 9), ``metrics`` (as metrics.json), ``status``,
+        ``stop_reason``.
+
+    Examples
+    --------
+    >>> import gpcbench
+    >>> cfg = gpcbench.load_config({"trajectory": {"type": "point", "duration": 0.4, "hold": 0.2},
+    ...                             "simulation": {"steady_state_window": 0.1, "settle_time": 0.1}})
+    >>> sim = simulate_experiment(cfg)
+    >>> sim.status, sim.time.shape, sim.metrics["controller"]
+    ('completed', (30,), 'gpc-incremental')
+    >>> error_mm = 1e3 * abs(sim.outputs[:, :2] - sim.reference[:, :2]).max()
+    >>> bool(error_mm == sim.metrics["tracking"]["position_max_mm"] or error_mm < 10.0)
+    True
+    """
+    return ClosedLoop(cfg).run(callbacks, should_stop)
+
+
 def run_experiment(
     cfg: ExperimentConfig,
     out: str | Path = "runs",
     *,
     name: str | None = None,
     argv: list[str] | None = None,
-    progress: Callable[[StepRecord], None] | None = None,
+    progress: Callback | None = None,
     should_stop: Callable[[], bool] | None = None,
-    report: bool = False,
+    report: bool = True,
 ) -> RunResult:
     """Run one closed-loop experiment and write its run directory.
 
@@ -133,17 +257,22 @@ def run_experiment(
     should_stop : callable, optional
         Polled every sample; True ends the run as ``interrupted``.
     report : bool
-        Draw the single-run report into ``figures/`` at the end.
+        Draw the single-run report into ``figures/`` at the end (the default, as ``gpcbench run``).
 
     Returns
     -------
     RunResult
-        The final run directory, the metrics dict and the status.
+        The final run directory, the status, the metrics dict and the :class:`SimulationResult`.
+
+    Examples
+    --------
+    >>> import gpcbench, tempfile
+    >>> cfg = gpcbench.load_config({"trajectory": {"type": "point", "duration": 0.4, "hold": 0.2},
+    ...                             "simulation": {"steady_state_window": 0.1, "settle_time": 0.1}})
+    >>> res = run_experiment(cfg, out=tempfile.mkdtemp(), report=False)
+    >>> res.status, sorted(p.name for p in res.run_dir.iterdir())
+    ('completed', ['config.yaml', 'meta.json', 'metrics.json', 'run.mcap'])
     """
-    from threadpoolctl import threadpool_limits
-
-    from gpcbench.log.runlog import RunLogger
-
     run_name = rundir.check_run_name(name or cfg.name)
     controller = controller_label(cfg)
     sha = cfg.sha256()
@@ -156,12 +285,11 @@ def run_experiment(
     (temp / "config.yaml").write_text(config_yaml, encoding="utf-8")
     rundir.write_json(temp / "meta.json", meta)
 
-    metrics_acc = MetricsAccumulator(cfg.simulation.sample_time, cfg.simulation.steady_state_window)
+    loop = ClosedLoop(cfg)
     status, reason = "failed", None
-    wall = 0.0
     failure_trace = None
     try:
-        exp = build_experiment(cfg)
+        exp = loop.build()
         t_ref = np.arange(exp.n_steps) * exp.dt
         ref_xz = np.atleast_2d(exp.reference.evaluate(t_ref)[0])[:, :2]
         run_meta = {"run_id": base_name, "controller": controller, "seed": str(cfg.simulation.seed),
@@ -169,46 +297,30 @@ def run_experiment(
                     "gpcbench_version": str(meta["gpcbench_version"]), "name": run_name}
         with RunLogger(temp / "run.mcap", sample_time=exp.dt, metadata=run_meta,
                        attachments={"config.yaml": ("application/yaml", config_yaml.encode())}) as logger:
-            recorder = McapRecorder(logger, cfg, ref_xz)
-            callbacks: list[Callable[[StepRecord], None]] = [recorder, metrics_acc]
+            callbacks: list[Callback] = [McapRecorder(logger, cfg, ref_xz)]
             if progress is not None:
                 callbacks.append(progress)
-
-            def on_step(rec: StepRecord) -> None:
-                for cb in callbacks:
-                    cb(rec)
-
             logger.log_event(0, 2, f"run started: {controller}, {exp.n_steps} samples of {exp.dt:g} s")
-            # One BLAS thread: small solves are several times slower with two (performance.md §6).
-            with threadpool_limits(limits=1, user_api="blas"), np.errstate(all="ignore"):
-                t0 = time.perf_counter()
-                try:
-                    sim = simulate(exp.plant, exp.robot, exp.observer, exp.policy, exp.reference, exp.safety,
-                                   exp.n_steps, exp.dt, callback=on_step, should_stop=should_stop,
-                                   settle_steps=exp.settle_steps)
-                    status, reason = sim.status, sim.stop_reason
-                except KeyboardInterrupt:
-                    status, reason = "interrupted", "interrupted by signal"
-                finally:
-                    wall = time.perf_counter() - t0
-            last = max(metrics_acc.steps - 1, 0)
+            simulation = loop.run(callbacks, should_stop)
+            status, reason = simulation.status, simulation.stop_reason
             level = 2 if status == "completed" else 4
-            logger.log_event(last, level, f"run ended: {status}" + (f" ({reason})" if reason else ""))
+            logger.log_event(max(loop.steps - 1, 0), level, f"run ended: {status}" + (f" ({reason})" if reason else ""))
     except Exception as exc:  # any unexpected failure still leaves metrics.json saying so
         status, reason = "failed", f"{type(exc).__name__}: {exc}"
         failure_trace = traceback.format_exc()
-    metrics = metrics_acc.result(status=status, stop_reason=reason, controller=controller, wall_time_s=wall)
+        simulation = loop.result(status, reason)
+    metrics = simulation.metrics
     rundir.write_json(temp / "metrics.json", metrics)
     if report and (temp / "run.mcap").exists() and status in ("completed", "safety_stop"):
         try:
-            from gpcbench.report import write_report
+            from gpcbench.report import write_report  # matplotlib: imported only when drawing
 
             write_report([temp], out=temp / "figures")
         except Exception as exc:  # a plotting problem must not lose the run
             meta["report_error"] = f"{type(exc).__name__}: {exc}"
-    meta.update(status=status, stop_reason=reason, finished_utc=rundir.utc_iso(), steps=metrics_acc.steps)
+    meta.update(status=status, stop_reason=reason, finished_utc=rundir.utc_iso(), steps=loop.steps)
     if failure_trace:
         meta["traceback"] = failure_trace
     rundir.write_json(temp / "meta.json", meta)
     final = rundir.finalize(temp, out, base_name)
-    return RunResult(run_dir=final, metrics=metrics, status=status)
+    return RunResult(run_dir=final, status=status, metrics=metrics, simulation=simulation)

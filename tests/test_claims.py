@@ -1,7 +1,7 @@
 """The paper's claims on the simulated plant, over the paper's case and variations of it.
 
 Each case runs the three paper controllers (absolute GPC, incremental GPC, PSD) with the same
-robot, mismatch and trajectory through the library loop (no files) and checks the relations
+robot, mismatch and trajectory through :func:`gpcbench.simulate_experiment` (no files) and checks the relations
 DESIGN.md lists:
 
 * absolute GPC keeps a visible steady-state offset under a static mismatch;
@@ -16,31 +16,18 @@ factor 2 on the peak error (the measured factor is 3-4 on every case below).
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-from gpcbench.build import build_experiment, controller_label
-from gpcbench.config import load_config
-from gpcbench.metrics import MetricsAccumulator
-from gpcbench.simulate import simulate
+from gpcbench import load_config, simulate_experiment
 
 PAPER = Path(__file__).resolve().parents[1] / "configs" / "paper"
 
 
 def run_metrics(name: str, overrides: list[str]) -> dict:
     """Metrics of one paper config with overrides, through the library loop."""
-    cfg = load_config(PAPER / f"{name}.yaml", overrides)
-    exp = build_experiment(cfg)
-    acc = MetricsAccumulator(exp.dt, cfg.simulation.steady_state_window)
-    t0 = time.perf_counter()
-    with np.errstate(all="ignore"):
-        res = simulate(exp.plant, exp.robot, exp.observer, exp.policy, exp.reference, exp.safety,
-                       exp.n_steps, exp.dt, callback=acc, settle_steps=exp.settle_steps)
-    return acc.result(status=res.status, stop_reason=res.stop_reason, controller=controller_label(cfg),
-                      wall_time_s=time.perf_counter() - t0)
+    return simulate_experiment(load_config(PAPER / f"{name}.yaml", overrides)).metrics
 
 
 CASES = {

@@ -259,7 +259,8 @@ def load_config(
     ----------
     path_or_dict : str, Path or dict
         A YAML file, or a plain mapping with the same structure (e.g. ``{"controller":
-        {"prediction_horizon": 20}}``; missing sections take their defaults). A relative
+        {"type": "gpc", "prediction_horizon": 20}}``; missing sections and fields take their
+        defaults). A relative
         ``trajectory.path`` is resolved against the file's folder (a mapping's: the working
         directory).
     overrides : list of str, optional
@@ -283,7 +284,7 @@ def load_config(
     20
     >>> load_config({"trajectory": {"type": "point", "duration": 1.0}}).total_time
     3.0
-    >>> load_config({"controller": {"prediction_horizon": 0}})
+    >>> load_config({"controller": {"type": "gpc", "prediction_horizon": 0}})
     Traceback (most recent call last):
     ...
     gpcbench.errors.ConfigError: <dict>: controller.prediction_horizon: Input should be greater than or equal to 1 (got 0)

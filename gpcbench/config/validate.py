@@ -52,7 +52,7 @@ def check_experiment(cfg: ExperimentConfig) -> str | None:
     True
     >>> cfg = ExperimentConfig.model_validate({"trajectory": {"type": "line", "end": [0.2, 0, 0]}})
     >>> print(check_experiment(cfg))
-    trajectory: pose outside the workspace at t = 1.40 s: |x| = 120.23 mm > robot.geometry.workspace 120.00 mm
+    trajectory: pose outside the workspace at t = 1.24 s: |x| = 120.62 mm > robot.geometry.workspace 120.00 mm
     """
     robot = build_robot(cfg)
     ws = np.asarray(cfg.robot.geometry.workspace)

@@ -1,7 +1,7 @@
 """Golden results of the paper's three experiments: regenerate, compare, report what changed.
 
 ``make golden`` (``python -m support.golden --write tests/data/golden``) runs the three paper
-configs through the library loop and stores, per config, the metrics without the timing group
+configs through :func:`gpcbench.simulate_experiment` and stores, per config, the metrics without the timing group
 (``<name>.json``) and a short trace (``<name>.npz``: every 10th sample of t, the true pose, the
 applied drive forces and the estimate). ``--check`` compares a fresh run against the stored
 files with the tolerances below and exits 1 on any difference; tests call :func:`compare`.
@@ -17,11 +17,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from gpcbench import load_config, simulate_experiment
 
 PAPER_CONFIGS = ("absolute", "incremental", "psd")
 TRACE_EVERY = 10
@@ -44,32 +45,12 @@ def golden_run(name: str) -> tuple[dict, dict[str, np.ndarray]]:
     name : {"absolute", "incremental", "psd"}
         Paper config under ``configs/paper/``.
     """
-    from gpcbench.build import build_experiment, controller_label
-    from gpcbench.config import load_config
-    from gpcbench.metrics import MetricsAccumulator
-    from gpcbench.simulate import simulate
-
-    cfg = load_config(_paper_dir() / f"{name}.yaml")
-    exp = build_experiment(cfg)
-    acc = MetricsAccumulator(exp.dt, cfg.simulation.steady_state_window)
-    trace: dict[str, list] = {"t": [], "pose": [], "force": [], "estimate": []}
-
-    def record(rec) -> None:
-        acc(rec)
-        if rec.k % TRACE_EVERY == 0:
-            trace["t"].append(rec.t)
-            trace["pose"].append(rec.y)
-            trace["force"].append(rec.applied)
-            trace["estimate"].append(rec.x_hat)
-
-    t0 = time.perf_counter()
-    with np.errstate(all="ignore"):
-        res = simulate(exp.plant, exp.robot, exp.observer, exp.policy, exp.reference, exp.safety,
-                       exp.n_steps, exp.dt, callback=record, settle_steps=exp.settle_steps)
-    metrics = acc.result(status=res.status, stop_reason=res.stop_reason, controller=controller_label(cfg),
-                         wall_time_s=time.perf_counter() - t0)
-    metrics.pop("timing")
-    return metrics, {key: np.asarray(value, dtype=float) for key, value in trace.items()}
+    sim = simulate_experiment(load_config(_paper_dir() / f"{name}.yaml"))
+    metrics = {key: value for key, value in sim.metrics.items() if key != "timing"}
+    every = slice(None, None, TRACE_EVERY)
+    trace = {"t": sim.time[every], "pose": sim.outputs[every], "force": sim.inputs[every],
+             "estimate": sim.estimate[every]}
+    return metrics, {key: np.ascontiguousarray(value, dtype=float) for key, value in trace.items()}
 
 
 def _flatten(d: dict, prefix: str = "") -> dict:
