@@ -189,7 +189,7 @@ class ClosedLoop:
         return self.metrics.steps
 
     def result(self, status: str, stop_reason: str | None) -> SimulationResult:
-        """The samples recorded so far, their metrics and the given status."""
+        """Return the samples recorded so far, their metrics and the given status."""
         metrics = self.metrics.result(status=status, stop_reason=stop_reason, controller=self.controller,
                                       wall_time_s=self.wall_time)
         return self.trace.result(metrics, status, stop_reason)

@@ -58,7 +58,7 @@ class MetricsAccumulator:
     def result(
         self, *, status: str, stop_reason: str | None, controller: str, wall_time_s: float
     ) -> dict:
-        """The metrics.json content.
+        """Return the metrics.json content.
 
         Parameters
         ----------

@@ -59,7 +59,7 @@ class SimulationResult:
     """Why the run ended early, or None."""
 
     def __len__(self) -> int:
-        """Number of samples n."""
+        """Return the number of samples n."""
         return int(self.time.shape[0])
 
 
@@ -125,7 +125,7 @@ class TraceRecorder:
         self._columns = new
 
     def result(self, metrics: dict[str, Any], status: str, stop_reason: str | None) -> SimulationResult:
-        """The recorded samples with the run's metrics and status."""
+        """Return the recorded samples with the run's metrics and status."""
         c, n = self._columns, self.n
         if not c:
             return SimulationResult(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 4)),

@@ -122,7 +122,7 @@ def test_run_mcap_passes_the_typescript_reader(default_run: Path) -> None:
 def test_round_trip_matches_the_simulated_arrays(tmp_path: Path) -> None:
     records = []
     cfg = load_config(PAPER / "absolute.yaml", SHORT)
-    res = run_experiment(cfg, tmp_path, progress=records.append)
+    res = run_experiment(cfg, tmp_path, progress=records.append, report=False)
     assert res.status == "completed"
     data = read_run(res.run_dir / "run.mcap")
     state = data.topics["/state"]
@@ -157,13 +157,14 @@ def _messages_without_timing(path: Path) -> list:
 def test_same_config_and_seed_give_identical_results(tmp_path: Path) -> None:
     overrides = SHORT + ["plant.encoders.noise=0.5"]
     cfg = load_config(PAPER / "incremental.yaml", overrides)
-    a = run_experiment(cfg, tmp_path / "a")
-    b = run_experiment(cfg, tmp_path / "b")
+    a = run_experiment(cfg, tmp_path / "a", report=False)
+    b = run_experiment(cfg, tmp_path / "b", report=False)
     ma, mb = (json.loads((r.run_dir / "metrics.json").read_text()) for r in (a, b))
     ma.pop("timing"), mb.pop("timing")
     assert ma == mb
     assert _messages_without_timing(a.run_dir / "run.mcap") == _messages_without_timing(b.run_dir / "run.mcap")
-    c = run_experiment(load_config(PAPER / "incremental.yaml", overrides + ["simulation.seed=7"]), tmp_path / "c")
+    c = run_experiment(load_config(PAPER / "incremental.yaml", overrides + ["simulation.seed=7"]), tmp_path / "c",
+                       report=False)
     mc = json.loads((c.run_dir / "metrics.json").read_text())
     mc.pop("timing")
     assert mc != ma  # the noise depends on the seed
@@ -186,8 +187,8 @@ def test_safety_stop_exits_1_and_keeps_the_artefacts(tmp_path: Path) -> None:
 
 def test_two_runs_into_the_same_out_never_clobber(tmp_path: Path) -> None:
     cfg = load_config(PAPER / "absolute.yaml", SHORT)
-    a = run_experiment(cfg, tmp_path)
-    b = run_experiment(cfg, tmp_path)
+    a = run_experiment(cfg, tmp_path, report=False)
+    b = run_experiment(cfg, tmp_path, report=False)
     assert a.run_dir != b.run_dir and a.run_dir.exists() and b.run_dir.exists()
 
 

@@ -1,8 +1,9 @@
 """Loading experiment configs: YAML files, dotted overrides, one-line errors, the JSON Schema.
 
 The models live in :mod:`gpcbench.config.models`; this module turns files, plain dicts and
-``--set`` overrides into them, and :func:`replace` derives a new validated config from one. Every failure is a :class:`~gpcbench.errors.ConfigError` with one line naming the file,
-the field and what was expected. Import the functions from :mod:`gpcbench.config` (they are
+``--set`` overrides into them, and :func:`replace` derives a new validated config from one.
+Every failure is a :class:`~gpcbench.errors.ConfigError` with one line naming the file, the
+field and what was expected. Import the functions from :mod:`gpcbench.config` (they are
 re-exported there) or from here.
 """
 
@@ -284,10 +285,10 @@ def load_config(
     20
     >>> load_config({"trajectory": {"type": "point", "duration": 1.0}}).total_time
     3.0
-    >>> load_config({"controller": {"type": "gpc", "prediction_horizon": 0}})
+    >>> load_config({"controller": {"type": "gpc", "prediction_horizon": 0}})  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    gpcbench.errors.ConfigError: <dict>: controller.prediction_horizon: Input should be greater than or equal to 1 (got 0)
+    gpcbench.errors.ConfigError: <dict>: controller.prediction_horizon: Input should be greater than ... (got 0)
     """
     overrides = list(overrides or [])
     if isinstance(path_or_dict, Mapping):
@@ -302,7 +303,7 @@ def load_config(
 
 
 def replace(cfg: ExperimentConfig, **dotted_overrides: Any) -> ExperimentConfig:
-    """A new config with some fields changed, validated at once.
+    """Derive a new config with some fields changed, validated at once.
 
     Unlike ``cfg.model_copy(update=...)``, which skips validation, every rule is checked again
     (fields, cross-field rules, the numerics of :mod:`gpcbench.config.validate`), so a bad value

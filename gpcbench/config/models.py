@@ -194,7 +194,7 @@ class ExperimentConfig(_Model):
         return traj.duration + traj.hold
 
     def to_yaml(self) -> str:
-        """The resolved config as YAML (every field, defaults included)."""
+        """Return the resolved config as YAML (every field, defaults included)."""
         return yaml.safe_dump(self.model_dump(mode="json"), sort_keys=False)
 
     def sha256(self) -> str:

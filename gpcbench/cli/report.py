@@ -1,0 +1,26 @@
+"""``gpcbench report``: figures from logged runs (:func:`gpcbench.report.write_report`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+
+def report(
+    run_dirs: Annotated[list[Path], typer.Argument(
+        metavar="RUN_DIR", help="Run directories (or their run.mcap files).")],
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Report folder (default: RUN_DIR/figures for one run, "
+        "reports/<UTC stamp> for several).")] = None,
+    formats: Annotated[str, typer.Option(
+        "--format", help="Figure formats, comma-separated: png, svg, pdf.")] = "png",
+) -> None:
+    """Draw figures from logged runs (run.mcap, metrics.json) and write report.md and metrics.csv."""
+    from gpcbench.report import write_report
+
+    result = write_report(run_dirs, out=out, formats=formats)
+    n = sum(len(files) for files in result.figures.values())
+    typer.echo(f"report: {result.index} ({n} figures, metrics.csv, {len(result.runs)} run"
+               f"{'s' if len(result.runs) != 1 else ''})")

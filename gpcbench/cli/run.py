@@ -1,0 +1,78 @@
+"""``gpcbench run``: one closed-loop experiment (:func:`gpcbench.run_experiment`)."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from gpcbench.cli.options import SetOption, StopFlag, load_experiment
+
+
+def run(
+    config: Annotated[
+        Path | None, typer.Argument(help="Experiment YAML; omitted: the built-in paper incremental GPC.")
+    ] = None,
+    out: Annotated[Path, typer.Option("--out", help="Parent folder of the run directory.")] = Path("runs"),
+    set_: SetOption = None,
+    name: Annotated[str | None, typer.Option("--name", help="Run name (default: the config's name).")] = None,
+    report: Annotated[bool, typer.Option("--report/--no-report", help="Draw the figures at the end.")] = True,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar or table.")] = False,
+) -> None:
+    """Run one closed-loop experiment and write its run directory."""
+    from gpcbench.experiment import run_experiment
+    from gpcbench.log.rundir import check_run_name
+
+    cfg = load_experiment(config, set_)
+    check_run_name(name or cfg.name)
+    n_steps = int(round(cfg.total_time / cfg.simulation.sample_time))
+    with StopFlag() as stop, _progress(cfg.name, n_steps, quiet) as progress:
+        result = run_experiment(cfg, out, name=name, argv=sys.argv, progress=progress, should_stop=stop,
+                                report=report)
+    m = result.metrics
+    if not quiet:
+        from rich.console import Console
+
+        Console().print(_metrics_table(m, f"{m['controller']}: {result.status}"))
+    typer.echo(f"run directory: {result.run_dir}")
+    typer.echo(f"status: {result.status}" + (f" ({m['stop_reason']})" if m.get("stop_reason") else ""))
+    if result.status != "completed":
+        raise typer.Exit(1)
+
+
+@contextmanager
+def _progress(label: str, n_steps: int, quiet: bool) -> Iterator[Callable[[Any], None] | None]:
+    """Show a Rich progress bar on stderr; yield its per-sample callback (None when quiet)."""
+    if quiet:
+        yield None
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    columns = (TextColumn("[bold]{task.description}"), BarColumn(),
+               TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(), TimeRemainingColumn())
+    with Progress(*columns, console=Console(stderr=True), transient=True) as bar:
+        task = bar.add_task(label, total=n_steps)
+
+        def progress(rec: Any) -> None:
+            if rec.k % 25 == 0 or rec.k == n_steps - 1:
+                bar.update(task, completed=rec.k + 1)
+
+        yield progress
+
+
+def _metrics_table(metrics: dict[str, Any], title: str) -> Any:
+    from rich.table import Table
+
+    table = Table(title=title, show_header=True, header_style="bold")
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    for group in ("tracking", "effort", "timing"):
+        for key, value in metrics.get(group, {}).items():
+            shown = "-" if value is None else (f"{value:.4g}" if isinstance(value, float) else str(value))
+            table.add_row(f"{group}.{key}", shown)
+    return table
