@@ -109,7 +109,22 @@ class SimulationConfig(_Model):
 
 # --------------------------------------------------------------------------- experiment
 class ExperimentConfig(_Model):
-    """One closed-loop experiment."""
+    """One closed-loop experiment: the robot, the plant's mismatch, the controller, the reference.
+
+    Frozen and validated: build one with :func:`gpcbench.load_config` (a YAML file or a dict,
+    which also runs the numeric checks of :mod:`gpcbench.config.validate`) and derive others
+    with :func:`gpcbench.replace`. Every section has defaults.
+
+    Examples
+    --------
+    >>> cfg = ExperimentConfig()
+    >>> cfg.controller.type, cfg.controller.variant, cfg.trajectory.type, cfg.simulation.sample_time
+    ('gpc', 'incremental', 's-curve', 0.02)
+    >>> print(cfg.to_yaml().splitlines()[0])
+    name: experiment
+    >>> len(cfg.sha256())
+    64
+    """
 
     name: Annotated[str, Field(min_length=1, max_length=80, pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$")] = (
         "experiment"
