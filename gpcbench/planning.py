@@ -30,6 +30,7 @@ from gpcbench.control.gpc import VARIANTS, ControllerModel, continuous_model, pr
 from gpcbench.control.gpc import solve_square_root as _solve
 from gpcbench.control.linearize import check_array, check_int, difference_decomposition
 from gpcbench.errors import ConfigError, SimulationError
+from gpcbench.integrate import rk4
 
 __all__ = [
     "STAGES",
@@ -268,26 +269,20 @@ class PlanResult:
 
 def _rk4(dyn: Dynamics, y: Array, v: Array, u0: Array, du: Array | None, dt: float,
          substeps: int) -> tuple[Array, Array]:
-    """Integrate ÿ = dyn(y, ẏ, u(τ)) over one sample, u(τ) = u0 (+ τ du), by RK4."""
-    h = dt / substeps
-    tau = 0.0
+    """Integrate ÿ = dyn(y, ẏ, u(τ)) over one sample, u(τ) = u0 (+ τ du), by :func:`gpcbench.integrate.rk4`."""
+    n, h = y.size, dt / substeps
 
-    def acc(yy: Array, vv: Array, s: float) -> Array:
-        uu = u0 if du is None else u0 + s * du
-        return np.asarray(dyn(yy, vv, uu), dtype=float)
+    def f(s: list[float], u: Array) -> list[float]:
+        acc = np.asarray(dyn(np.array(s[:n]), np.array(s[n:]), u), dtype=float)
+        return s[n:] + acc.tolist()
 
-    for _ in range(substeps):
-        a1 = acc(y, v, tau)
-        y2, v2 = y + 0.5 * h * v, v + 0.5 * h * a1
-        a2 = acc(y2, v2, tau + 0.5 * h)
-        y3, v3 = y + 0.5 * h * v2, v + 0.5 * h * a2
-        a3 = acc(y3, v3, tau + 0.5 * h)
-        y4, v4 = y + h * v3, v + h * a3
-        a4 = acc(y4, v4, tau + h)
-        y = y + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
-        v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        tau += h
-    return y, v
+    if du is None:
+        inputs = [(u0, u0, u0)] * substeps
+    else:
+        inputs = [(u0 + (i * h) * du, u0 + (i * h + 0.5 * h) * du, u0 + (i * h + h) * du)
+                  for i in range(substeps)]
+    s = rk4(f, [*y.tolist(), *v.tolist()], h, inputs)
+    return np.array(s[:n]), np.array(s[n:])
 
 
 def plan_trajectory(

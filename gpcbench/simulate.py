@@ -199,8 +199,7 @@ def simulate(
         err = ref - y
         position_error = float(np.hypot(err[0], err[1]))
         finite = all(map(math.isfinite, y.tolist()))
-        # cond(J) in closed form (equal to the SVD's to rounding, ~10x cheaper).
-        cond_j = plant.robot._condition_number_arrow(*y.tolist()) if finite else float("nan")
+        cond_j = plant.robot.condition_number(y) if finite else float("nan")
         state_reason = safety.check_state(y, robot_true_q, cond_j, position_error)
         internal = float(plant.robot.internal_force(y, applied)) if finite else float("nan")
 

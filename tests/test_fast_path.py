@@ -2,10 +2,8 @@
 
 Each fast path of the controller step and the loop is checked against a plain
 implementation written out below or against the existing public function it replaces:
-the batched/factored drift against ``SlidingStar.drift``, the factored input matrix
-against ``numpy.linalg.solve``, the batched difference linearization against the
-one-call-per-point one, the controller's F, G against ``prediction_matrices``, the
-LAPACK solve against numpy QR, the RK4 kernel against RK4 on ``_accelerations``, the
+the batched difference linearization against the one-call-per-point one, the
+controller's F, G against ``prediction_matrices``, the LAPACK solve against numpy QR, the
 reference lookups against the trajectory, and the whole ``GPCController.step`` against
 a reference step written plainly with numpy QR and scipy ``expm`` (both variants, N = 10).
 """
@@ -21,7 +19,6 @@ import scipy.linalg
 from gpcbench.control.gpc import GPCController, _SquareRootSolver, prediction_matrices
 from gpcbench.control.linearize import _difference, _difference_batched, _evaluator
 from gpcbench.control.model import RobotModel
-from gpcbench.plant import DriveParameters, FrictionParameters, Plant
 from gpcbench.preview import SampledReference
 from gpcbench.robot import SlidingStar
 from gpcbench.safety import SafetyLimits, SafetyMonitor
@@ -42,79 +39,6 @@ def velocities(n, seed=1, scale=(0.5, 0.5, 2.0)):
 def rel(a, b):
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300))
-
-
-# --------------------------------------------------------------------------- robot model
-
-
-def test_drift_batch_equals_drift_bit_for_bit():
-    for y in poses(50):
-        V = velocities(5, seed=int(1e6 * abs(y[0])))
-        V[1, 0] = 0.0  # zero components, as on the linearization path
-        V[2, :2] = 0.0
-        got = ROBOT.drift_batch(y, V)
-        want = np.array([ROBOT.drift(y, v) for v in V])
-        np.testing.assert_array_equal(got, want)
-    # One pose per row.
-    Y, V = poses(20, seed=3), velocities(20, seed=4)
-    np.testing.assert_array_equal(
-        ROBOT.drift_batch(Y, V), np.array([ROBOT.drift(y, v) for y, v in zip(Y, V, strict=True)])
-    )
-
-
-def test_drift_batch_checks_its_arguments():
-    with pytest.raises(ValueError, match=r"ydot must have shape \(k, 3\)"):
-        ROBOT.drift_batch(np.zeros(3), np.zeros(3))
-    with pytest.raises(ValueError, match="ydot must be finite"):
-        ROBOT.drift_batch(np.zeros(3), np.full((2, 3), np.nan))
-    with pytest.raises(ValueError, match="y must be finite"):
-        ROBOT.drift_batch(np.array([0.0, np.inf, 0.0]), np.zeros((2, 3)))
-    with pytest.raises(ValueError, match=r"y must have shape \(3,\) or \(2, 3\)"):
-        ROBOT.drift_batch(np.zeros((3, 3)), np.zeros((2, 3)))
-
-
-def test_factored_drift_is_minus_minv_md_jt_h():
-    """f(y, ẏ) = -M(y)⁻¹ m_d J(y)ᵀ h(y, ẏ), written with numpy.linalg.solve."""
-    md = ROBOT.params.drive_mass
-    for y, v in zip(poses(30, seed=5), velocities(30, seed=6), strict=True):
-        want = -np.linalg.solve(
-            ROBOT.mass_matrix(y), md * ROBOT.jacobian(y).T @ ROBOT.jacobian_dot_ydot(y, v)
-        )
-        assert rel(ROBOT.drift_batch(y, v[None])[0], want) < 1e-12
-
-
-@pytest.mark.parametrize("scale", [1.0, 0.9])
-def test_model_input_matrix_and_actuator_equal_the_plain_formulas(scale):
-    model = RobotModel(ROBOT, gravity_scale=scale)
-    for y in poses(50, seed=7):
-        g_plain = np.linalg.solve(ROBOT.mass_matrix(y), ROBOT.jacobian(y).T)
-        assert rel(model.input_matrix(y), g_plain) < 1e-13
-        np.testing.assert_allclose(model.input_matrix(y), ROBOT.input_matrix(y), rtol=1e-13,
-                                   atol=1e-16)
-        u = np.random.default_rng(8).normal(size=4) * 50
-        # Same operations as u + gravity_scale * gravity_drive_forces(y): bit for bit.
-        np.testing.assert_array_equal(model.to_actuator(u, y),
-                                      u.copy() + scale * ROBOT.gravity_drive_forces(y))
-        # Gravity forces: the minimum-norm solution of Jᵀ F = G.
-        fg = np.linalg.pinv(ROBOT.jacobian(y).T) @ ROBOT.gravity(y)
-        assert rel(ROBOT.gravity_drive_forces(y), fg) < 1e-12
-    assert model.to_actuator(np.ones(4), np.zeros(3)).shape == (4,)
-    with pytest.raises(ValueError, match="y must be finite"):
-        model.to_actuator(np.zeros(4), np.array([np.nan, 0.0, 0.0]))
-    with pytest.raises(ValueError, match=r"u must have shape \(4,\)"):
-        model.to_actuator(np.zeros(3), np.zeros(3))
-
-
-def test_generalized_inputs_keep_their_path():
-    model = RobotModel(ROBOT, inputs="generalized")
-    y = poses(1)[0]
-    np.testing.assert_allclose(model.input_matrix(y), np.linalg.inv(ROBOT.mass_matrix(y)),
-                               rtol=1e-14)
-
-
-def test_closed_form_condition_number_equals_the_svd():
-    for y in poses(500, seed=9, scale=(0.15, 0.15, 0.5)):
-        assert abs(ROBOT._condition_number_arrow(*y.tolist()) / ROBOT.condition_number(y) - 1) < 1e-12
 
 
 # --------------------------------------------------------------------------- linearization
@@ -322,48 +246,6 @@ def test_whole_controller_step_equals_the_plain_reference(variant, discretizatio
 
 
 # --------------------------------------------------------------------------- loop pieces
-
-
-@pytest.mark.parametrize("friction", [{}, {"viscous": 20.0}, {"coulomb": 3.0, "viscous": 5.0},
-                                      {"coulomb": 2.0, "stiction": 3.0}])
-@pytest.mark.parametrize("lag", [0.0, 0.003])
-def test_rk4_kernel_equals_rk4_on_the_dynamics(friction, lag):
-    """The plant's specialised kernel gives the classical RK4 on _accelerations exactly."""
-    params = FrictionParameters(**friction)
-    plant = Plant(ROBOT, DT, friction=params, drives=DriveParameters(current_lag=lag),
-                  external_force=(1.0, -2.0, 0.3))
-    y0, v0 = np.array([0.01, -0.03, 0.02]), np.array([0.1, -0.2, 0.3])
-    plant.reset(y0, v0)
-    law = plant._friction
-    n = plant.rk4_substeps
-    h = DT / n
-    state = [*y0.tolist(), *v0.tolist()]
-    rng = np.random.default_rng(13)
-    for _ in range(30):
-        u = rng.normal(0.0, 40.0, 4)
-        plant.step(u)
-        if lag:
-            continue  # the lag's stage forces are covered by test_plant.py
-        uf = u.tolist()
-
-        def acc(s, uf=uf):
-            return ROBOT._accelerations(*s, uf, plant._external, law)
-
-        for _ in range(n):
-            x = state
-            k1 = acc(x)
-            x2 = [x[i] + 0.5 * h * x[3 + i] for i in range(3)] + [x[3 + i] + 0.5 * h * k1[i]
-                                                                   for i in range(3)]
-            k2 = acc(x2)
-            x3 = [x[i] + 0.5 * h * x2[3 + i] for i in range(3)] + [x[3 + i] + 0.5 * h * k2[i]
-                                                                    for i in range(3)]
-            k3 = acc(x3)
-            x4 = [x[i] + h * x3[3 + i] for i in range(3)] + [x[3 + i] + h * k3[i] for i in range(3)]
-            k4 = acc(x4)
-            state = [x[i] + h / 6 * (x[3 + i] + 2 * (x2[3 + i] + x3[3 + i]) + x4[3 + i])
-                     for i in range(3)] + [x[3 + i] + h / 6 * (k1[i] + 2 * (k2[i] + k3[i]) + k4[i])
-                                           for i in range(3)]
-        np.testing.assert_allclose(plant._state, state, rtol=1e-12, atol=1e-15)
 
 
 def test_sampled_reference_equals_the_trajectory():

@@ -156,7 +156,7 @@ def test_derivative_matches_the_robot_dynamics_with_friction_and_load() -> None:
     lagged = Plant(VERTICAL, DT, drives=DriveParameters(current_lag=2e-3))
     dstate = lagged.derivative(np.concatenate([y, ydot, np.zeros(4)]), f)
     np.testing.assert_allclose(dstate[6:], f / 2e-3)
-    with pytest.raises(ValueError, match=r"state must have shape \(10,\)"):
+    with pytest.raises(ValueError, match=r"state: expected \(10,\), got \(6,\)"):
         lagged.derivative(np.concatenate([y, ydot]), f)
 
 
@@ -296,21 +296,21 @@ def test_external_force_can_change_between_steps() -> None:
     [
         (lambda: Plant(VERTICAL, 0.0), "dt must be"),
         (lambda: Plant(VERTICAL, DT, integrator="euler"), "integrator must be one of"),
-        (lambda: Plant(VERTICAL, DT, substeps=0), "substeps must be an int >= 1"),
+        (lambda: Plant(VERTICAL, DT, substeps=0), "substeps must be an integer >= 1, got 0"),
         (lambda: Plant(VERTICAL, DT, seed=-1), "seed"),
-        (lambda: Plant(VERTICAL, DT, external_force=(1.0, 2.0)), r"external_force must have shape"),
+        (lambda: Plant(VERTICAL, DT, external_force=(1.0, 2.0)), r"external_force: expected \(3,\), got \(2,\)"),
         (lambda: Plant(RobotParameters(), DT), "robot must be a SlidingStar"),
         (lambda: Plant(VERTICAL, DT, friction=DriveParameters()), "friction must be a Friction"),
         (
             lambda: FrictionParameters(coulomb=3.0, stiction=2.0),
             r"stiction \(2.0\) must be 0 or >=",
         ),
-        (lambda: FrictionParameters(viscous=-1.0), "viscous must be >= 0"),
-        (lambda: FrictionParameters(smoothing_velocity=0.0), "smoothing_velocity must be > 0"),
+        (lambda: FrictionParameters(viscous=-1.0), "viscous must be a finite number >= 0"),
+        (lambda: FrictionParameters(smoothing_velocity=0.0), "smoothing_velocity must be a finite number > 0"),
         (lambda: EncoderParameters(zero_offsets=(0.0, 0.0, 0.0)), "zero_offsets"),
         (lambda: EncoderParameters(counts_per_rev=0), "counts_per_rev"),
         (lambda: EncoderParameters(noise=-1.0), "noise"),
-        (lambda: DriveParameters(max_force=0.0), "max_force must be > 0"),
+        (lambda: DriveParameters(max_force=0.0), "max_force must be a finite number > 0"),
         (lambda: DriveParameters(current_lag=-1e-3), "current_lag"),
     ],
 )
@@ -321,11 +321,11 @@ def test_bad_construction_raises_value_error_naming_the_argument(build, match: s
 
 def test_bad_step_and_reset_arguments_raise() -> None:
     plant = Plant(VERTICAL, DT)
-    with pytest.raises(ValueError, match=r"drive_force_cmd must have shape \(4,\)"):
+    with pytest.raises(ValueError, match=r"drive_force_cmd: expected \(4,\), got \(3,\)"):
         plant.step(np.zeros(3))
     with pytest.raises(ValueError, match="drive_force_cmd must be finite"):
         plant.step([0.0, np.inf, 0.0, 0.0])
-    with pytest.raises(ValueError, match=r"y0 must have shape \(3,\)"):
+    with pytest.raises(ValueError, match=r"y0: expected \(3,\), got \(2,\)"):
         plant.reset(np.zeros(2))
     with pytest.raises(ValueError, match="ydot0"):
         plant.reset(np.zeros(3), ydot0=np.zeros(4))
@@ -337,3 +337,48 @@ def test_diverging_state_raises_simulation_error() -> None:
     with pytest.raises(SimulationError, match="plant"):
         for _ in range(10):
             plant.step(np.zeros(4))
+
+
+def test_rk4_is_the_fourth_order_taylor_step_on_a_linear_system() -> None:
+    """Known answer: one classical RK4 step on s' = A s + B u (u held) equals the degree-4 Taylor
+    polynomial of the exact solution, and the ramped input of the planner is integrated exactly
+    for a double integrator (RK4 is exact for polynomials of degree <= 3 in time)."""
+    from gpcbench.integrate import rk4
+
+    a = np.array([[0.0, 1.0], [-4.0, -0.3]])
+    b = np.array([0.0, 2.0])
+    h, u = 0.05, 1.5
+
+    def f(s, uu):
+        return (a @ np.array(s) + b * uu).tolist()
+
+    s0 = np.array([0.2, -0.1])
+    got = np.array(rk4(f, s0.tolist(), h, [(u, u, u)]))
+    ah = a * h
+    taylor = sum(np.linalg.matrix_power(ah, k) / math.factorial(k) for k in range(5))
+    forced = sum(np.linalg.matrix_power(ah, k) / math.factorial(k + 1) for k in range(4)) @ (b * h * u)
+    np.testing.assert_allclose(got, taylor @ s0 + forced, rtol=1e-14, atol=1e-16)
+    # y'' = u0 + tau du over 1 s in 10 steps: y = u0/2 + du/6, v = u0 + du/2.
+    steps = [(1.0 + 0.1 * i * 3.0, 1.0 + (0.1 * i + 0.05) * 3.0, 1.0 + (0.1 * i + 0.1) * 3.0) for i in range(10)]
+    y, v = rk4(lambda s, uu: [s[1], uu], [0.0, 0.0], 0.1, steps)
+    assert y == pytest.approx(0.5 + 3.0 / 6.0, rel=1e-13) and v == pytest.approx(1.0 + 1.5, rel=1e-13)
+
+
+def test_plant_steps_are_rk4_on_the_robot_dynamics() -> None:
+    """The plant integrates exactly robot.accelerations (with its load and friction) by integrate.rk4."""
+    from gpcbench.drives import friction_law
+    from gpcbench.integrate import rk4
+
+    fric = FrictionParameters(coulomb=1.0, viscous=5.0)
+    plant = Plant(VERTICAL, DT, friction=fric, external_force=(1.0, -2.0, 0.3), resolve_friction=False)
+    law = friction_law(fric)
+    y0, v0 = np.array([0.01, -0.03, 0.02]), np.array([0.1, -0.2, 0.3])
+    plant.reset(y0, v0)
+    u = [30.0, 10.0, -5.0, 2.0]
+    plant.step(u)
+
+    def f(s, force):
+        return [*s[3:], *VERTICAL.accelerations(*s, force, (1.0, -2.0, 0.3), law)]
+
+    want = rk4(f, [*y0.tolist(), *v0.tolist()], DT / plant.rk4_substeps, [(u, u, u)] * plant.rk4_substeps)
+    np.testing.assert_array_equal(np.concatenate([plant.y, plant.ydot]), want)

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from gpcbench.control.model import RobotModel
 from gpcbench.robot import RobotParameters, SlidingStar
 
 PSI_MAX = math.radians(10.0)
@@ -265,15 +266,15 @@ Y = np.zeros(3)
 @pytest.mark.parametrize(
     ("call", "match"),
     [
-        (lambda r: r.inverse_kinematics(np.zeros(2)), r"y must have shape \(3,\)"),
-        (lambda r: r.jacobian(np.zeros((3, 1))), r"y must have shape \(3,\)"),
-        (lambda r: r.jacobian_dot_ydot(Y, np.zeros(4)), r"ydot must have shape \(3,\)"),
-        (lambda r: r.forward_kinematics(np.zeros(3)), r"q must have shape \(4,\)"),
+        (lambda r: r.inverse_kinematics(np.zeros(2)), r"y: expected \(3,\), got \(2,\)"),
+        (lambda r: r.jacobian(np.zeros((3, 1))), r"y: expected \(3,\), got \(3, 1\)"),
+        (lambda r: r.jacobian_dot_ydot(Y, np.zeros(4)), r"ydot: expected \(3,\), got \(4,\)"),
+        (lambda r: r.forward_kinematics(np.zeros(3)), r"q: expected \(4,\), got \(3,\)"),
         (lambda r: r.forward_kinematics(np.zeros(4), y_guess=[0, 0]), "y_guess"),
         (lambda r: r.forward_kinematics(np.zeros(4), tol=0.0), "tol"),
         (lambda r: r.forward_kinematics(np.zeros(4), max_iter=0), "max_iter"),
-        (lambda r: r.consistency_residual([0, 0, 0]), r"q must have shape \(4,\)"),
-        (lambda r: r.internal_force(Y, np.zeros(3)), r"drive_forces must have shape \(4,\)"),
+        (lambda r: r.consistency_residual([0, 0, 0]), r"q: expected \(4,\), got \(3,\)"),
+        (lambda r: r.internal_force(Y, np.zeros(3)), r"drive_forces: expected \(4,\), got \(3,\)"),
         (lambda r: r.acceleration(Y, Y, np.zeros(4), external=[1, 2]), "external"),
         (lambda r: r.acceleration(Y, Y, np.zeros(5)), "drive_forces"),
         (lambda r: r.mass_matrix([0.0, np.nan, 0.0]), "y must be finite"),
@@ -289,12 +290,12 @@ def test_bad_arguments_raise_value_error_naming_them(call, match: str) -> None:
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"a": 0.0}, r"RobotParameters\.a must be > 0"),
+        ({"a": 0.0}, r"RobotParameters\.a must be a finite number > 0, got 0.0"),
         ({"platform_mass": -1.0}, "platform_mass"),
         ({"screw_lead": 0.0}, "screw_lead"),
-        ({"motor_inertia": -1e-6}, r"motor_inertia must be >= 0"),
-        ({"gravity": float("inf")}, "gravity must be finite"),
-        ({"b": "wide"}, "b must be a real number"),
+        ({"motor_inertia": -1e-6}, r"motor_inertia must be a finite number >= 0"),
+        ({"gravity": float("inf")}, "gravity must be a finite number"),
+        ({"b": "wide"}, "b must be a finite number > 0, got 'wide'"),
     ],
 )
 def test_bad_parameters_raise_value_error_naming_the_field(kwargs: dict, match: str) -> None:
@@ -305,3 +306,94 @@ def test_bad_parameters_raise_value_error_naming_the_field(kwargs: dict, match: 
 def test_robot_needs_robot_parameters() -> None:
     with pytest.raises(ValueError, match="params must be a RobotParameters"):
         SlidingStar({"a": 0.35})  # type: ignore[arg-type]
+
+
+# --------------------------------------------------------------------------- controller form: f, g, cond(J)
+
+def sample_poses(n, seed=0, scale=(0.1, 0.1, 0.15)):
+    return np.random.default_rng(seed).uniform(-1.0, 1.0, (n, 3)) * np.array(scale)
+
+
+def sample_velocities(n, seed=1, scale=(0.5, 0.5, 2.0)):
+    return np.random.default_rng(seed).uniform(-1.0, 1.0, (n, 3)) * np.array(scale)
+
+
+def rel(a, b):
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300))
+
+
+
+
+def test_drift_batch_equals_drift_bit_for_bit():
+    for y in sample_poses(50):
+        V = sample_velocities(5, seed=int(1e6 * abs(y[0])))
+        V[1, 0] = 0.0  # zero components, as on the linearization path
+        V[2, :2] = 0.0
+        got = ROBOT.drift_batch(y, V)
+        want = np.array([ROBOT.drift(y, v) for v in V])
+        np.testing.assert_array_equal(got, want)
+    # One pose per row.
+    Y, V = sample_poses(20, seed=3), sample_velocities(20, seed=4)
+    np.testing.assert_array_equal(
+        ROBOT.drift_batch(Y, V), np.array([ROBOT.drift(y, v) for y, v in zip(Y, V, strict=True)])
+    )
+
+
+def test_drift_batch_checks_its_arguments():
+    with pytest.raises(ValueError, match=r"ydot: expected \(n, 3\), got \(3,\)"):
+        ROBOT.drift_batch(np.zeros(3), np.zeros(3))
+    with pytest.raises(ValueError, match="ydot must be finite"):
+        ROBOT.drift_batch(np.zeros(3), np.full((2, 3), np.nan))
+    with pytest.raises(ValueError, match="y must be finite"):
+        ROBOT.drift_batch(np.array([0.0, np.inf, 0.0]), np.zeros((2, 3)))
+    with pytest.raises(ValueError, match=r"y: expected \(2, 3\), got \(3, 3\)"):
+        ROBOT.drift_batch(np.zeros((3, 3)), np.zeros((2, 3)))
+
+
+def test_factored_drift_is_minus_minv_md_jt_h():
+    """f(y, ẏ) = -M(y)⁻¹ m_d J(y)ᵀ h(y, ẏ), written with numpy.linalg.solve."""
+    md = ROBOT.params.drive_mass
+    for y, v in zip(sample_poses(30, seed=5), sample_velocities(30, seed=6), strict=True):
+        want = -np.linalg.solve(
+            ROBOT.mass_matrix(y), md * ROBOT.jacobian(y).T @ ROBOT.jacobian_dot_ydot(y, v)
+        )
+        assert rel(ROBOT.drift_batch(y, v[None])[0], want) < 1e-12
+
+
+@pytest.mark.parametrize("scale", [1.0, 0.9])
+def test_input_matrix_and_actuator_equal_the_plain_formulas(scale):
+    model = RobotModel(ROBOT, gravity_scale=scale)
+    for y in sample_poses(50, seed=7):
+        g_plain = np.linalg.solve(ROBOT.mass_matrix(y), ROBOT.jacobian(y).T)
+        assert rel(model.input_matrix(y), g_plain) < 1e-13
+        np.testing.assert_array_equal(model.input_matrix(y), ROBOT.input_matrix(y))
+        u = np.random.default_rng(8).normal(size=4) * 50
+        # Same operations as u + gravity_scale * gravity_drive_forces(y): bit for bit.
+        np.testing.assert_array_equal(model.to_actuator(u, y),
+                                      u.copy() + scale * ROBOT.gravity_drive_forces(y))
+        # Gravity forces: the minimum-norm solution of Jᵀ F = G.
+        fg = np.linalg.pinv(ROBOT.jacobian(y).T) @ ROBOT.gravity(y)
+        assert rel(ROBOT.gravity_drive_forces(y), fg) < 1e-12
+    assert model.to_actuator(np.ones(4), np.zeros(3)).shape == (4,)
+    with pytest.raises(ValueError, match="y must be finite"):
+        model.to_actuator(np.zeros(4), np.array([np.nan, 0.0, 0.0]))
+    with pytest.raises(ValueError, match=r"u: expected \(4,\), got \(3,\)"):
+        model.to_actuator(np.zeros(3), np.zeros(3))
+
+
+def test_generalized_inputs_keep_their_path():
+    model = RobotModel(ROBOT, inputs="generalized")
+    y = sample_poses(1)[0]
+    np.testing.assert_allclose(model.input_matrix(y), np.linalg.inv(ROBOT.mass_matrix(y)),
+                               rtol=1e-14)
+
+
+def svd_condition_number(jac):
+    s = np.linalg.svd(jac, compute_uv=False)
+    return s[0] / s[-1]
+
+
+def test_closed_form_condition_number_equals_the_svd():
+    for y in sample_poses(500, seed=9, scale=(0.15, 0.15, 0.5)):
+        assert abs(ROBOT.condition_number(y) / svd_condition_number(ROBOT.jacobian(y)) - 1) < 1e-12

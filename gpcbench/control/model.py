@@ -17,22 +17,17 @@ It holds the *nominal* robot; the plant has its own.
 
 from __future__ import annotations
 
-import math
+from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
+from gpcbench._validate import check_array, check_choice
 from gpcbench.robot import SlidingStar
 
+__all__ = ["RobotModel"]
 
-def _pose(y: np.ndarray) -> tuple[float, float, float]:
-    """(x, z, psi) as Python floats; ValueError unless y is a finite (3,) vector."""
-    arr = np.asarray(y, dtype=float)
-    if arr.shape != (3,):
-        raise ValueError(f"y must have shape (3,), got shape {arr.shape}")
-    x, z, psi = arr.tolist()
-    if not (math.isfinite(x) and math.isfinite(z) and math.isfinite(psi)):
-        raise ValueError(f"y must be finite, got {arr}")
-    return x, z, psi
+Array = NDArray[np.float64]
 
 
 class RobotModel:
@@ -58,8 +53,7 @@ class RobotModel:
         gravity_scale: float = 1.0,
         gravity_feedforward: bool = True,
     ) -> None:
-        if inputs not in ("drives", "generalized"):
-            raise ValueError(f"inputs must be 'drives' or 'generalized', got {inputs!r}")
+        check_choice("inputs", inputs, ("drives", "generalized"))
         self.robot = robot
         self.inputs = inputs
         self.gravity_scale = float(gravity_scale)
@@ -67,11 +61,11 @@ class RobotModel:
         self.ny = 3
         self.nu = 4 if inputs == "drives" else 3
 
-    def drift(self, y: np.ndarray, ydot: np.ndarray) -> np.ndarray:
+    def drift(self, y: Any, ydot: Any) -> Array:
         """f(y, y') = -M^-1 c [m/s^2, rad/s^2], shape (3,); zero for y' = 0."""
         return self.robot.drift(y, ydot)
 
-    def drift_batch(self, y: np.ndarray, ydot: np.ndarray) -> np.ndarray:
+    def drift_batch(self, y: Any, ydot: Any) -> Array:
         """:meth:`drift` at one pose ``y`` (3,) for the velocities ``ydot`` (k, 3) -> (k, 3).
 
         M(y) and J(y) are factored once for all rows and each row equals :meth:`drift`
@@ -80,37 +74,33 @@ class RobotModel:
         """
         return self.robot.drift_batch(y, ydot)
 
-    def input_matrix(self, y: np.ndarray) -> np.ndarray:
+    def input_matrix(self, y: Any) -> Array:
         """g(y): (3, 4) M^-1 J^T for drive inputs, (3, 3) M^-1 for generalized inputs.
 
-        For drive inputs the four columns are back-substitutions with the arrow-pattern
-        factor of M(y) (M[0, 1] = 0 for every pose), the same factor
-        :meth:`drift_batch` uses; it equals ``robot.input_matrix(y)``
-        (``numpy.linalg.solve``) to rounding.
+        For drive inputs this is :meth:`gpcbench.robot.SlidingStar.input_matrix`: four
+        back-substitutions with the arrow-pattern factor of M(y), the factor
+        :meth:`drift_batch` uses.
         """
         if self.inputs == "drives":
-            robot = self.robot
-            return np.array(robot._input_matrix_rows(robot._pose(*_pose(y))))
-        return np.linalg.inv(self.robot.mass_matrix(y))
+            return self.robot.input_matrix(y)
+        inverse: Array = np.linalg.inv(self.robot.mass_matrix(y))
+        return inverse
 
-    def gravity_forces(self, y: np.ndarray) -> np.ndarray:
+    def gravity_forces(self, y: Any) -> Array:
         """Model gravity drive forces F_g = (1 + e) (J^T)^+ G(y) [N], shape (4,)."""
         return self.gravity_scale * self.robot.gravity_drive_forces(y)
 
-    def to_actuator(self, u: np.ndarray, y: np.ndarray) -> np.ndarray:
+    def to_actuator(self, u: Any, y: Any) -> Array:
         """Drive forces [N] (4,) from the GPC input ``u`` at pose ``y`` (paper eq. 3)."""
-        u = np.asarray(u, dtype=float)
         if self.inputs == "drives":
-            if u.shape != (4,):
-                raise ValueError(f"u must have shape (4,), got shape {u.shape}")
+            u = check_array("u", u, (4,), finite=False)
             if not self.gravity_feedforward:
                 return u.copy()
-            # u + (1 + e) F_g(y), elementwise as gravity_forces() computes it.
-            scale = self.gravity_scale
-            g1, g2, g3, g4 = self.robot._gravity_drive_forces(*_pose(y))
-            u1, u2, u3, u4 = u.tolist()
-            return np.array([u1 + scale * g1, u2 + scale * g2, u3 + scale * g3, u4 + scale * g4])
+            # u + (1 + e) F_g(y).
+            forces: Array = u + self.gravity_forces(y)
+            return forces
         # Minimum-norm distribution of the generalized force: F = J (J^T J)^-1 Q.
+        u = check_array("u", u, (3,), finite=False)
         jac = self.robot.jacobian(y)
         forces = jac @ np.linalg.solve(jac.T @ jac, u)
         if self.gravity_feedforward:
