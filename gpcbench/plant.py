@@ -69,7 +69,7 @@ class StepInfo:
     """
 
     applied: Array
-    saturated: Array
+    saturated: NDArray[np.bool_]
 
 
 class Plant:
@@ -363,7 +363,7 @@ class Plant:
             self._state = rk4(f, self._state, self.dt / n, [(u, u, u)] * n)
 
     def _solve_ivp(self, u: Array) -> None:
-        """Reference integration of one sample with DOP853 (rtol 1e-10, atol 1e-12)."""
+        """Integrate one sample with DOP853 (rtol 1e-10, atol 1e-12), the reference path."""
         from scipy.integrate import solve_ivp  # the slow reference path only: import on use
 
         s0 = np.array(self._state + self._force) if self._lag > 0 else np.array(self._state)
@@ -392,7 +392,7 @@ class Plant:
         return self.robot.drive_velocity(self.y, self.ydot)
 
     def measure(self) -> Array:
-        """Encoder reading of the 4 drive positions [m], shape (4,).
+        """Read the encoders: the 4 drive positions [m], shape (4,).
 
         Returns round((IK(y) + zero_offsets + noise) / resolution) x resolution:
         an integer number of counts; the noise is Gaussian with std ``noise``
@@ -401,4 +401,5 @@ class Plant:
         q = self.true_drive_positions() + self._offsets
         if self._noise > 0:
             q += (self._noise * self._resolution) * self._rng.standard_normal(4)
-        return np.round(q / self._resolution) * self._resolution
+        counts: Array = np.round(q / self._resolution) * self._resolution
+        return counts

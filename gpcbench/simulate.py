@@ -26,6 +26,7 @@ from typing import Protocol
 import numpy as np
 
 from gpcbench.errors import SimulationError
+from gpcbench.plant import Plant
 from gpcbench.preview import SampledReference
 from gpcbench.robot import SlidingStar
 from gpcbench.safety import SafetyMonitor
@@ -114,7 +115,7 @@ class SimulationResult:
 
 
 def simulate(
-    plant,
+    plant: Plant,
     robot: SlidingStar,
     observer: Observer,
     policy: Policy,

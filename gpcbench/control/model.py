@@ -83,26 +83,26 @@ class RobotModel:
         """
         if self.inputs == "drives":
             return self.robot.input_matrix(y)
-        inverse: Array = np.linalg.inv(self.robot.mass_matrix(y))
-        return inverse
+        return np.asarray(np.linalg.inv(self.robot.mass_matrix(y)), dtype=np.float64)
 
     def gravity_forces(self, y: Any) -> Array:
         """Model gravity drive forces F_g = (1 + e) (J^T)^+ G(y) [N], shape (4,)."""
-        return self.gravity_scale * self.robot.gravity_drive_forces(y)
+        forces: Array = self.gravity_scale * self.robot.gravity_drive_forces(y)
+        return forces
 
     def to_actuator(self, u: Any, y: Any) -> Array:
         """Drive forces [N] (4,) from the GPC input ``u`` at pose ``y`` (paper eq. 3)."""
         if self.inputs == "drives":
-            u = check_array("u", u, (4,), finite=False)
+            inputs = check_array("u", u, (4,), finite=False)
             if not self.gravity_feedforward:
-                return u.copy()
+                return inputs.copy()
             # u + (1 + e) F_g(y).
-            forces: Array = u + self.gravity_forces(y)
+            forces: Array = inputs + self.gravity_forces(y)
             return forces
         # Minimum-norm distribution of the generalized force: F = J (J^T J)^-1 Q.
-        u = check_array("u", u, (3,), finite=False)
+        generalized = check_array("u", u, (3,), finite=False)
         jac = self.robot.jacobian(y)
-        forces = jac @ np.linalg.solve(jac.T @ jac, u)
+        forces = jac @ np.linalg.solve(jac.T @ jac, generalized)
         if self.gravity_feedforward:
             forces = forces + self.gravity_forces(y)
         return forces

@@ -81,7 +81,7 @@ def solve_motion(
     ez: float,
     em: float,
 ) -> tuple[float, float, float]:
-    """The equation of motion y'' = M^-1 (J^T (F - m_d h) + Q_ext - G) at a factored pose.
+    """Solve the equation of motion y'' = M^-1 (J^T (F - m_d h) + Q_ext - G) at a factored pose.
 
     Parameters
     ----------

@@ -167,7 +167,7 @@ def arrow_condition(pose: PoseFactor) -> float:
 
 
 def _pose(name: str, value: Any) -> tuple[float, float, float]:
-    """A finite (3,) pose (or velocity) as three floats."""
+    """Check a finite (3,) pose (or velocity) and return it as three floats."""
     x, z, psi = check_array(name, value, (3,)).tolist()
     return x, z, psi
 
@@ -200,7 +200,7 @@ class Kinematics:
         self._b = float(params.b)
         # Null space of J^T is the same for every pose (see null_space).
         n = np.array([self._b, -self._b, -self._a, self._a])
-        self._null = n / np.linalg.norm(n)
+        self._null: Array = n / np.linalg.norm(n)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.params!r})"
@@ -372,7 +372,7 @@ class Kinematics:
         return bool(np.all(np.abs(pose) <= lim))
 
     def null_space(self, y: Any) -> Array:
-        """Unit vector n spanning the null space of J(y)^T, with n[0] > 0, shape (4,).
+        """Return the unit vector n spanning the null space of J(y)^T, with n[0] > 0, shape (4,).
 
         Parameters
         ----------
@@ -389,7 +389,7 @@ class Kinematics:
         return self._null.copy()
 
     def internal_force(self, y: Any, drive_forces: Any) -> float:
-        """Internal (preload) force n^T F [N]: the part of F that moves nothing.
+        """Return the internal (preload) force n^T F [N]: the part of F that moves nothing.
 
         Parameters
         ----------
