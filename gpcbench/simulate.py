@@ -26,6 +26,7 @@ from typing import Protocol
 import numpy as np
 
 from gpcbench.errors import SimulationError
+from gpcbench.plant import Plant
 from gpcbench.preview import SampledReference
 from gpcbench.robot import SlidingStar
 from gpcbench.safety import SafetyMonitor
@@ -114,7 +115,7 @@ class LoopOutcome:
 
 
 def simulate(
-    plant,
+    plant: Plant,
     robot: SlidingStar,
     observer: Observer,
     policy: Policy,
@@ -199,8 +200,7 @@ def simulate(
         err = ref - y
         position_error = float(np.hypot(err[0], err[1]))
         finite = all(map(math.isfinite, y.tolist()))
-        # cond(J) in closed form (equal to the SVD's to rounding, ~10x cheaper).
-        cond_j = plant.robot._condition_number_arrow(*y.tolist()) if finite else float("nan")
+        cond_j = plant.robot.condition_number(y) if finite else float("nan")
         state_reason = safety.check_state(y, robot_true_q, cond_j, position_error)
         internal = float(plant.robot.internal_force(y, applied)) if finite else float("nan")
 
