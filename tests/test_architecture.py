@@ -26,6 +26,10 @@ LAYERS = {
     "build": 3,
     "experiment": 4, "results": 4, "plan": 4, "sweep": 4, "report": 4, "tools": 4,
     "cli": 5,
+    # config/validate.py checks a config against the numerics it would build (DESIGN.md: "validate
+    # (cross-field, may build)") and load.py validates what it loads: both sit beside build, above the
+    # models (config/models.py and its parts) that build takes as types.
+    "config.validate": 3, "config.load": 3,
 }
 #: The numerics take arrays and plain parameters (DESIGN.md): none of these, not even locally.
 NUMERIC_PARTS = ("robot", "control", "plant", "drives", "integrate", "trajectory", "preview", "safety",
@@ -127,14 +131,20 @@ def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 
 def _part(name: str) -> str:
-    return name.split(".")[1] if "." in name else ""
+    """The key of LAYERS a module belongs to: ``config.validate`` or the top-level part (``control``)."""
+    parts = name.split(".")
+    if ".".join(parts[1:3]) in LAYERS:
+        return ".".join(parts[1:3])
+    return parts[1] if len(parts) > 1 else ""
 
 
-def test_the_walker_sees_function_local_imports_and_cycles() -> None:
+def test_the_walker_sees_function_local_imports_and_cycles(tmp_path: Path) -> None:
     # The checker itself, on a made-up graph and on a made-up file: a test that cannot fail proves nothing.
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     assert _cycles({"a": {"b"}, "b": set()}) == []
-    assert "gpcbench.experiment" in _imports("gpcbench.cli.app", MODULES["gpcbench.cli.app"])
+    source = tmp_path / "mod.py"
+    source.write_text("def f():\n    from gpcbench.build import build_robot\n    from . import errors\n")
+    assert _imports("gpcbench.mod", source) == {"gpcbench.build", "gpcbench.errors"}
 
 
 def test_no_import_cycles() -> None:
@@ -145,11 +155,20 @@ def test_every_module_has_a_layer() -> None:
     assert sorted({_part(m) for m in MODULES if m != "gpcbench"} - set(LAYERS)) == []
 
 
-@pytest.mark.parametrize("module", sorted(m for m in MODULES if m != "gpcbench"))
+def _layer(name: str) -> int:
+    """A module's layer; a package face is as high as the highest module it re-exports."""
+    own = LAYERS[_part(name)]
+    if name in FACES:
+        return max([own, *(_layer(t) for t in GRAPH[name] if t.startswith(name + "."))])
+    return own
+
+
+@pytest.mark.parametrize("module", sorted(m for m in MODULES if m != "gpcbench" and m not in FACES))
 def test_imports_run_one_way(module: str) -> None:
-    # cli -> experiment/plan/sweep/report -> build -> config, log -> numerics -> errors/_validate
-    layer = LAYERS[_part(module)]
-    upward = sorted(t for t in GRAPH[module] if t != "gpcbench" and LAYERS[_part(t)] > layer)
+    # cli -> experiment/plan/sweep/report -> build (and config loading) -> config models, log -> numerics
+    # -> errors/_validate. Importing a package face counts as importing everything it re-exports.
+    layer = _layer(module)
+    upward = sorted(t for t in GRAPH[module] if t != "gpcbench" and _layer(t) > layer)
     assert upward == [], f"{module} (layer {layer}) imports from a higher layer"
 
 
