@@ -51,7 +51,7 @@ sys.path.insert(0, str(ROOT))
 
 from gpcbench.build import build_experiment, build_observer  # noqa: E402
 from gpcbench.config import default_config  # noqa: E402
-from gpcbench.control.gpc import GPCController, prediction_matrices, solve_square_root  # noqa: E402
+from gpcbench.control import GPCController, prediction_matrices, solve_square_root  # noqa: E402
 from gpcbench.control.model import RobotModel  # noqa: E402
 from gpcbench.preview import SampledReference  # noqa: E402
 from gpcbench.robot import SlidingStar  # noqa: E402

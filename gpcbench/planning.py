@@ -17,19 +17,20 @@ The module takes arrays and plain parameters (no config, MCAP or matplotlib).
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from threadpoolctl import threadpool_limits
 
-from gpcbench.control.discretize import check_dt, check_method, discretize
-from gpcbench.control.gpc import VARIANTS, ControllerModel, continuous_model, prediction_matrices
-from gpcbench.control.gpc import solve_square_root as _solve
-from gpcbench.control.linearize import check_array, check_int, difference_decomposition
-from gpcbench.errors import ConfigError, SimulationError
+from gpcbench._validate import check_array, check_choice, check_int, check_real
+from gpcbench.control.gpc import STAGES, VARIANTS, ControllerModel, GPCController
+from gpcbench.errors import SimulationError
+
+if TYPE_CHECKING:
+    from gpcbench.robot import SlidingStar
 
 __all__ = [
     "STAGES",
@@ -38,17 +39,12 @@ __all__ = [
     "model_order",
     "plan_schedule",
     "plan_trajectory",
-    "progress",
-    "reference_progress",
     "robot_dynamics",
 ]
 
 Array = NDArray[np.float64]
 #: ``dynamics(y, ydot, u) -> yddot``: the simulated (true) model of the planner.
 Dynamics = Callable[[Array, Array, Array], ArrayLike]
-
-#: Stages timed in every planning solve, in the column order of :attr:`PlanResult.stage_times`.
-STAGES = ("composition", "linearization", "discretization", "prediction", "solve")
 
 
 def model_order(variant: str) -> int:
@@ -66,13 +62,15 @@ def model_order(variant: str) -> int:
 
     Raises
     ------
-    ConfigError
-        (a ``ValueError``) for an unknown variant.
+    ValueError
+        For an unknown variant.
+
+    Examples
+    --------
+    >>> model_order("incremental")
+    3
     """
-    if variant not in VARIANTS:
-        allowed = ", ".join(map(repr, VARIANTS))
-        raise ConfigError(f"variant must be one of {allowed}, got {variant!r}")
-    return 2 if variant == "absolute" else 3
+    return 2 if check_choice("variant", variant, VARIANTS) == "absolute" else 3
 
 
 def plan_schedule(
@@ -133,7 +131,7 @@ def plan_schedule(
     return N, No, remaining
 
 
-def robot_dynamics(robot, model: ControllerModel) -> Dynamics:
+def robot_dynamics(robot: SlidingStar, model: ControllerModel) -> Dynamics:
     """Forward dynamics of the robot driven through the model's actuator map.
 
     Parameters
@@ -151,7 +149,7 @@ def robot_dynamics(robot, model: ControllerModel) -> Dynamics:
     """
 
     def dynamics(y: Array, ydot: Array, u: Array) -> Array:
-        return robot.acceleration(y, ydot, model.to_actuator(u, y))
+        return np.asarray(robot.acceleration(y, ydot, model.to_actuator(u, y)), dtype=float)
 
     return dynamics
 
@@ -235,10 +233,10 @@ class PlanResult:
     @property
     def terminal_error(self) -> Array:
         """``pos[-1] - end`` at step N_max, (ny,) [m, m, rad]."""
-        return self.pos[-1] - self.end
+        return np.asarray(self.pos[-1] - self.end, dtype=float)
 
     def with_hold(self, hold: float) -> dict[str, Array]:
-        """The planned samples followed by a rest at the final pose.
+        """Return the planned samples followed by a rest at the final pose.
 
         Parameters
         ----------
@@ -252,9 +250,7 @@ class PlanResult:
             m = N_max + 1 + round(hold / δ): the rest samples repeat ``pos[-1]`` with zero
             velocity and acceleration and the holding command :attr:`hold_actuator`.
         """
-        if not (np.isfinite(hold) and hold >= 0):
-            raise ConfigError(f"hold must be a finite number >= 0 [s], got {hold!r}")
-        m = int(round(hold / self.dt))
+        m = int(round(check_real("hold", hold, lo=0.0, unit="s") / self.dt))
         t = self.dt * np.arange(self.t.size + m)
         rest = np.zeros((m, self.pos.shape[1]))
         return {
@@ -354,26 +350,26 @@ def plan_trajectory(
 
     Raises
     ------
-    ConfigError
-        (a ``ValueError``) for wrong shapes, non-finite poses or weights, or horizons
-        outside k < N_min <= N_max.
+    DimensionError
+        (a ``ValueError``) for wrongly shaped poses or weights.
+    ValueError
+        For non-finite poses, negative weights, or horizons outside k < N_min <= N_max.
     SimulationError
         (a ``RuntimeError``) if the model or the simulation produces non-finite values.
 
     Notes
     -----
-    Solve i (:func:`plan_schedule`): difference linearization at the planned state (eqs.
-    4-12) → continuous model (eq. 14 or 21-22) → discretization (eq. 15) → F, G for the
-    output rows No+1..N (eqs. 23-24), kept up to the terminal window → square-root solve of
-    ``[Qy G; Qu I] U = [Qy (w − F x); 0]`` with w = end (eqs. 26-30, 31) → the first move
-    is applied (shrinking) or the whole sequence (one shot).
+    Solve i is :meth:`GPCController.solve <gpcbench.control.gpc.GPCController.solve>` of one
+    controller, the closed loop's pipeline (eqs. 4-30), on the window (N, N_o, last) of
+    :func:`plan_schedule` with w = end and N moves (eq. 31); the first move is applied
+    (shrinking) or the whole sequence (one shot).
 
     Between samples the model is simulated by RK4 with the input held (absolute) or
     ramped at the rate ũ (incremental, as the ZOH of ũ in the model assumes). For a double
     integrator with a hard terminal constraint the optimal input is linear in time and the
     position follows 3s² − 2s³ (s = t / (N_max δ)); a triple integrator gives 10s³ − 15s⁴ +
-    6s⁵ (:func:`reference_progress`). In discrete time the terminal rows are y(N−k+1..N),
-    which leaves an O(1/N_max) deviation from these polynomials.
+    6s⁵ (:func:`gpcbench.plan.progress.reference_progress`). In discrete time the terminal
+    rows are y(N−k+1..N), which leaves an O(1/N_max) deviation from these polynomials.
 
     Examples
     --------
@@ -387,146 +383,96 @@ def plan_trajectory(
     >>> round(float(plan.pos[-1, 0]), 9), round(float(plan.pos[25, 0]), 3)
     (1.0, 0.511)
     """
-    for attr in ("drift", "input_matrix", "to_actuator"):
-        if not callable(getattr(model, attr, None)):
-            raise ConfigError(f"model: expected a ControllerModel with a method {attr}()")
-    ny = check_int("model.ny", getattr(model, "ny", None), 1)
-    nu = check_int("model.nu", getattr(model, "nu", None), 1)
-    y0 = check_array("start", start, (ny,)).copy()
-    y_end = check_array("end", end, (ny,)).copy()
-    check_dt(dt)
-    dt = float(dt)
-    k = model_order(variant)
-    N_s, No_s, last_s = plan_schedule(max_horizon, min_horizon, k, shrinking)
+    N_s, No_s, last_s = plan_schedule(max_horizon, min_horizon, model_order(variant), shrinking)
+    # The closed loop's GPC pipeline; its own window is the first solve's (N_max, N_max − k).
+    ctrl = GPCController(
+        model, dt, prediction_horizon=int(N_s[0]), insensitivity_horizon=int(No_s[0]),
+        output_weight=output_weight, input_weight=input_weight, variant=variant,
+        discretization=discretization, series_order=series_order, kappa=kappa,
+    )
+    y0 = check_array("start", start, (ctrl.ny,)).copy()
+    y_end = check_array("end", end, (ctrl.ny,)).copy()
     substeps = check_int("substeps", substeps, 1)
-    check_method(discretization, series_order, "discretization", "series_order")
-    qy = _weight("output_weight", output_weight, ny)
-    qu = _weight("input_weight", input_weight, nu)
     if dynamics is None:
 
         def dynamics(y: Array, ydot: Array, u: Array) -> Array:
             return np.asarray(model.drift(y, ydot), dtype=float) + np.asarray(
                 model.input_matrix(y), dtype=float) @ u
 
-    # One BLAS thread: the small QR solves are several times slower with more (DESIGN.md).
-    with threadpool_limits(limits=1, user_api="blas"):
-        return _run_plan(model, dynamics, y0, y_end, dt, variant, bool(shrinking),
-                         (N_s, No_s, last_s), qy, qu, substeps, discretization,
-                         int(series_order), float(kappa), int(min_horizon))
+    def accel(y: Array, v: Array, u: Array) -> Array:
+        return np.asarray(dynamics(y, v, u), dtype=float)
 
-
-def _run_plan(
-    model: ControllerModel,
-    dynamics: Dynamics,
-    y0: Array,
-    y_end: Array,
-    dt: float,
-    variant: str,
-    shrinking: bool,
-    schedule: tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]],
-    qy: Array,
-    qu: Array,
-    substeps: int,
-    discretization: str,
-    series_order: int,
-    kappa: float,
-    min_horizon: int,
-) -> PlanResult:
-    """The planning loop of :func:`plan_trajectory` on validated arguments."""
-    N_s, No_s, last_s = schedule
-    ny, nu = y0.size, qu.size
-    n = int(last_s[0])
-    incremental = variant == "incremental"
-    clock = time.perf_counter
-    pos = np.empty((n + 1, ny))
-    vel = np.empty((n + 1, ny))
+    dt, ny, nu, incremental = ctrl.dt, ctrl.ny, ctrl.nu, ctrl.incremental
+    n, n_solves = int(last_s[0]), N_s.size
+    pos, vel = np.empty((n + 1, ny)), np.empty((n + 1, ny))
     acc_right = np.empty((n + 1, ny))  # acceleration just after each sample
     u_all = np.zeros((n + 1, nu))
     du_all = np.zeros((n, nu)) if incremental else None
-    n_solves = N_s.size
     cost = np.empty(n_solves)
     stage_times = np.zeros((n_solves, len(STAGES)))
     y, v = y0.copy(), np.zeros(ny)
     u = np.zeros(nu)  # GPC input; the incremental state starts at rest with ÿ = 0
-    sequence = None
-
-    for i in range(n):
-        pos[i], vel[i] = y, v
-        if i < n_solves:
-            t0 = clock()
-            a1, a2 = difference_decomposition(model.drift, y, v, kappa)
-            t1 = clock()
-            g = check_array("model.input_matrix(y)", model.input_matrix(y), (ny, nu))
-            Ac, Bc, C = continuous_model(a1, a2, g, incremental=incremental)
-            x = np.concatenate([y, v, np.asarray(dynamics(y, v, u), dtype=float)]
-                               if incremental else [y, v])
-            t2 = clock()
-            A, B = discretize(Ac, Bc, dt, method=discretization, order=series_order)
-            t3 = clock()
-            N, No, last = int(N_s[i]), int(No_s[i]), int(last_s[i])
-            F, G = prediction_matrices(A, B, C, N, No, N, incremental=incremental)
-            rows = (last - No) * ny  # the window ends at N_max (plan_schedule)
-            F, G = F[:rows], G[:rows]
-            t4 = clock()
-            w = np.tile(y_end, last - No)
-            U, cost[i] = _solve(F, G, x, w, np.tile(qy, last - No), np.tile(qu, N))
-            t5 = clock()
-            stage_times[i] = (t2 - t1, t1 - t0, t3 - t2, t4 - t3, t5 - t4)
-            if not (np.isfinite(cost[i]) and np.all(np.isfinite(U))):
-                raise SimulationError(f"planning solve {i} (N = {N}) produced non-finite values")
-            sequence = U.reshape(N, nu)
-            move = sequence[0]
-        else:
-            # One shot: the sequence of the first solve, open loop.
-            assert sequence is not None
-            move = sequence[i]
-        if incremental:
-            assert du_all is not None
-            du_all[i] = move
-            u_all[i] = u
-            acc_right[i] = np.asarray(dynamics(y, v, u), dtype=float)
-            y, v = _rk4(dynamics, y, v, u, move, dt, substeps)
-            u = u + dt * move
-        else:
-            u_all[i] = move
-            acc_right[i] = np.asarray(dynamics(y, v, move), dtype=float)
-            y, v = _rk4(dynamics, y, v, move, None, dt, substeps)
-        if not (np.all(np.isfinite(y)) and np.all(np.isfinite(v))):
-            raise SimulationError(f"planning simulation diverged at step {i + 1}")
+    sequence = np.zeros((0, nu))
+    # One BLAS thread: the small QR solves are several times slower with more (DESIGN.md).
+    with threadpool_limits(limits=1, user_api="blas"):
+        for i in range(n):
+            pos[i], vel[i] = y, v
+            if incremental:
+                acc_right[i] = accel(y, v, u)
+            if i < n_solves:
+                N, No, last = int(N_s[i]), int(No_s[i]), int(last_s[i])
+                # [y, ẏ] or [y, ẏ, ÿ] with ÿ of the simulated dynamics; criterion rows
+                # No+1..last: the terminal window ends at N_max (plan_schedule).
+                x = np.concatenate([y, v, acc_right[i]] if incremental else [y, v])
+                try:
+                    if not np.all(np.isfinite(x)):
+                        raise SimulationError("non-finite acceleration")
+                    sol = ctrl.solve(x, np.tile(y_end, last - No), window=(N, No, last))
+                except SimulationError as exc:
+                    raise SimulationError(f"planning solve {i} (N = {N}) produced non-finite values") from exc
+                cost[i] = sol.cost
+                stage_times[i] = [sol.stage_times[name] for name in STAGES]
+                sequence = sol.sequence
+            move = sequence[0 if i < n_solves else i]  # one shot: the first sequence, open loop
+            if du_all is not None:
+                du_all[i] = move
+                u_all[i] = u
+                y, v = _rk4(dynamics, y, v, u, move, dt, substeps)
+                u = u + dt * move
+            else:
+                u_all[i] = move
+                acc_right[i] = accel(y, v, move)
+                y, v = _rk4(dynamics, y, v, move, None, dt, substeps)
+            if not (np.all(np.isfinite(y)) and np.all(np.isfinite(v))):
+                raise SimulationError(f"planning simulation diverged at step {i + 1}")
 
     pos[n], vel[n] = y, v
     if incremental:
         u_all[n] = u
-        acc = np.vstack([acc_right[:n], np.asarray(dynamics(y, v, u), dtype=float)])
+        acc = np.vstack([acc_right[:n], accel(y, v, u)])
     else:
         # u is held over a sample: mean of the one-sided accelerations, zero input outside.
         rest = np.zeros(nu)
-        acc_right[n] = np.asarray(dynamics(y, v, rest), dtype=float)
-        acc_left = np.empty_like(acc_right)
-        acc_left[0] = np.asarray(dynamics(pos[0], vel[0], rest), dtype=float)
-        for i in range(1, n + 1):
-            acc_left[i] = np.asarray(dynamics(pos[i], vel[i], u_all[i - 1]), dtype=float)
+        acc_right[n] = accel(y, v, rest)
+        acc_left = np.array([accel(pos[i], vel[i], u_all[i - 1] if i else rest) for i in range(n + 1)])
         acc = 0.5 * (acc_left + acc_right)
     actuator = np.array([np.asarray(model.to_actuator(u_all[i], pos[i]), dtype=float)
                          for i in range(n + 1)])
     hold_actuator = np.asarray(model.to_actuator(np.zeros(nu), pos[n]), dtype=float)
-    arrays = [pos, vel, acc, u_all, actuator, cost, stage_times, y0, y_end, N_s, No_s, last_s,
-              hold_actuator]
-    if du_all is not None:
-        arrays.append(du_all)
-    for arr in arrays:
-        arr.setflags(write=False)
     t: Array = dt * np.arange(n + 1, dtype=float)
-    t.setflags(write=False)
+    for arr in (t, pos, vel, acc, u_all, du_all, actuator, cost, stage_times, y0, y_end, N_s, No_s,
+                last_s, hold_actuator):
+        if arr is not None:
+            arr.setflags(write=False)
     return PlanResult(
         t=t, pos=pos, vel=vel, acc=acc, u=u_all, du=du_all, actuator=actuator,
         horizons=N_s, insensitivity=No_s, last_rows=last_s, cost=cost, stage_times=stage_times,
-        start=y0, end=y_end, dt=dt, variant=variant, shrinking=shrinking,
-        min_horizon=min_horizon, hold_actuator=hold_actuator,
+        start=y0, end=y_end, dt=dt, variant=ctrl.variant, shrinking=bool(shrinking),
+        min_horizon=int(min_horizon), hold_actuator=hold_actuator,
     )
 
 
-def drive_columns(robot, pos: ArrayLike, actuator: ArrayLike) -> dict[str, Array]:
+def drive_columns(robot: SlidingStar, pos: ArrayLike, actuator: ArrayLike) -> dict[str, Array]:
     """Extra trajectory-file columns: drive positions and planned drive forces.
 
     Parameters
@@ -550,67 +496,3 @@ def drive_columns(robot, pos: ArrayLike, actuator: ArrayLike) -> dict[str, Array
     cols = {f"q{j + 1}": q[:, j] for j in range(4)}
     cols.update({f"F{j + 1}": forces[:, j] for j in range(4)})
     return cols
-
-
-def _weight(name: str, value: ArrayLike, size: int) -> Array:
-    """A scalar or (size,) square-root weight as a finite non-negative (size,) vector."""
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        arr = np.full(size, float(arr))
-    if arr.shape != (size,) or not np.all(np.isfinite(arr)) or np.any(arr < 0):
-        raise ConfigError(f"{name} must be a finite number >= 0 or {size} of them, got {value!r}")
-    return arr
-
-
-def reference_progress(s: ArrayLike, order: int) -> Array:
-    """Normalised minimum-energy progress of an order-k integrator chain.
-
-    Parameters
-    ----------
-    s : array_like
-        Normalised time t / T, clipped to [0, 1].
-    order : {2, 3}
-        Model order k.
-
-    Returns
-    -------
-    ndarray
-        3s² − 2s³ (k = 2: minimum ∫u² of a double integrator between rest states) or
-        10s³ − 15s⁴ + 6s⁵ (k = 3: minimum ∫u̇² of a triple integrator).
-
-    Examples
-    --------
-    >>> reference_progress([0.0, 0.5, 1.0], 2).tolist()
-    [0.0, 0.5, 1.0]
-    """
-    x: Array = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
-    if order == 2:
-        return x * x * (3.0 - 2.0 * x)
-    if order == 3:
-        return x**3 * (10.0 + x * (-15.0 + 6.0 * x))
-    raise ConfigError(f"order must be 2 or 3, got {order!r}")
-
-
-def progress(pos: ArrayLike, start: ArrayLike, end: ArrayLike) -> Array:
-    """Normalised progress along the straight line from `start` to `end`.
-
-    Parameters
-    ----------
-    pos : (m, d) array_like
-        Positions (e.g. the x, z columns [m], or ψ as a (m, 1) column [rad]).
-    start, end : (d,) array_like
-        Start and end.
-
-    Returns
-    -------
-    (m,) ndarray
-        ``(pos − start)·(end − start) / |end − start|²``: 0 at the start, 1 at the end. NaN
-        when start and end coincide (closer than 1e-12).
-    """
-    p = np.atleast_2d(np.asarray(pos, dtype=float))
-    a = np.asarray(start, dtype=float).reshape(-1)
-    d = np.asarray(end, dtype=float).reshape(-1) - a
-    den = float(d @ d)
-    if den < 1e-24:
-        return np.full(p.shape[0], np.nan)
-    return np.asarray((p - a) @ d / den, dtype=float)

@@ -103,13 +103,13 @@ def test_zoh_step_invariance_against_integration():
 @pytest.mark.parametrize(
     ("args", "kwargs", "match"),
     [
-        ((np.zeros((2, 3)), np.zeros((2, 1)), DT), {}, r"Ac: expected a square shape"),
+        ((np.zeros((2, 3)), np.zeros((2, 1)), DT), {}, r"Ac: expected a square"),
         (
             (np.zeros((2, 2)), np.zeros((3, 1)), DT),
             {},
-            r"Bc: expected shape \(2, n\), got \(3, 1\)",
+            r"Bc: expected \(2, n\), got \(3, 1\)",
         ),
-        ((np.zeros((2, 2)), np.zeros(2), DT), {}, r"Bc: expected shape \(2, n\), got \(2,\)"),
+        ((np.zeros((2, 2)), np.zeros(2), DT), {}, r"Bc: expected \(2, n\), got \(2,\)"),
         ((np.zeros((2, 2)), np.zeros((2, 1)), 0.0), {}, r"dt must be a finite number > 0"),
         ((np.zeros((2, 2)), np.zeros((2, 1)), -0.02), {}, r"dt must be a finite number > 0"),
         ((np.zeros((2, 2)), np.zeros((2, 1)), np.inf), {}, r"dt must be a finite number > 0"),

@@ -18,9 +18,11 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from gpcbench.control.gpc import GPCController, _SquareRootSolver, prediction_matrices
-from gpcbench.control.linearize import _difference, _difference_batched, _evaluator
+from gpcbench.control.gpc import GPCController
+from gpcbench.control.linearize import batch_of, difference_coefficients, difference_decomposition, evaluator
 from gpcbench.control.model import RobotModel
+from gpcbench.control.predict import prediction_matrices
+from gpcbench.control.solve import SquareRootSolver
 from gpcbench.plant import DriveParameters, FrictionParameters, Plant
 from gpcbench.preview import SampledReference
 from gpcbench.robot import SlidingStar
@@ -133,12 +135,13 @@ def test_closed_form_condition_number_equals_the_svd():
     ],
 )
 def test_batched_difference_equals_the_pointwise_one_bit_for_bit(ydot):
+    """The model's drift_batch gives the linearization of a loop over its drift, bit for bit."""
     model = RobotModel(ROBOT)
-    fe = _evaluator(model.drift, 3, finite=False)
+    fe = evaluator(model.drift, 3, finite=False)
     for y in poses(10, seed=10):
         v = np.array(ydot)
-        a1, a2 = _difference(fe, y, v, 1e-8)
-        b1, b2 = _difference_batched(model.drift_batch, fe, y, v, 1e-8)
+        a1, a2 = difference_coefficients(batch_of(fe), fe, y, v, 1e-8)
+        b1, b2 = difference_coefficients(model.drift_batch, fe, y, v, 1e-8)
         np.testing.assert_array_equal(b1, a1)
         np.testing.assert_array_equal(b2, a2)
         assert not b1.any()  # f(y, 0) = 0: a1 = 0 (paper eq. 12)
@@ -146,7 +149,7 @@ def test_batched_difference_equals_the_pointwise_one_bit_for_bit(ydot):
 
 
 def test_batched_difference_handles_a_drift_with_a_position_part():
-    """A drift with f(y, 0) != 0 falls back to the pointwise position differences."""
+    """A drift with f(y, 0) != 0 adds the position differences; a bad batch result is refused."""
 
     def f(y, v):
         return np.array([np.sin(y[0]) + v[0] * v[1], y[1] * y[2] + v[2] ** 2, v[0]])
@@ -154,14 +157,16 @@ def test_batched_difference_handles_a_drift_with_a_position_part():
     def fb(y, V):
         return np.array([f(y, v) for v in V])
 
-    fe = _evaluator(f, 3)
+    fe = evaluator(f, 3)
     y, v = np.array([0.3, -0.2, 0.5]), np.array([1.5, 0.0, 0.7])
-    a1, a2 = _difference(fe, y, v, 1e-8)
-    b1, b2 = _difference_batched(fb, fe, y, v, 1e-8)
+    a1, a2 = difference_decomposition(f, y, v)
+    b1, b2 = difference_coefficients(fb, fe, y, v, 1e-8)
     np.testing.assert_array_equal(b1, a1)
     np.testing.assert_array_equal(b2, a2)
+    assert b1.any()
+    np.testing.assert_allclose(b1 @ y + b2 @ v, f(y, v) - f(np.zeros(3), np.zeros(3)), rtol=1e-12)
     with pytest.raises(ValueError, match=r"drift_batch\(y, V\): expected a result of shape"):
-        _difference_batched(lambda y, V: np.zeros(3), fe, y, v, 1e-8)
+        difference_coefficients(lambda y, V: np.zeros(3), fe, y, v, 1e-8)
 
 
 # --------------------------------------------------------------------------- prediction, solve
@@ -212,7 +217,7 @@ def test_lapack_solve_equals_numpy_qr(R, M, qu):
     G = np.tril(rng.normal(scale=0.05, size=(R, M)), k=4)
     x, w = rng.normal(size=9), rng.normal(size=R)
     qy, qu_vec = rng.uniform(0.5, 2.0, R), np.full(M, qu)
-    solver = _SquareRootSolver(R, M, qy, qu_vec)
+    solver = SquareRootSolver(R, M, qy, qu_vec)
     for _ in range(2):  # the buffers are reused
         u, cost, fallback = solver.solve(F, G, x, w)
         u_ref, cost_ref = numpy_qr_solve(F, G, x, w, qy, qu_vec)
@@ -228,7 +233,7 @@ def test_lapack_solve_equals_numpy_qr(R, M, qu):
 def test_lapack_solve_falls_back_when_singular():
     rng = np.random.default_rng(3)
     F, G = rng.normal(size=(6, 4)), rng.normal(size=(6, 8))  # 8 unknowns, 6 rows, qu = 0
-    solver = _SquareRootSolver(6, 8, np.ones(6), np.zeros(8))
+    solver = SquareRootSolver(6, 8, np.ones(6), np.zeros(8))
     u, cost, fallback = solver.solve(F, G, np.ones(4), np.ones(6))
     assert fallback
     np.testing.assert_allclose(u, np.linalg.pinv(G) @ (np.ones(6) - F @ np.ones(4)), atol=1e-10)

@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from gpcbench.control.discretize import discretize
-from gpcbench.control.gpc import (
+from gpcbench.control import (
     ControllerModel,
     GPCController,
     GPCStep,
     continuous_model,
+    discretize,
     prediction_matrices,
     solve_square_root,
 )
@@ -112,11 +112,11 @@ def test_prediction_invalid_horizons(kwargs, match):
 
 
 def test_prediction_invalid_shapes():
-    with pytest.raises(ValueError, match=r"A: expected a square shape"):
+    with pytest.raises(ValueError, match=r"A: expected a square"):
         prediction_matrices(np.ones((2, 3)), np.ones((2, 1)), np.ones((1, 2)), 3)
-    with pytest.raises(ValueError, match=r"B: expected shape \(2, n\), got \(3, 1\)"):
+    with pytest.raises(ValueError, match=r"B: expected \(2, n\), got \(3, 1\)"):
         prediction_matrices(np.eye(2), np.ones((3, 1)), np.ones((1, 2)), 3)
-    with pytest.raises(ValueError, match=r"C: expected shape \(n, 2\), got \(1, 3\)"):
+    with pytest.raises(ValueError, match=r"C: expected \(n, 2\), got \(1, 3\)"):
         prediction_matrices(np.eye(2), np.ones((2, 1)), np.ones((1, 3)), 3)
 
 
@@ -215,16 +215,16 @@ def test_qu_zero_full_rank_is_plain_least_squares():
 @pytest.mark.parametrize(
     ("change", "match"),
     [
-        ({"G": np.zeros((5, 4))}, r"G: expected shape \(6, n\), got \(5, 4\)"),
-        ({"x": np.zeros(3)}, r"x: expected shape \(2,\), got \(3,\)"),
-        ({"w": np.zeros(5)}, r"w: expected shape \(6,\), got \(5,\)"),
+        ({"G": np.zeros((5, 4))}, r"G: expected \(6, n\), got \(5, 4\)"),
+        ({"x": np.zeros(3)}, r"x: expected \(2,\), got \(3,\)"),
+        ({"w": np.zeros(5)}, r"w: expected \(6,\), got \(5,\)"),
         ({"qy": -1.0}, r"qy must be finite and >= 0"),
         ({"qu": [1.0, -1.0]}, r"qu must be finite and >= 0"),
         (
             {"qu": [1.0, 1.0, 1.0]},
-            r"qu: expected a scalar or shape \(nu,\) or \(4,\), got shape \(3,\)",
+            r"qu: expected a scalar or \(nu,\) or \(4,\), got \(3,\)",
         ),
-        ({"qy": np.ones((2, 3))}, r"qy: expected a scalar or shape \(ny,\) or \(6,\)"),
+        ({"qy": np.ones((2, 3))}, r"qy: expected a scalar or \(ny,\) or \(6,\)"),
         ({"qy": "a"}, r"qy: expected a number"),
         ({"F": np.full((6, 2), np.nan)}, r"F must be finite"),
     ],
@@ -273,13 +273,13 @@ def test_continuous_model_affine_remainder():
 
 
 def test_continuous_model_invalid_shapes():
-    with pytest.raises(ValueError, match=r"a1: expected a square shape"):
+    with pytest.raises(ValueError, match=r"a1: expected a square"):
         continuous_model(np.zeros((2, 3)), np.zeros((2, 2)), np.zeros((2, 1)))
-    with pytest.raises(ValueError, match=r"a2: expected shape \(2, 2\), got \(3, 3\)"):
+    with pytest.raises(ValueError, match=r"a2: expected \(2, 2\), got \(3, 3\)"):
         continuous_model(np.zeros((2, 2)), np.zeros((3, 3)), np.zeros((2, 1)))
-    with pytest.raises(ValueError, match=r"g: expected shape \(2, n\), got \(3, 1\)"):
+    with pytest.raises(ValueError, match=r"g: expected \(2, n\), got \(3, 1\)"):
         continuous_model(np.zeros((2, 2)), np.zeros((2, 2)), np.zeros((3, 1)))
-    with pytest.raises(ValueError, match=r"d: expected shape \(2,\), got \(3,\)"):
+    with pytest.raises(ValueError, match=r"d: expected \(2,\), got \(3,\)"):
         continuous_model(np.zeros((2, 2)), np.zeros((2, 2)), np.zeros((2, 1)), d=np.zeros(3))
 
 
@@ -463,7 +463,7 @@ def test_controller_reset_sets_the_integrator():
     np.testing.assert_array_equal(ctrl.u_prev, [1.0, 2.0, 3.0])
     out = ctrl.step(np.zeros(9), np.zeros((10, 3)))
     np.testing.assert_allclose(out.u, [1.0, 2.0, 3.0] + DT * out.du)
-    with pytest.raises(ValueError, match=r"u0: expected shape \(3,\), got \(2,\)"):
+    with pytest.raises(ValueError, match=r"u0: expected \(3,\), got \(2,\)"):
         ctrl.reset([1.0, 2.0])
 
 
@@ -484,11 +484,11 @@ def test_models_satisfy_the_protocol():
         ({"input_weight": [1.0, -1.0, 1.0]}, r"input_weight must be finite and >= 0"),
         (
             {"input_weight": [1.0, 1.0]},
-            r"input_weight: expected a scalar or shape \(nu,\) = \(3,\), got shape \(2,\)",
+            r"input_weight: expected a scalar or \(nu,\) = \(3,\), got \(2,\)",
         ),
         (
             {"output_weight": [1.0, 1.0, 1.0, 1.0]},
-            r"output_weight: expected a scalar or shape \(ny,\) = \(3,\)",
+            r"output_weight: expected a scalar or \(ny,\) = \(3,\)",
         ),
         ({"variant": "relative"}, r"variant must be one of 'absolute', 'incremental'"),
         ({"linearization": "exact"}, r"linearization must be one of 'difference', 'tangent'"),
@@ -507,14 +507,14 @@ def test_controller_invalid_model_and_step_arguments():
     with pytest.raises(ValueError, match=r"model: expected a ControllerModel with a method drift"):
         GPCController(object(), DT)
     ctrl = GPCController(DoubleIntegrator(), DT, variant="incremental")
-    with pytest.raises(ValueError, match=r"x_hat: expected shape \(9,\), got \(6,\)"):
+    with pytest.raises(ValueError, match=r"x_hat: expected \(9,\), got \(6,\)"):
         ctrl.step(np.zeros(6), np.zeros((10, 3)))
-    with pytest.raises(ValueError, match=r"w_preview: expected shape \(10, 3\), got \(9, 3\)"):
+    with pytest.raises(ValueError, match=r"w_preview: expected \(10, 3\), got \(9, 3\)"):
         ctrl.step(np.zeros(9), np.zeros((9, 3)))
     with pytest.raises(ValueError, match=r"x_hat must be finite"):
         ctrl.step(np.full(9, np.nan), np.zeros((10, 3)))
     absolute = GPCController(DoubleIntegrator(), DT)
-    with pytest.raises(ValueError, match=r"x_hat: expected shape \(9,\) or \(6,\), got \(5,\)"):
+    with pytest.raises(ValueError, match=r"x_hat: expected \(9,\) or \(6,\), got \(5,\)"):
         absolute.step(np.zeros(5), np.zeros((10, 3)))
 
 

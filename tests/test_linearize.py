@@ -209,9 +209,9 @@ def test_drift_returning_a_reused_buffer():
 @pytest.mark.parametrize(
     ("args", "kwargs", "match"),
     [
-        (([0.0, 0.0, 0.0], [0.0, 0.0]), {}, r"ydot: expected shape \(3,\), got \(2,\)"),
-        (([[0.0, 0.0]], [0.0, 0.0]), {}, r"y: expected shape \(n,\), got \(1, 2\)"),
-        (([], []), {}, r"y: expected shape \(n,\) with n >= 1"),
+        (([0.0, 0.0, 0.0], [0.0, 0.0]), {}, r"ydot: expected \(3,\), got \(2,\)"),
+        (([[0.0, 0.0]], [0.0, 0.0]), {}, r"y: expected \(n,\), got \(1, 2\)"),
+        (([], []), {}, r"y: expected \(n,\) with n >= 1"),
         (([0.0, np.nan], [0.0, 0.0]), {}, r"y must be finite"),
         (([0.0, 0.0], [0.0, 0.0]), {"kappa": 0.0}, r"kappa must be a finite number > 0"),
         (([0.0, 0.0], [0.0, 0.0]), {"kappa": -1e-8}, r"kappa must be a finite number > 0"),
@@ -291,5 +291,5 @@ def test_tangent_of_a_linear_drift_has_no_remainder():
 def test_tangent_invalid_arguments():
     with pytest.raises(ValueError, match=r"eps must be a finite number > 0"):
         tangent_linearization(known_drift, np.zeros(3), np.zeros(3), eps=0.0)
-    with pytest.raises(ValueError, match=r"ydot: expected shape \(3,\), got \(4,\)"):
+    with pytest.raises(ValueError, match=r"ydot: expected \(3,\), got \(4,\)"):
         tangent_linearization(known_drift, np.zeros(3), np.zeros(4))

@@ -92,7 +92,7 @@ def test_error_covariance_matches_theory_on_the_noise_model():
         ((3, 0.0), {}, r"dt must be a finite number > 0"),
         ((3, DT), {"measurement_std": 0.0}, r"measurement_std must be > 0"),
         ((3, DT), {"jerk_std": [1e3, -1.0, 1e3]}, r"jerk_std must be > 0"),
-        ((3, DT), {"jerk_std": [1e3, 1e3]}, r"jerk_std: expected shape \(3,\), got \(2,\)"),
+        ((3, DT), {"jerk_std": [1e3, 1e3]}, r"jerk_std: expected \(3,\), got \(2,\)"),
         ((3, DT), {"measurement_std": np.nan}, r"measurement_std must be finite"),
     ],
 )
@@ -103,11 +103,11 @@ def test_invalid_arguments(args, kwargs, match):
 
 def test_invalid_measurements():
     obs = KalmanObserver(3, DT)
-    with pytest.raises(ValueError, match=r"y_meas: expected shape \(3,\), got \(2,\)"):
+    with pytest.raises(ValueError, match=r"y_meas: expected \(3,\), got \(2,\)"):
         obs.step([0.0, 0.0])
     with pytest.raises(ValueError, match=r"y_meas must be finite"):
         obs.step([0.0, np.nan, 0.0])
-    with pytest.raises(ValueError, match=r"y0: expected shape \(3,\), got \(1,\)"):
+    with pytest.raises(ValueError, match=r"y0: expected \(3,\), got \(1,\)"):
         obs.reset([0.0])
-    with pytest.raises(ValueError, match=r"ydot0: expected shape \(3,\)"):
+    with pytest.raises(ValueError, match=r"ydot0: expected \(3,\)"):
         obs.reset([0.0, 0.0, 0.0], ydot0=[1.0])

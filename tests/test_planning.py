@@ -21,14 +21,13 @@ from gpcbench import config as C
 from gpcbench.build import build_plan, build_robot, build_trajectory
 from gpcbench.cli import app
 from gpcbench.control.model import RobotModel
-from gpcbench.errors import ConfigError
+from gpcbench.errors import ConfigError, DimensionError
+from gpcbench.plan.progress import progress, reference_progress
 from gpcbench.planning import (
     drive_columns,
     model_order,
     plan_schedule,
     plan_trajectory,
-    progress,
-    reference_progress,
     robot_dynamics,
 )
 from gpcbench.robot import SlidingStar
@@ -101,11 +100,11 @@ def test_schedule_keeps_the_end_window_at_n_max(order, n_max, n_min):
 
 
 def test_schedule_rejects_bad_horizons():
-    with pytest.raises(ConfigError, match="min_horizon.*> k = 2"):
+    with pytest.raises(ValueError, match="min_horizon.*> k = 2"):
         plan_schedule(50, 2, 2)
-    with pytest.raises(ConfigError, match="max_horizon.*>= min_horizon"):
+    with pytest.raises(ValueError, match="max_horizon.*>= min_horizon"):
         plan_schedule(10, 12, 2)
-    with pytest.raises(ConfigError, match="variant"):
+    with pytest.raises(ValueError, match="variant"):
         model_order("relative")
 
 
@@ -257,11 +256,11 @@ def test_plans_between_any_two_workspace_poses(start, end, variant):
 
 
 def test_plan_argument_errors():
-    with pytest.raises(ConfigError, match="start: expected shape"):
+    with pytest.raises(DimensionError, match=r"start: expected \(3,\), got \(2,\)"):
         plan_trajectory(Chain(3), [0.0, 0.0], [0.0, 0.0, 0.0], DT, 20, 5)
-    with pytest.raises(ConfigError, match="input_weight"):
+    with pytest.raises(ValueError, match="input_weight"):
         plan_trajectory(Chain(1), [0.0], [1.0], DT, 20, 5, input_weight=-1.0)
-    with pytest.raises(ConfigError, match="min_horizon"):
+    with pytest.raises(ValueError, match="min_horizon"):
         plan_trajectory(Chain(1), [0.0], [1.0], DT, 20, 3, variant="incremental")
 
 

@@ -232,7 +232,7 @@ def test_default_gains_match_gpc_md() -> None:
         ({"dt": math.nan}, "dt must"),
         ({"gain": -1.0}, "gain must be finite and > 0"),
         ({"gain": 0.0}, "gain must"),
-        ({"gain": [1.0, 2.0, 3.0]}, r"gain: expected a scalar or shape \(4,\) but found \(3,\)"),
+        ({"gain": [1.0, 2.0, 3.0]}, r"gain: expected a scalar or \(4,\), got \(3,\)"),
         ({"gain": np.ones((4, 1))}, "gain: expected"),
         ({"integral_time": 0.0}, "integral_time must be > 0, or None/inf"),
         ({"integral_time": [0.1, -0.1, 0.1, 0.1]}, "integral_time"),
@@ -256,8 +256,8 @@ def test_bad_parameters_raise(kwargs: dict, match: str) -> None:
 @pytest.mark.parametrize(
     ("q_ref", "q_meas", "match"),
     [
-        (np.zeros(3), np.zeros(4), r"q_ref: expected shape \(4,\) but found \(3,\)"),
-        (np.zeros(4), np.zeros((4, 1)), "q_meas: expected shape"),
+        (np.zeros(3), np.zeros(4), r"q_ref: expected \(4,\), got \(3,\)"),
+        (np.zeros(4), np.zeros((4, 1)), "q_meas: expected"),
         (np.zeros(4), [0.0, math.nan, 0.0, 0.0], "q_meas must be finite"),
     ],
 )

@@ -16,10 +16,12 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from gpcbench.control.linearize import check_array
-from gpcbench.errors import ConfigError
+from gpcbench._validate import check_array, check_choice, check_int, check_real, format_shape
+from gpcbench.errors import DimensionError
 
-__all__ = ["DEFAULT_SERIES_ORDER", "METHODS", "check_dt", "check_method", "discretize"]
+__all__ = ["DEFAULT_SERIES_ORDER", "METHODS", "SeriesEvaluator", "discretize"]
+
+Array = NDArray[np.float64]
 
 #: Default truncation order K of the series (15). At dt = 0.02 s on robot-like
 #: models (Ac = [[0, I], [a1, a2]] or its incremental extension, |a2_ij| <= 10 1/s,
@@ -32,7 +34,7 @@ DEFAULT_SERIES_ORDER = 12
 METHODS = ("series", "zoh")
 
 
-class _SeriesEvaluator:
+class SeriesEvaluator:
     """Truncated exponential series of the augmented matrix, with reusable buffers.
 
     For ``Maug = [[Ac, Bc], [0, 0]]·δ``, ``Σ_{k=0}^{K} Maug^k / k! = [[A, B], [0, I]]``
@@ -41,7 +43,14 @@ class _SeriesEvaluator:
     summed with one product by the coefficient vector 1/k!. That is the same
     polynomial as the Horner form but needs ~8 instead of ~3K small numpy calls,
     which is what dominates at these sizes (12.6 µs against 25-33 µs for Horner,
-    6 states / 4 inputs, K = 12).
+    6 states / 4 inputs, K = 12). :func:`discretize` and the controller both run it.
+
+    Parameters
+    ----------
+    nx, nu : int
+        Numbers of states and inputs.
+    order : int >= 1
+        Series order K.
     """
 
     def __init__(self, nx: int, nu: int, order: int):
@@ -51,8 +60,23 @@ class _SeriesEvaluator:
         self.powers[0] = np.eye(n)
         self.coef = 1.0 / np.array([math.factorial(k) for k in range(order + 1)], dtype=float)
 
-    def run(self, aug: NDArray[np.float64], dt: float) -> tuple[NDArray, NDArray]:
-        """Return views (A, B) of the series of ``aug·dt`` (aug is (nx+nu, nx+nu))."""
+    def run(self, aug: Array, dt: float) -> tuple[Array, Array]:
+        """Evaluate the series of ``aug·dt``.
+
+        Parameters
+        ----------
+        aug : (nx+nu, nx+nu) ndarray
+            ``[[Ac, Bc], [0, 0]]``.
+        dt : float
+            Sample time δ [s].
+
+        Returns
+        -------
+        A : (nx, nx) ndarray
+            View of an internal buffer, overwritten by the next call.
+        B : (nx, nu) ndarray
+            View of an internal buffer.
+        """
         P = self.powers
         k1 = P.shape[0]
         n = P.shape[1]
@@ -69,7 +93,7 @@ class _SeriesEvaluator:
         return E[: self.nx, : self.nx], E[: self.nx, self.nx :]
 
 
-def _augment(Ac: NDArray[np.float64], Bc: NDArray[np.float64]) -> NDArray[np.float64]:
+def _augment(Ac: Array, Bc: Array) -> Array:
     nx, nu = Bc.shape
     aug = np.zeros((nx + nu, nx + nu))
     aug[:nx, :nx] = Ac
@@ -78,47 +102,21 @@ def _augment(Ac: NDArray[np.float64], Bc: NDArray[np.float64]) -> NDArray[np.flo
 
 
 def _series(
-    Ac: NDArray[np.float64], Bc: NDArray[np.float64], dt: float, order: int
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Truncated series (no checks)."""
+    Ac: Array, Bc: Array, dt: float, order: int
+) -> tuple[Array, Array]:
+    """Evaluate the truncated series (no checks)."""
     nx, nu = Bc.shape
-    A, B = _SeriesEvaluator(nx, nu, order).run(_augment(Ac, Bc), dt)
+    A, B = SeriesEvaluator(nx, nu, order).run(_augment(Ac, Bc), dt)
     return A.copy(), B.copy()
 
 
 def _zoh(
-    Ac: NDArray[np.float64], Bc: NDArray[np.float64], dt: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Exact ZOH via the augmented matrix exponential (no checks)."""
+    Ac: Array, Bc: Array, dt: float
+) -> tuple[Array, Array]:
+    """Compute the exact ZOH via the augmented matrix exponential (no checks)."""
     nx = Bc.shape[0]
     E = scipy.linalg.expm(_augment(Ac, Bc) * dt)
     return E[:nx, :nx].copy(), E[:nx, nx:].copy()
-
-
-def check_method(
-    method: str, order: int, method_name: str = "method", order_name: str = "order"
-) -> None:
-    """Validate the discretization method and series order.
-
-    Parameters
-    ----------
-    method : str
-        Must be one of :data:`METHODS`.
-    order : int
-        Series order K, an integer >= 1.
-    method_name, order_name : str, optional
-        Argument names used in the error messages.
-
-    Raises
-    ------
-    ConfigError
-        (a ``ValueError``) naming the argument and the allowed values.
-    """
-    if method not in METHODS:
-        allowed = ", ".join(map(repr, METHODS))
-        raise ConfigError(f"{method_name} must be one of {allowed}, got {method!r}")
-    if isinstance(order, bool) or not isinstance(order, int | np.integer) or order < 1:
-        raise ConfigError(f"{order_name} must be an integer >= 1, got {order!r}")
 
 
 def discretize(
@@ -127,7 +125,7 @@ def discretize(
     dt: float,
     method: str = "series",
     order: int = DEFAULT_SERIES_ORDER,
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+) -> tuple[Array, Array]:
     """Discretize a continuous state-space model under a zero-order hold.
 
     Parameters
@@ -155,9 +153,10 @@ def discretize(
 
     Raises
     ------
-    ConfigError
-        (a ``ValueError``) for shape mismatches, non-finite entries, dt <= 0, an
-        unknown method or order < 1.
+    DimensionError
+        (a ``ValueError``) for shape mismatches: ``"Bc: expected (2, n), got (3, 1)"``.
+    ValueError
+        For non-finite entries, dt <= 0, an unknown method or order < 1.
 
     Notes
     -----
@@ -198,31 +197,11 @@ def discretize(
     Ac_arr = check_array("Ac", Ac, (None, None))
     nx = Ac_arr.shape[0]
     if Ac_arr.shape != (nx, nx) or nx < 1:
-        raise ConfigError(f"Ac: expected a square shape (nx, nx), got {Ac_arr.shape}")
+        raise DimensionError(f"Ac: expected a square (nx, nx) array, got {format_shape(Ac_arr.shape)}")
     Bc_arr = check_array("Bc", Bc, (nx, None))
-    check_dt(dt)
-    check_method(method, order)
+    dt = check_real("dt", dt, lo=0.0, lo_open=True, unit="s")
+    method = check_choice("method", method, METHODS)
+    order = check_int("order", order, 1)
     if method == "zoh":
-        return _zoh(Ac_arr, Bc_arr, float(dt))
-    return _series(Ac_arr, Bc_arr, float(dt), int(order))
-
-
-def check_dt(dt: float) -> None:
-    """Validate a sample time.
-
-    Parameters
-    ----------
-    dt : float
-        Sample time δ [s]; must be a finite number > 0.
-
-    Raises
-    ------
-    ConfigError
-        (a ``ValueError``) ``"dt must be a finite number > 0 [s], got ..."``.
-    """
-    if (
-        isinstance(dt, bool)
-        or not isinstance(dt, int | float | np.floating | np.integer)
-        or not (np.isfinite(dt) and dt > 0)
-    ):
-        raise ConfigError(f"dt must be a finite number > 0 [s], got {dt!r}")
+        return _zoh(Ac_arr, Bc_arr, dt)
+    return _series(Ac_arr, Bc_arr, dt, order)

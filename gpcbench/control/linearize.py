@@ -11,154 +11,234 @@ coefficient (SDC) factorization: exact at the current state, not a tangent
 approximation. :func:`tangent_linearization` gives the ordinary Jacobian
 linearization with an affine remainder, for comparison.
 
-The module also holds :func:`check_array` and :func:`check_int`, the argument
-checkers shared by the numerics modules (``linearize``, ``discretize``, ``gpc``, ``observer``).
+Both are evaluated along one telescoping path of points that is known in advance, so a model
+may evaluate the whole path in one batched call (``drift_batch``, e.g.
+:meth:`gpcbench.control.model.RobotModel.drift_batch`, which factors M(y) once); a model
+without one gets a loop over its scalar drift (:func:`batch_of`).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from gpcbench.errors import ConfigError
+from gpcbench._validate import check_array, check_real, format_shape
+from gpcbench.errors import DimensionError
 
-__all__ = ["check_array", "check_int", "difference_decomposition", "tangent_linearization"]
+__all__ = [
+    "batch_of",
+    "difference_coefficients",
+    "difference_decomposition",
+    "evaluator",
+    "tangent_linearization",
+]
 
-Drift = Callable[[NDArray[np.float64], NDArray[np.float64]], ArrayLike]
-
-
-def check_array(
-    name: str,
-    value: Any,
-    shape: tuple[int | None, ...],
-    *,
-    finite: bool = True,
-) -> NDArray[np.float64]:
-    """Convert `value` to a float array and check its shape.
-
-    Parameters
-    ----------
-    name : str
-        Argument name used in the error message.
-    value : array_like
-        The value to check.
-    shape : tuple of int or None
-        Expected shape; ``None`` matches any length along that axis.
-    finite : bool, optional
-        Also require every element to be finite (default True).
-
-    Returns
-    -------
-    ndarray of float64
-        `value` as a float array (no copy when it already is one).
-
-    Raises
-    ------
-    ConfigError
-        (a ``ValueError``) ``"<name>: expected shape (6,), got (5,)"`` or
-        ``"<name> must be finite"``.
-    """
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{name}: expected a numeric array, got {type(value).__name__}") from exc
-    if arr.shape != shape and (arr.ndim != len(shape) or any(
-        s is not None and s != a for s, a in zip(shape, arr.shape, strict=False)
-    )):
-        want = "(" + ", ".join("n" if s is None else str(s) for s in shape)
-        want += ",)" if len(shape) == 1 else ")"
-        raise ConfigError(f"{name}: expected shape {want}, got {arr.shape}")
-    # Small arrays (states, references): math.isfinite beats the ufunc's call overhead.
-    if finite and not (
-        all(map(math.isfinite, arr.ravel().tolist())) if arr.size <= 16 else np.isfinite(arr).all()
-    ):
-        raise ConfigError(f"{name} must be finite (no NaN or inf)")
-    return arr
+Array = NDArray[np.float64]
+#: ``f(y, ydot) -> (m,)``: the drift of ÿ = f(y, ẏ) + g(y) u.
+Drift = Callable[[Array, Array], ArrayLike]
+#: ``f(y, ydot)`` checked to return a float (m,) array (see :func:`evaluator`).
+Evaluator = Callable[[Array, Array], Array]
+#: ``fb(y, V) -> (k, m)``: the drift at every row of V (k, n) for one position y.
+BatchDrift = Callable[[Array, Array], ArrayLike]
 
 
-def check_int(name: str, value: Any, lo: int, hi: int | None = None, rule: str = "") -> int:
-    """Check an integer argument in ``lo..hi``; raise ConfigError naming it otherwise."""
-    ok = isinstance(value, int | np.integer) and not isinstance(value, bool)
-    if ok and value >= lo and (hi is None or value <= hi):
-        return int(value)
-    if not rule:
-        rule = f">= {lo}" if hi is None else f"in {lo}..{hi}"
-    raise ConfigError(f"{name} must be an integer {rule}, got {value!r}")
-
-
-def _check_state(y: ArrayLike, ydot: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _check_state(y: ArrayLike, ydot: ArrayLike) -> tuple[Array, Array]:
     y_arr = check_array("y", y, (None,))
     ydot_arr = check_array("ydot", ydot, (y_arr.shape[0],))
     if y_arr.shape[0] < 1:
-        raise ConfigError("y: expected shape (n,) with n >= 1, got (0,)")
+        raise DimensionError("y: expected (n,) with n >= 1, got (0,)")
     return y_arr, ydot_arr
 
 
-def _evaluator(
-    f: Drift, m: int | None, finite: bool = True
-) -> Callable[[NDArray, NDArray], NDArray]:
-    """Wrap f: float result of shape (m,) (m taken from the first call when None).
+def evaluator(f: Drift, m: int | None, finite: bool = True) -> Evaluator:
+    """Wrap a drift so that it returns a fresh float (m,) array.
 
-    ``finite=False`` skips the per-call finiteness check (the controller checks
-    its final cost instead).
+    Parameters
+    ----------
+    f : callable
+        ``f(y, ydot) -> (m,)`` array_like.
+    m : int or None
+        Expected result length; None takes it from the first call.
+    finite : bool, optional
+        Check every result for NaN/inf (default True). The controller passes False and
+        checks its final cost instead.
+
+    Returns
+    -------
+    callable
+        ``fe(y, ydot) -> (m,) ndarray``, a copy (a model that returns one reused buffer
+        must not alias earlier results).
+
+    Raises
+    ------
+    DimensionError
+        (when called) ``"f(y, ydot): expected a result of shape (3,), got (2,)"``.
+    ValueError
+        (when called, with `finite`) for a non-finite result.
+
+    Examples
+    --------
+    >>> fe = evaluator(lambda y, v: [v[0] ** 2], 1)
+    >>> fe(np.zeros(1), np.array([3.0]))
+    array([9.])
     """
     expected = [m]
 
-    def call(y: NDArray[np.float64], ydot: NDArray[np.float64]) -> NDArray[np.float64]:
-        # Copy: a model that returns one reused buffer must not alias earlier results.
+    def call(y: Array, ydot: Array) -> Array:
         out = np.array(f(y, ydot), dtype=float)
         if out.ndim != 1 or (expected[0] is not None and out.shape[0] != expected[0]):
             want = "(m,)" if expected[0] is None else f"({expected[0]},)"
-            raise ConfigError(f"f(y, ydot): expected a result of shape {want}, got {out.shape}")
+            raise DimensionError(
+                f"f(y, ydot): expected a result of shape {want}, got {format_shape(out.shape)}"
+            )
         if finite and not np.isfinite(out).all():
-            raise ConfigError(f"f(y, ydot) returned non-finite values {out} at y={y}, ydot={ydot}")
+            raise ValueError(f"f(y, ydot) returned non-finite values {out} at y={y}, ydot={ydot}")
         expected[0] = out.shape[0]
         return out
 
     return call
 
 
-def _telescope(
-    fx: Callable[[NDArray[np.float64]], NDArray[np.float64]],
-    v: NDArray[np.float64],
-    f_start: NDArray[np.float64],
-    kappa: float,
-    cols: NDArray[np.float64],
-) -> NDArray[np.float64]:
-    """Divided differences of ``fx`` along v -> 0, one coordinate at a time.
+def batch_of(fe: Evaluator) -> BatchDrift:
+    """Batched drift from a scalar one, for a model without ``drift_batch``.
 
-    Column j is ``[fx(P_{j-1}) - fx(P_j)] / v_j`` where ``P_j`` is v with its
-    components 0..j set to zero (``P_{-1} = v``); ``f_start = fx(v)``. Components
-    with ``|v_j| < kappa`` use the step ``s_j = ±kappa`` instead:
-    ``[fx(P_j + s_j e_j) - fx(P_j)] / s_j``. Returns ``fx(P_{n-1})`` (= fx(0)).
+    Parameters
+    ----------
+    fe : callable
+        ``fe(y, ydot) -> (m,) ndarray`` (e.g. from :func:`evaluator`).
+
+    Returns
+    -------
+    callable
+        ``fb(y, V) -> (k, m) ndarray`` with row i equal to ``fe(y, V[i])``.
+
+    Examples
+    --------
+    >>> fb = batch_of(lambda y, v: v * v)
+    >>> fb(np.zeros(2), np.array([[1.0, 2.0], [3.0, 0.0]])).tolist()
+    [[1.0, 4.0], [9.0, 0.0]]
+    """
+
+    def fb(y: Array, V: Array) -> Array:
+        return np.array([fe(y, v) for v in V])
+
+    return fb
+
+
+def _telescope(
+    evaluate: Callable[[Array], ArrayLike],
+    v: Array,
+    kappa: float,
+    name: str,
+    f_start: Array | None = None,
+) -> tuple[Array, Array]:
+    """Divided differences of a function along v -> 0, one coordinate at a time.
+
+    ``evaluate(P)`` returns the function at every row of the points P (k, n) as (k, m).
+    Column j is ``[fx(P_{j-1}) - fx(P_j)] / v_j`` where ``P_j`` is v with its components
+    0..j set to zero (``P_{-1} = v``). Components with ``|v_j| < kappa`` use the step
+    ``s_j = ±kappa`` instead: ``[fx(P_j + s_j e_j) - fx(P_j)] / s_j``. Every point is
+    known in advance, so they are evaluated in one call: ``P_{-1}`` (unless `f_start`
+    already holds ``fx(v)``), the ``P_j`` whose component j is non-zero (a zero component
+    leaves the point unchanged and reuses the previous value), then the zero-rule points.
+
+    Returns the (m, n) columns and ``fx(P_{n-1})`` (= fx(0)).
     """
     n = v.shape[0]
     vl = v.tolist()  # scalar logic on Python floats: cheaper than numpy at n = 3
-    vals = np.empty((n + 1, f_start.shape[0]))
-    vals[0] = f_start
-    point = v.copy()
+    path = [j for j in range(n) if vl[j] != 0.0]
+    tiny = [j for j in range(n) if abs(vl[j]) < kappa]
+    # The points as Python lists (a handful of floats: cheaper than numpy row writes).
+    rows = [vl] if f_start is None else []
+    point = list(vl)
     for j in range(n):
         point[j] = 0.0
-        # A zero component leaves the path point unchanged: reuse the evaluation.
-        vals[j + 1] = vals[j] if vl[j] == 0.0 else fx(point)
-    numer = vals[:-1] - vals[1:]
-    tiny = [j for j in range(n) if abs(vl[j]) < kappa]
-    if tiny:
-        steps = v.copy()
-        for j in tiny:
-            steps[j] = -kappa if vl[j] < 0.0 else kappa
-            point[:] = v
-            point[: j + 1] = 0.0
-            point[j] = steps[j]
-            numer[j] = fx(point) - vals[j + 1]
+        if vl[j] != 0.0:
+            rows.append(list(point))
+    step_list = list(vl)
+    for j in tiny:
+        step_list[j] = -kappa if vl[j] < 0.0 else kappa
+        point = [0.0] * (j + 1) + vl[j + 1 :]
+        point[j] = step_list[j]
+        rows.append(point)
+    steps = np.array(step_list) if tiny else v
+    k = len(rows)
+    res = np.asarray(evaluate(np.array(rows)), dtype=float)
+    if res.ndim != 2 or res.shape[0] != k:
+        raise DimensionError(
+            f"{name}: expected a result of shape ({k}, m), got {format_shape(res.shape)}"
+        )
+    m = res.shape[1]
+    if f_start is None and not tiny and len(path) == n:
+        # No zero or tiny component (the common case): the rows are the path itself.
+        vals = res
+        row = k
     else:
-        steps = v
+        vals = np.empty((n + 1, m))
+        if f_start is None:
+            vals[0] = res[0]
+            row = 1
+        else:
+            vals[0] = f_start
+            row = 0
+        for j in range(n):
+            if vl[j] != 0.0:
+                vals[j + 1] = res[row]
+                row += 1
+            else:
+                vals[j + 1] = vals[j]
+    numer = vals[:-1] - vals[1:]
+    for j in tiny:
+        numer[j] = res[row] - vals[j + 1]
+        row += 1
+    cols = np.empty((m, n))
     np.divide(numer.T, steps, out=cols)
-    return vals[n]
+    return cols, vals[n]
+
+
+def difference_coefficients(
+    fb: BatchDrift, fe: Evaluator, y: Array, ydot: Array, kappa: float
+) -> tuple[Array, Array]:
+    """Compute a1, a2 of :func:`difference_decomposition` without argument checks.
+
+    Parameters
+    ----------
+    fb : callable
+        ``fb(y, V) -> (k, m)``: f(y, V[i]) for every row of V (k, n), the model's
+        ``drift_batch`` or :func:`batch_of` its scalar drift. The velocity path (eq. 8) is
+        one call of `fb`.
+    fe : callable
+        ``fe(y, ydot) -> (m,) ndarray`` (:func:`evaluator`), for the position part, only
+        needed when f(y, 0) != 0: differences of f(., 0) against y_r = 0 (eq. 10). Zero
+        numerators (eq. 12) give a1 = 0 without evaluating it.
+    y, ydot : (n,) ndarray
+        Positions and velocities (checked by the caller).
+    kappa : float > 0
+        κ of the zero rule.
+
+    Returns
+    -------
+    a1, a2 : (m, n) ndarray
+        As :func:`difference_decomposition`, which is this function on checked arguments.
+
+    Examples
+    --------
+    >>> fe = evaluator(lambda y, v: v * v, 2)
+    >>> a1, a2 = difference_coefficients(batch_of(fe), fe, np.zeros(2), np.array([1.0, 3.0]), 1e-8)
+    >>> a2.tolist()
+    [[1.0, 0.0], [0.0, 3.0]]
+    """
+    a2, f_rest = _telescope(lambda V: fb(y, V), ydot, kappa, "drift_batch(y, V)")
+    if any(f_rest.tolist()):  # (list: cheaper than ndarray.any() for a few values)
+        zero_v = np.zeros(y.shape[0])
+        a1, _ = _telescope(
+            lambda Q: np.array([fe(q, zero_v) for q in Q]), y, kappa, "f(y, 0)", f_rest
+        )
+    else:
+        a1 = np.zeros(a2.shape)
+    return a1, a2
 
 
 def difference_decomposition(
@@ -191,9 +271,11 @@ def difference_decomposition(
 
     Raises
     ------
-    ConfigError
-        (a ``ValueError``) for shape mismatches, non-finite values, kappa <= 0,
-        or a result of `f` that is not a finite ``(m,)`` vector.
+    DimensionError
+        (a ``ValueError``) for shape mismatches, or a result of `f` that is not an
+        ``(m,)`` vector: ``"ydot: expected (3,), got (2,)"``.
+    ValueError
+        For non-finite values (of the arguments or of `f`) and kappa <= 0.
 
     Notes
     -----
@@ -241,108 +323,9 @@ def difference_decomposition(
     True
     """
     y_arr, ydot_arr = _check_state(y, ydot)
-    if isinstance(kappa, bool) or not (np.isfinite(kappa) and kappa > 0):
-        raise ConfigError(f"kappa must be a finite number > 0, got {kappa!r}")
-    return _difference(_evaluator(f, None), y_arr, ydot_arr, float(kappa))
-
-
-def _difference(
-    fe: Callable[[NDArray, NDArray], NDArray],
-    y: NDArray[np.float64],
-    ydot: NDArray[np.float64],
-    kappa: float,
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Core of :func:`difference_decomposition` without argument checks.
-
-    ``fe`` must return float arrays of one fixed shape (m,); the arrays passed
-    to it are work arrays that change after it returns.
-    """
-    n = y.shape[0]
-    f_full = fe(y, ydot)
-    m = f_full.shape[0]
-    a1 = np.zeros((m, n))
-    a2 = np.empty((m, n))
-
-    # Velocities first (eq. 8): path (y, ẏ) -> (y, 0).
-    f_rest = _telescope(lambda v: fe(y, v), ydot, f_full, kappa, a2)
-
-    # Positions on f(., 0) against y_r = 0; zero numerators (eq. 12) give a1 = 0.
-    if f_rest.any():
-        zero_v = np.zeros(n)
-        _telescope(lambda q: fe(q, zero_v), y, f_rest, kappa, a1)
-    return a1, a2
-
-
-def _difference_batched(
-    fb: Callable[[NDArray, NDArray], ArrayLike],
-    fe: Callable[[NDArray, NDArray], NDArray],
-    y: NDArray[np.float64],
-    ydot: NDArray[np.float64],
-    kappa: float,
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """:func:`_difference` with the whole velocity path in one batched call.
-
-    ``fb(y, V)`` returns f(y, V[i]) for every row of V (k, n) as a (k, m) array, e.g.
-    :meth:`gpcbench.control.model.RobotModel.drift_batch`, which factors M(y) once for all rows.
-    Every point of the velocity path is known in advance (P_{-1} = ẏ, P_j = ẏ with
-    components 0..j zeroed, plus the ±kappa points of the zero rule), so this is one call
-    instead of n + 1. The differences and divisions are the same operations as in
-    :func:`_telescope`, so the result equals :func:`_difference` exactly when the rows of
-    ``fb`` equal ``f``. The position part (only needed when f(y, 0) != 0) uses ``fe``.
-    """
-    n = y.shape[0]
-    vl = ydot.tolist()
-    # Rows: P_{-1} = ẏ, then the path points P_j whose component j is non-zero (a zero
-    # component leaves the point unchanged and reuses the previous value), then the
-    # zero-rule points P_j + s_j e_j.
-    path = [j for j in range(n) if vl[j] != 0.0]
-    tiny = [j for j in range(n) if abs(vl[j]) < kappa]
-    k = 1 + len(path) + len(tiny)
-    # The points as Python lists (a handful of floats: cheaper than numpy row writes).
-    rows = [vl]
-    point = list(vl)
-    for j in range(n):
-        point[j] = 0.0
-        if vl[j] != 0.0:
-            rows.append(list(point))
-    step_list = list(vl)
-    for j in tiny:
-        step_list[j] = -kappa if vl[j] < 0.0 else kappa
-        point = [0.0] * (j + 1) + vl[j + 1 :]
-        point[j] = step_list[j]
-        rows.append(point)
-    steps = np.array(step_list) if tiny else ydot
-    pts = np.array(rows)
-    res = np.asarray(fb(y, pts), dtype=float)
-    if res.ndim != 2 or res.shape[0] != k:
-        raise ConfigError(f"drift_batch(y, V): expected a result of shape ({k}, m), got {res.shape}")
-    m = res.shape[1]
-    if not tiny and len(path) == n:
-        # No zero or tiny component (the common case): the rows are the path itself.
-        vals = res
-        row = k
-    else:
-        vals = np.empty((n + 1, m))
-        vals[0] = res[0]
-        row = 1
-        for j in range(n):
-            if vl[j] != 0.0:
-                vals[j + 1] = res[row]
-                row += 1
-            else:
-                vals[j + 1] = vals[j]
-    numer = vals[:-1] - vals[1:]
-    for j in tiny:
-        numer[j] = res[row] - vals[j + 1]
-        row += 1
-    a2 = np.empty((m, n))
-    np.divide(numer.T, steps, out=a2)
-    a1 = np.zeros((m, n))
-    f_rest = vals[n]
-    if any(f_rest.tolist()):  # (list: cheaper than ndarray.any() for a few values)
-        zero_v = np.zeros(n)
-        _telescope(lambda q: fe(q, zero_v), y, f_rest, kappa, a1)
-    return a1, a2
+    kappa = check_real("kappa", kappa, lo=0.0, lo_open=True)
+    fe = evaluator(f, None)
+    return difference_coefficients(batch_of(fe), fe, y_arr, ydot_arr, kappa)
 
 
 def tangent_linearization(
@@ -378,27 +361,36 @@ def tangent_linearization(
 
     Raises
     ------
-    ConfigError
-        (a ``ValueError``) for shape mismatches, non-finite values or eps <= 0.
+    DimensionError
+        (a ``ValueError``) for shape mismatches.
+    ValueError
+        For non-finite values or eps <= 0.
 
     Notes
     -----
     The comparison case for the paper's exact linearization (eqs. 4-12): the
     first-order Taylor model f ≈ f(X0) + ∂f/∂X (X - X0), written in the SDC form
-    of eq. (13) plus a constant term d. See :func:`gpcbench.control.gpc.continuous_model`
+    of eq. (13) plus a constant term d. See :func:`gpcbench.control.compose.continuous_model`
     for how d enters the state-space model. Costs 4n + 1 evaluations of f.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> f = lambda y, v: np.array([np.sin(y[0]) + v[0] ** 2])
+    >>> a1, a2, d = tangent_linearization(f, [0.0], [1.0])
+    >>> np.round([a1[0, 0], a2[0, 0], d[0]], 8).tolist()
+    [1.0, 2.0, -1.0]
     """
     y_arr, ydot_arr = _check_state(y, ydot)
     if eps is None:
         eps = float(np.finfo(float).eps ** (1.0 / 3.0))
-    if isinstance(eps, bool) or not (np.isfinite(eps) and eps > 0):
-        raise ConfigError(f"eps must be a finite number > 0, got {eps!r}")
+    eps = check_real("eps", eps, lo=0.0, lo_open=True)
     n = y_arr.shape[0]
-    fe = _evaluator(f, None)
+    fe = evaluator(f, None)
     f0 = fe(y_arr.copy(), ydot_arr.copy())
     m = f0.shape[0]
 
-    def jacobian(x: NDArray[np.float64], fx: Callable[[NDArray], NDArray]) -> NDArray:
+    def jacobian(x: Array, fx: Callable[[Array], Array]) -> Array:
         jac = np.empty((m, n))
         for j in range(n):
             h = eps * max(1.0, abs(x[j]))

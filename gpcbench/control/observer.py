@@ -14,9 +14,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from gpcbench.control.discretize import check_dt
-from gpcbench.control.linearize import check_array, check_int
-from gpcbench.errors import ConfigError
+from gpcbench._validate import check_array, check_int, check_real
 
 __all__ = ["KalmanObserver", "triple_integrator"]
 
@@ -40,7 +38,7 @@ def triple_integrator(dt: float) -> tuple[Array, Array, Array]:
     H : (1, 3) ndarray
         Measurement row ``[1, 0, 0]`` (position).
     """
-    check_dt(dt)
+    dt = check_real("dt", dt, lo=0.0, lo_open=True, unit="s")
     A = np.array([[1.0, dt, dt * dt / 2], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
     gamma = np.array([dt**3 / 6, dt * dt / 2, dt])
     return A, gamma, np.array([[1.0, 0.0, 0.0]])
@@ -83,8 +81,10 @@ class KalmanObserver:
 
     Raises
     ------
-    ConfigError
-        (a ``ValueError``) naming the invalid argument.
+    DimensionError
+        (a ``ValueError``) for a standard deviation of the wrong shape.
+    ValueError
+        Naming any other invalid argument.
 
     Notes
     -----
@@ -120,8 +120,7 @@ class KalmanObserver:
         jerk_std: ArrayLike = 1e3,
     ) -> None:
         self.ny = check_int("ny", ny, 1)
-        check_dt(dt)
-        self.dt = float(dt)
+        self.dt = check_real("dt", dt, lo=0.0, lo_open=True, unit="s")
         self.measurement_std = self._std("measurement_std", measurement_std)
         self.jerk_std = self._std("jerk_std", jerk_std)
         self.A, self.Gamma, self.H = triple_integrator(self.dt)
@@ -142,7 +141,7 @@ class KalmanObserver:
             arr = np.full(self.ny, float(arr))
         arr = check_array(name, arr, (self.ny,))
         if (arr <= 0).any():
-            raise ConfigError(f"{name} must be > 0, got {value!r}")
+            raise ValueError(f"{name} must be > 0, got {value!r}")
         return arr
 
     def reset(self, y0: ArrayLike, ydot0: ArrayLike | None = None) -> None:

@@ -16,7 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from gpcbench.errors import ConfigError
+from gpcbench._validate import check_array, check_int, check_real, format_shape
+from gpcbench.errors import DimensionError
 
 __all__ = ["PSDController", "PSDStep", "default_psd_gains"]
 
@@ -66,13 +67,13 @@ def _per_drive(
     if arr.ndim == 0:
         arr = np.full(n, float(arr))
     elif arr.shape != (n,):
-        raise ConfigError(f"{name}: expected a scalar or shape ({n},) but found {arr.shape}")
+        raise DimensionError(f"{name}: expected a scalar or ({n},), got {format_shape(arr.shape)}")
     ok = (arr > lower) if strict else (arr >= lower)
     ok &= ~np.isnan(arr)
     if not allow_inf:
         ok &= np.isfinite(arr)
     if not np.all(ok):
-        raise ConfigError(f"{name} must be {rule} (found {arr.tolist()})")
+        raise ValueError(f"{name} must be {rule}, got {arr.tolist()}")
     return arr.copy()
 
 
@@ -103,6 +104,13 @@ class PSDController:
     anti_windup : bool, optional
         Apply the back-calculation (default True). False is there to show what it prevents.
 
+    Raises
+    ------
+    DimensionError
+        (a ``ValueError``) for a per-drive parameter that is neither a scalar nor (n,).
+    ValueError
+        Naming any other invalid argument.
+
     Notes
     -----
     Per drive, with e(k) = q_ref(k) − q_meas(k) (gpc.md §7)::
@@ -121,6 +129,13 @@ class PSDController:
     The whole excess goes into the integral, including the part due to P and D: under a
     long saturation I settles at ±F_max − P − D (bounded, but of either sign), and a step
     in the error that saturates the other way through the D term charges I with that kick.
+
+    Examples
+    --------
+    >>> ctrl = PSDController(0.02, n=1, derivative_time=0.0, max_force=100.0)
+    >>> out = ctrl.step([0.01], [0.0])          # 10 mm error: P = 50 N, I = 6.25 N
+    >>> round(float(out.force[0]), 6), bool(out.saturated[0])
+    (56.25, False)
     """
 
     def __init__(
@@ -136,12 +151,8 @@ class PSDController:
         feedforward: ArrayLike | None = None,
         anti_windup: bool = True,
     ) -> None:
-        dt = float(dt)
-        if not (math.isfinite(dt) and dt > 0.0):
-            raise ConfigError(f"dt must be finite and > 0 (found {dt!r})")
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-            raise ConfigError(f"n must be an integer >= 1 (found {n!r})")
-        n = int(n)
+        dt = check_real("dt", dt, lo=0.0, lo_open=True, unit="s")
+        n = check_int("n", n, 1)
         self.dt = dt
         self.n = n
         self.anti_windup = bool(anti_windup)
@@ -190,12 +201,7 @@ class PSDController:
         return self._integral.copy()
 
     def _check(self, name: str, value: ArrayLike) -> Array:
-        arr = np.asarray(value, dtype=float)
-        if arr.shape != (self.n,):
-            raise ConfigError(f"{name}: expected shape ({self.n},) but found {arr.shape}")
-        if not np.all(np.isfinite(arr)):
-            raise ConfigError(f"{name} must be finite (found {arr.tolist()})")
-        return arr
+        return check_array(name, value, (self.n,))
 
     def step(
         self, q_ref: ArrayLike, q_meas: ArrayLike, feedforward: ArrayLike | None = None
@@ -283,9 +289,7 @@ def default_psd_gains(
     """
     values = {"effective_mass": effective_mass, "bandwidth_hz": bandwidth_hz, "damping": damping}
     for name, value in values.items():
-        v = float(value)
-        if not (math.isfinite(v) and v > 0.0):
-            raise ConfigError(f"{name} must be finite and > 0 (found {value!r})")
+        check_real(name, value, lo=0.0, lo_open=True)
     omega = 2.0 * math.pi * float(bandwidth_hz)
     return {
         "gain": float(effective_mass) * omega**2,

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from gpcbench.errors import RunLogError
-from gpcbench.planning import progress, reference_progress
+from gpcbench.plan.progress import progress, reference_progress
 
 __all__ = ["plot_differences", "plot_path", "plan_title", "write_plan_figures"]
 

@@ -30,7 +30,8 @@ from gpcbench.build import build_plan, build_robot
 from gpcbench.config import ExperimentConfig
 from gpcbench.errors import ConfigError
 from gpcbench.log import rundir
-from gpcbench.planning import STAGES, PlanResult, drive_columns, progress, reference_progress
+from gpcbench.plan.progress import progress, reference_progress
+from gpcbench.planning import STAGES, PlanResult, drive_columns
 
 __all__ = ["MONOTONE_TOL", "PlanRun", "plan_summary", "run_plan"]
 
