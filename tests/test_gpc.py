@@ -10,6 +10,7 @@ import pytest
 import scipy.linalg
 
 from gpcbench.control import (
+    STAGES,
     ControllerModel,
     GPCController,
     GPCStep,
@@ -19,6 +20,7 @@ from gpcbench.control import (
     solve_square_root,
 )
 from gpcbench.control.observer import KalmanObserver
+from gpcbench.errors import DimensionError
 
 DT = 0.02
 
@@ -433,6 +435,66 @@ def test_controller_equals_the_functional_pipeline(variant, linearization, discr
             "solve",
         }
         assert all(t >= 0.0 for t in out.stage_times.values())
+
+
+@pytest.mark.parametrize("variant", ["absolute", "incremental"])
+@pytest.mark.parametrize(("N", "No", "last"), [(12, 9, 12), (12, 4, 7), (5, 0, 1), (20, 17, 20)])
+def test_solve_window_equals_the_functional_pipeline(variant, N, No, last):
+    """solve(window=(N, No, last)): rows No+1..last of an N-step prediction, N moves."""
+    from gpcbench.control.linearize import difference_decomposition
+
+    model = ToyRobot()
+    inc = variant == "incremental"
+    ctrl = GPCController(model, DT, prediction_horizon=12, insensitivity_horizon=9,
+                         output_weight=[1.0, 2.0, 0.5], input_weight=1e-3, variant=variant)
+    rng = np.random.default_rng(N + No + last)
+    for _ in range(2):  # the window's buffers are reused
+        x_hat = rng.normal(scale=0.2, size=9)
+        w = rng.normal(scale=0.05, size=(last - No, 3))
+        y, yd = x_hat[:3], x_hat[3:6]
+        a1, a2 = difference_decomposition(model.drift, y, yd)
+        Ac, Bc, C = continuous_model(a1, a2, model.input_matrix(y), incremental=inc)
+        A, B = discretize(Ac, Bc, DT)
+        F, G = prediction_matrices(A, B, C, N, No=No, Nu=N, incremental=inc)
+        rows = (last - No) * 3
+        x = x_hat if inc else x_hat[:6]
+        U, cost = solve_square_root(F[:rows], G[:rows], x, w.ravel(), [1.0, 2.0, 0.5], 1e-3)
+        sol = ctrl.solve(x_hat, w, window=(N, No, last))
+        assert sol.sequence.shape == (N, 4)
+        np.testing.assert_allclose(sol.sequence.ravel(), U, rtol=1e-9, atol=1e-12)
+        assert sol.cost == pytest.approx(cost, rel=1e-9)
+        np.testing.assert_allclose(sol.predicted.ravel(), F[:rows] @ x + G[:rows] @ U,
+                                   rtol=1e-9, atol=1e-12)
+        assert set(sol.stage_times) == set(STAGES)
+    # A flat reference is accepted too, and no input was applied.
+    flat = ctrl.solve(x_hat, w.ravel(), window=(N, No, last))
+    np.testing.assert_array_equal(flat.sequence, sol.sequence)
+    np.testing.assert_array_equal(ctrl.u_prev, np.zeros(4))
+
+
+def test_solve_default_window_is_the_step():
+    ctrl = GPCController(ToyRobot(), DT, prediction_horizon=8, control_horizon=5,
+                         insensitivity_horizon=1, input_weight=1e-3)
+    x_hat, w = np.full(9, 0.05), np.full((8, 3), 0.01)
+    sol = ctrl.solve(x_hat, w[1:])
+    out = ctrl.step(x_hat, w)
+    assert sol.sequence.shape == (5, 4)
+    np.testing.assert_array_equal(sol.sequence[0], out.u)
+    assert sol.cost == out.cost
+    np.testing.assert_array_equal(sol.predicted, out.predicted)
+
+
+def test_solve_keeps_a_few_windows_and_checks_them():
+    ctrl = GPCController(DoubleIntegrator(), DT, prediction_horizon=10)
+    for N in range(10, 2, -1):
+        ctrl.solve(np.zeros(6), np.ones(6), window=(N, N - 2, N))
+    assert len(ctrl._windows) <= 4
+    with pytest.raises(ValueError, match=r"window last must be an integer in No\+1\.\.N"):
+        ctrl.solve(np.zeros(6), np.ones(6), window=(10, 8, 11))
+    with pytest.raises(ValueError, match=r"insensitivity_horizon No must be an integer in 0\.\.N-1"):
+        ctrl.solve(np.zeros(6), np.ones(6), window=(10, 10, 10))
+    with pytest.raises(DimensionError, match=r"w: expected \(6,\), got \(3,\)"):
+        ctrl.solve(np.zeros(6), np.ones(3), window=(10, 8, 10))
 
 
 def test_controller_from_rest_uses_kappa_and_stays_finite():
