@@ -9,16 +9,18 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from gpcbench.control.discretize import discretize
-from gpcbench.control.gpc import (
+from gpcbench.control import (
+    STAGES,
     ControllerModel,
     GPCController,
     GPCStep,
     continuous_model,
+    discretize,
     prediction_matrices,
     solve_square_root,
 )
 from gpcbench.control.observer import KalmanObserver
+from gpcbench.errors import DimensionError
 
 DT = 0.02
 
@@ -112,11 +114,11 @@ def test_prediction_invalid_horizons(kwargs, match):
 
 
 def test_prediction_invalid_shapes():
-    with pytest.raises(ValueError, match=r"A: expected a square shape"):
+    with pytest.raises(ValueError, match=r"A: expected a square"):
         prediction_matrices(np.ones((2, 3)), np.ones((2, 1)), np.ones((1, 2)), 3)
-    with pytest.raises(ValueError, match=r"B: expected shape \(2, n\), got \(3, 1\)"):
+    with pytest.raises(ValueError, match=r"B: expected \(2, n\), got \(3, 1\)"):
         prediction_matrices(np.eye(2), np.ones((3, 1)), np.ones((1, 2)), 3)
-    with pytest.raises(ValueError, match=r"C: expected shape \(n, 2\), got \(1, 3\)"):
+    with pytest.raises(ValueError, match=r"C: expected \(n, 2\), got \(1, 3\)"):
         prediction_matrices(np.eye(2), np.ones((2, 1)), np.ones((1, 3)), 3)
 
 
@@ -215,16 +217,16 @@ def test_qu_zero_full_rank_is_plain_least_squares():
 @pytest.mark.parametrize(
     ("change", "match"),
     [
-        ({"G": np.zeros((5, 4))}, r"G: expected shape \(6, n\), got \(5, 4\)"),
-        ({"x": np.zeros(3)}, r"x: expected shape \(2,\), got \(3,\)"),
-        ({"w": np.zeros(5)}, r"w: expected shape \(6,\), got \(5,\)"),
+        ({"G": np.zeros((5, 4))}, r"G: expected \(6, n\), got \(5, 4\)"),
+        ({"x": np.zeros(3)}, r"x: expected \(2,\), got \(3,\)"),
+        ({"w": np.zeros(5)}, r"w: expected \(6,\), got \(5,\)"),
         ({"qy": -1.0}, r"qy must be finite and >= 0"),
         ({"qu": [1.0, -1.0]}, r"qu must be finite and >= 0"),
         (
             {"qu": [1.0, 1.0, 1.0]},
-            r"qu: expected a scalar or shape \(nu,\) or \(4,\), got shape \(3,\)",
+            r"qu: expected a scalar or \(nu,\) or \(4,\), got \(3,\)",
         ),
-        ({"qy": np.ones((2, 3))}, r"qy: expected a scalar or shape \(ny,\) or \(6,\)"),
+        ({"qy": np.ones((2, 3))}, r"qy: expected a scalar or \(ny,\) or \(6,\)"),
         ({"qy": "a"}, r"qy: expected a number"),
         ({"F": np.full((6, 2), np.nan)}, r"F must be finite"),
     ],
@@ -273,13 +275,13 @@ def test_continuous_model_affine_remainder():
 
 
 def test_continuous_model_invalid_shapes():
-    with pytest.raises(ValueError, match=r"a1: expected a square shape"):
+    with pytest.raises(ValueError, match=r"a1: expected a square"):
         continuous_model(np.zeros((2, 3)), np.zeros((2, 2)), np.zeros((2, 1)))
-    with pytest.raises(ValueError, match=r"a2: expected shape \(2, 2\), got \(3, 3\)"):
+    with pytest.raises(ValueError, match=r"a2: expected \(2, 2\), got \(3, 3\)"):
         continuous_model(np.zeros((2, 2)), np.zeros((3, 3)), np.zeros((2, 1)))
-    with pytest.raises(ValueError, match=r"g: expected shape \(2, n\), got \(3, 1\)"):
+    with pytest.raises(ValueError, match=r"g: expected \(2, n\), got \(3, 1\)"):
         continuous_model(np.zeros((2, 2)), np.zeros((2, 2)), np.zeros((3, 1)))
-    with pytest.raises(ValueError, match=r"d: expected shape \(2,\), got \(3,\)"):
+    with pytest.raises(ValueError, match=r"d: expected \(2,\), got \(3,\)"):
         continuous_model(np.zeros((2, 2)), np.zeros((2, 2)), np.zeros((2, 1)), d=np.zeros(3))
 
 
@@ -435,6 +437,66 @@ def test_controller_equals_the_functional_pipeline(variant, linearization, discr
         assert all(t >= 0.0 for t in out.stage_times.values())
 
 
+@pytest.mark.parametrize("variant", ["absolute", "incremental"])
+@pytest.mark.parametrize(("N", "No", "last"), [(12, 9, 12), (12, 4, 7), (5, 0, 1), (20, 17, 20)])
+def test_solve_window_equals_the_functional_pipeline(variant, N, No, last):
+    """solve(window=(N, No, last)): rows No+1..last of an N-step prediction, N moves."""
+    from gpcbench.control.linearize import difference_decomposition
+
+    model = ToyRobot()
+    inc = variant == "incremental"
+    ctrl = GPCController(model, DT, prediction_horizon=12, insensitivity_horizon=9,
+                         output_weight=[1.0, 2.0, 0.5], input_weight=1e-3, variant=variant)
+    rng = np.random.default_rng(N + No + last)
+    for _ in range(2):  # the window's buffers are reused
+        x_hat = rng.normal(scale=0.2, size=9)
+        w = rng.normal(scale=0.05, size=(last - No, 3))
+        y, yd = x_hat[:3], x_hat[3:6]
+        a1, a2 = difference_decomposition(model.drift, y, yd)
+        Ac, Bc, C = continuous_model(a1, a2, model.input_matrix(y), incremental=inc)
+        A, B = discretize(Ac, Bc, DT)
+        F, G = prediction_matrices(A, B, C, N, No=No, Nu=N, incremental=inc)
+        rows = (last - No) * 3
+        x = x_hat if inc else x_hat[:6]
+        U, cost = solve_square_root(F[:rows], G[:rows], x, w.ravel(), [1.0, 2.0, 0.5], 1e-3)
+        sol = ctrl.solve(x_hat, w, window=(N, No, last))
+        assert sol.sequence.shape == (N, 4)
+        np.testing.assert_allclose(sol.sequence.ravel(), U, rtol=1e-9, atol=1e-12)
+        assert sol.cost == pytest.approx(cost, rel=1e-9)
+        np.testing.assert_allclose(sol.predicted.ravel(), F[:rows] @ x + G[:rows] @ U,
+                                   rtol=1e-9, atol=1e-12)
+        assert set(sol.stage_times) == set(STAGES)
+    # A flat reference is accepted too, and no input was applied.
+    flat = ctrl.solve(x_hat, w.ravel(), window=(N, No, last))
+    np.testing.assert_array_equal(flat.sequence, sol.sequence)
+    np.testing.assert_array_equal(ctrl.u_prev, np.zeros(4))
+
+
+def test_solve_default_window_is_the_step():
+    ctrl = GPCController(ToyRobot(), DT, prediction_horizon=8, control_horizon=5,
+                         insensitivity_horizon=1, input_weight=1e-3)
+    x_hat, w = np.full(9, 0.05), np.full((8, 3), 0.01)
+    sol = ctrl.solve(x_hat, w[1:])
+    out = ctrl.step(x_hat, w)
+    assert sol.sequence.shape == (5, 4)
+    np.testing.assert_array_equal(sol.sequence[0], out.u)
+    assert sol.cost == out.cost
+    np.testing.assert_array_equal(sol.predicted, out.predicted)
+
+
+def test_solve_keeps_a_few_windows_and_checks_them():
+    ctrl = GPCController(DoubleIntegrator(), DT, prediction_horizon=10)
+    for N in range(10, 2, -1):
+        ctrl.solve(np.zeros(6), np.ones(6), window=(N, N - 2, N))
+    assert len(ctrl._windows) <= 4
+    with pytest.raises(ValueError, match=r"window last must be an integer in No\+1\.\.N"):
+        ctrl.solve(np.zeros(6), np.ones(6), window=(10, 8, 11))
+    with pytest.raises(ValueError, match=r"insensitivity_horizon No must be an integer in 0\.\.N-1"):
+        ctrl.solve(np.zeros(6), np.ones(6), window=(10, 10, 10))
+    with pytest.raises(DimensionError, match=r"w: expected \(6,\), got \(3,\)"):
+        ctrl.solve(np.zeros(6), np.ones(3), window=(10, 8, 10))
+
+
 def test_controller_from_rest_uses_kappa_and_stays_finite():
     ctrl = GPCController(ToyRobot(), DT, variant="incremental")
     out = ctrl.step(np.zeros(9), np.full((10, 3), 0.01))
@@ -463,7 +525,7 @@ def test_controller_reset_sets_the_integrator():
     np.testing.assert_array_equal(ctrl.u_prev, [1.0, 2.0, 3.0])
     out = ctrl.step(np.zeros(9), np.zeros((10, 3)))
     np.testing.assert_allclose(out.u, [1.0, 2.0, 3.0] + DT * out.du)
-    with pytest.raises(ValueError, match=r"u0: expected shape \(3,\), got \(2,\)"):
+    with pytest.raises(ValueError, match=r"u0: expected \(3,\), got \(2,\)"):
         ctrl.reset([1.0, 2.0])
 
 
@@ -484,11 +546,11 @@ def test_models_satisfy_the_protocol():
         ({"input_weight": [1.0, -1.0, 1.0]}, r"input_weight must be finite and >= 0"),
         (
             {"input_weight": [1.0, 1.0]},
-            r"input_weight: expected a scalar or shape \(nu,\) = \(3,\), got shape \(2,\)",
+            r"input_weight: expected a scalar or \(nu,\) = \(3,\), got \(2,\)",
         ),
         (
             {"output_weight": [1.0, 1.0, 1.0, 1.0]},
-            r"output_weight: expected a scalar or shape \(ny,\) = \(3,\)",
+            r"output_weight: expected a scalar or \(ny,\) = \(3,\)",
         ),
         ({"variant": "relative"}, r"variant must be one of 'absolute', 'incremental'"),
         ({"linearization": "exact"}, r"linearization must be one of 'difference', 'tangent'"),
@@ -507,14 +569,14 @@ def test_controller_invalid_model_and_step_arguments():
     with pytest.raises(ValueError, match=r"model: expected a ControllerModel with a method drift"):
         GPCController(object(), DT)
     ctrl = GPCController(DoubleIntegrator(), DT, variant="incremental")
-    with pytest.raises(ValueError, match=r"x_hat: expected shape \(9,\), got \(6,\)"):
+    with pytest.raises(ValueError, match=r"x_hat: expected \(9,\), got \(6,\)"):
         ctrl.step(np.zeros(6), np.zeros((10, 3)))
-    with pytest.raises(ValueError, match=r"w_preview: expected shape \(10, 3\), got \(9, 3\)"):
+    with pytest.raises(ValueError, match=r"w_preview: expected \(10, 3\), got \(9, 3\)"):
         ctrl.step(np.zeros(9), np.zeros((9, 3)))
     with pytest.raises(ValueError, match=r"x_hat must be finite"):
         ctrl.step(np.full(9, np.nan), np.zeros((10, 3)))
     absolute = GPCController(DoubleIntegrator(), DT)
-    with pytest.raises(ValueError, match=r"x_hat: expected shape \(9,\) or \(6,\), got \(5,\)"):
+    with pytest.raises(ValueError, match=r"x_hat: expected \(9,\) or \(6,\), got \(5,\)"):
         absolute.step(np.zeros(5), np.zeros((10, 3)))
 
 
