@@ -21,6 +21,7 @@ import numpy as np
 from gpcbench.build import build_experiment, controller_label
 from gpcbench.config import ExperimentConfig
 from gpcbench.log import rundir
+from gpcbench.log.recorder import McapRecorder
 from gpcbench.metrics import MetricsAccumulator
 from gpcbench.simulate import StepRecord, simulate
 
@@ -32,78 +33,6 @@ class RunResult:
     run_dir: Path
     metrics: dict
     status: str
-
-
-class McapRecorder:
-    """Loop callback turning each :class:`StepRecord` into the run.mcap topics.
-
-    Parameters
-    ----------
-    logger : gpcbench.log.runlog.RunLogger
-        Open logger.
-    cfg : ExperimentConfig
-        For the scene geometry and limits.
-    reference_xz : (n, 2) ndarray
-        The whole reference path, drawn once in the static scene.
-    """
-
-    STAGES = ("composition", "linearization", "discretization", "prediction", "solve")
-
-    def __init__(self, logger, cfg: ExperimentConfig, reference_xz: np.ndarray) -> None:
-        from gpcbench.log import scene
-
-        self.log = logger.log
-        self.logger = logger
-        self.scene = scene
-        self.dt = cfg.simulation.sample_time
-        self.dt_ns = int(round(self.dt * 1e9))
-        geo = cfg.robot.geometry
-        self.a, self.b = geo.guide_half_distance_x, geo.guide_half_distance_z
-        self.arm, self.stroke = geo.arm_length, geo.stroke
-        self.max_force = cfg.simulation.safety.max_drive_force
-        self.reference_xz = reference_xz
-        self._was_saturated = False
-
-    def __call__(self, r: StepRecord) -> None:
-        """Log one sample on every topic."""
-        k, t = r.k, r.t
-        log = self.log
-        # Plain floats: cheaper to index and to encode than numpy scalars, same JSON.
-        ref, v, a = r.ref.tolist(), r.ref_vel.tolist(), r.ref_acc.tolist()
-        log("/reference", k, {"t": t, "x": ref[0], "z": ref[1], "psi": ref[2], "vx": v[0], "vz": v[1],
-                              "omega": v[2], "ax": a[0], "az": a[1], "alpha": a[2]})
-        y, yd = r.y.tolist(), r.ydot.tolist()
-        log("/state", k, {"t": t, "x": y[0], "z": y[1], "psi": y[2], "vx": yd[0], "vz": yd[1], "omega": yd[2],
-                          "q": r.q.tolist(), "dq": r.dq.tolist()})
-        ym = r.y_meas.tolist()
-        log("/measurement", k, {"t": t, "q": r.q_meas.tolist(), "x": ym[0], "z": ym[1], "psi": ym[2],
-                                "fk_residual": r.fk_residual, "consistency_residual": r.consistency_residual})
-        xh = r.x_hat.tolist()
-        log("/estimate", k, {"t": t, "x": xh[0], "z": xh[1], "psi": xh[2], "vx": xh[3], "vz": xh[4],
-                             "omega": xh[5], "ax": xh[6], "az": xh[7], "alpha": xh[8]})
-        log("/control/drive_force", k, {"t": t, "applied": r.applied.tolist(), "commanded": r.commanded.tolist(),
-                                        "saturated": r.saturated.tolist(), "internal_force": r.internal_force})
-        ex, ez, epsi = ref[0] - y[0], ref[1] - y[1], ref[2] - y[2]
-        log("/tracking/error", k, {"t": t, "ex": ex, "ez": ez, "epsi": epsi,
-                                   "position": float(np.hypot(ex, ez)), "rotation": abs(epsi)})
-        stages = {name: (r.stage_times[name] * 1e6 if name in r.stage_times else None) for name in self.STAGES}
-        stages["observer"] = r.observer_time * 1e6
-        log("/controller/stats", k, {"t": t, "cost": r.cost, "step_time_us": r.step_time * 1e6,
-                                     "deadline_miss": r.step_time > self.dt, "stages": stages})
-        t_ns = k * self.dt_ns
-        # The two Foxglove messages are formatted from templates: the same bytes as encoding
-        # frame_transform()/dynamic_scene(), ~5x cheaper (the scene is the largest message).
-        self.logger.log_encoded("/tf", k, self.scene.frame_transform_json(t_ns, y[0], y[1], y[2]))
-        if k == 0:
-            log("/robot/scene", k, self.scene.static_scene(t_ns, self.a, self.b, self.arm, self.stroke,
-                                                           self.reference_xz))
-        self.logger.log_encoded("/robot/scene", k, self.scene.dynamic_scene_json(
-            t_ns, r.q, self.a, self.b, r.applied, self.max_force, ref[:2]))
-        saturated = bool(r.saturated.any())
-        if saturated and not self._was_saturated:
-            drives = ", ".join(str(i + 1) for i in np.flatnonzero(r.saturated))
-            self.logger.log_event(k, 3, f"drive force saturated (drives {drives}) at t = {t:.2f} s")
-        self._was_saturated = saturated
 
 
 def run_experiment(

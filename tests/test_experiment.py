@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 from gpcbench.cli import app
 from gpcbench.config import default_config, load_config
 from gpcbench.experiment import run_experiment
-from gpcbench.log.runlog import read_run
+from gpcbench.log import read_run
 from gpcbench.tools.check_mcap import check_mcap
 
 ROOT = Path(__file__).resolve().parents[1]

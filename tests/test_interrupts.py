@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from gpcbench.log.runlog import read_run
+from gpcbench.log import read_run
 from gpcbench.tools.check_mcap import check_mcap
 
 LONG = ["--set", "simulation.duration=300", "--no-report", "-q"]

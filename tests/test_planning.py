@@ -339,7 +339,7 @@ def test_plan_command_writes_a_plan_directory(tmp_path):
     cols = drive_columns(build_robot(cfg), s["pos"], s["actuator"])
     np.testing.assert_allclose(traj.extra["q3"], cols["q3"], rtol=1e-11, atol=1e-14)
 
-    from gpcbench.log.runlog import read_run
+    from gpcbench.log import read_run
 
     data = read_run(run / "plan.mcap")
     assert {"/reference", "/state", "/control/drive_force"} <= data.topics.keys()

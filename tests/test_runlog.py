@@ -18,7 +18,7 @@ from mcap.writer import Writer
 
 from gpcbench.errors import RunLogError
 from gpcbench.log import scene
-from gpcbench.log.runlog import TOPICS, RunLogger, encode_message, read_run
+from gpcbench.log import TOPICS, RunLogger, encode_message, read_run, topics
 from gpcbench.tools.check_mcap import check_mcap, main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -229,15 +229,17 @@ def test_topics_are_the_fixed_set_with_json_schemas():
         "/tf",
         "/robot/scene",
     ]
-    for topic, (name, schema) in TOPICS.items():
+    for topic, entry in TOPICS.items():
+        name, schema = entry.schema_name, entry.schema
+        assert entry.name == topic
         assert schema["title"] == name and schema["type"] == "object"
         assert name.startswith(
             "foxglove." if topic in ("/log", "/tf", "/robot/scene") else "gpcbench."
         )
         json.dumps(schema, allow_nan=False)
-    assert TOPICS["/tf"][0] == "foxglove.FrameTransform"
-    assert TOPICS["/robot/scene"][0] == "foxglove.SceneUpdate"
-    assert TOPICS["/log"][0] == "foxglove.Log"
+    assert TOPICS["/tf"].schema_name == "foxglove.FrameTransform"
+    assert TOPICS["/robot/scene"].schema_name == "foxglove.SceneUpdate"
+    assert TOPICS["/log"].schema_name == "foxglove.Log"
 
 
 def test_round_trip_matches_arrays_exactly(run_file):
@@ -260,9 +262,9 @@ def test_round_trip_matches_arrays_exactly(run_file):
 def test_every_message_matches_its_schema(run_file):
     path, _ = run_file
     for schema, channel, message in raw_messages(path):
-        assert schema.name == TOPICS[channel.topic][0]
-        assert json.loads(schema.data) == TOPICS[channel.topic][1]
-        errors = validate(json.loads(message.data), TOPICS[channel.topic][1])
+        assert schema.name == TOPICS[channel.topic].schema_name
+        assert json.loads(schema.data) == TOPICS[channel.topic].schema
+        errors = validate(json.loads(message.data), TOPICS[channel.topic].schema)
         assert not errors, (channel.topic, errors[:3])
 
 
@@ -646,7 +648,7 @@ def test_carriage_positions_follow_the_drive_layout():
     assert colors == [(0.0, 1.0), (0.5, 0.5), (1.0, 0.0), (1.0, 0.0)]  # green -> red, clipped
     assert ref_now["spheres"][0]["pose"]["position"] == {"x": 0.02, "y": 0.0, "z": -0.03}
     assert carriages["lifetime"] == {"sec": 0, "nsec": 0}  # replaced by id each step
-    assert not validate(update, TOPICS["/robot/scene"][1])
+    assert not validate(update, TOPICS["/robot/scene"].schema)
     with pytest.raises(ValueError, match="q must have 4 elements"):
         scene.dynamic_scene(0, [0.0] * 3, A, B, [0.0] * 4, MAX_FORCE, [0.0, 0.0])
 
@@ -672,7 +674,7 @@ def test_frame_transform_sign_convention(psi):
     np.testing.assert_allclose(_rotate(q, np.array([1.0, 0, 0])), [c, 0, s], atol=1e-15)
     np.testing.assert_allclose(_rotate(q, np.array([0, 0, 1.0])), [-s, 0, c], atol=1e-15)
     np.testing.assert_allclose(_rotate(q, np.array([0, 1.0, 0])), [0, 1, 0], atol=1e-15)
-    assert not validate(tf, TOPICS["/tf"][1])
+    assert not validate(tf, TOPICS["/tf"].schema)
 
 
 def test_static_scene_entities():
@@ -694,7 +696,7 @@ def test_static_scene_entities():
     arms = [(p["x"], p["z"]) for p in platform["lines"][0]["points"]]
     assert arms == [(-ARM, 0.0), (ARM, 0.0), (0.0, -ARM), (0.0, ARM)]
     assert all(e["frame_id"] == "world" for i, e in entities.items() if i != "platform")
-    assert not validate(update, TOPICS["/robot/scene"][1])
+    assert not validate(update, TOPICS["/robot/scene"].schema)
     with pytest.raises(ValueError, match=r"shape \(n, 2\)"):
         scene.static_scene(0, A, B, ARM, STROKE, np.zeros(3))
 
@@ -729,7 +731,7 @@ def test_layout_refers_to_logged_fields():
         topic = next(
             t for t in sorted(TOPICS, key=len, reverse=True) if message_path.startswith(t + ".")
         )
-        schema = TOPICS[topic][1]
+        schema = TOPICS[topic].schema
         for part in message_path[len(topic) + 1 :].replace("[", ".[").split("."):
             schema = schema["items"] if part.startswith("[") else schema["properties"][part]
         assert "number" in schema["type"], message_path

@@ -122,7 +122,7 @@ def package_versions() -> dict[str, str | None]:
 
 
 def base_meta(*, seed: int, argv: list[str] | None, config_sha256: str, name: str, controller: str) -> dict:
-    """The parts of meta.json known before the run starts."""
+    """Return the parts of meta.json known before the run starts."""
     versions = package_versions()
     return {
         "gpcbench_version": versions.get("gpcbench"),

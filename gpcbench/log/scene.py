@@ -6,8 +6,15 @@ x–z plane (``configs/foxglove/layout.json``).
 
 The functions return JSON-ready dicts shaped like Foxglove's published JSON schemas
 (``foxglove.FrameTransform`` and ``foxglove.SceneUpdate``, every required field present);
-:mod:`gpcbench.log.runlog` writes them to ``/tf`` and ``/robot/scene``. The JSON Schemas of those
-two and of ``foxglove.Log`` are at the end of the module. Nothing here does I/O.
+:mod:`gpcbench.log.topics` names them ``/tf`` and ``/robot/scene``, and
+:mod:`gpcbench.log.foxglove_schemas` holds their JSON Schemas. Nothing here does I/O.
+
+The two messages of every step (the transform and the moving part of the scene) are also
+given already encoded (:func:`frame_transform_json`, :func:`dynamic_scene_json`), formatted
+from a template instead of walking ~200 dict entries through the JSON encoder (about 8x
+cheaper; the scene is the largest message of a step). The template is not written by hand:
+it is generated at import from the same builder that makes the dict form, by encoding it
+with placeholders where the numbers go, so the two forms cannot drift apart.
 
 Frames: ``world`` (fixed; guides, workspace, reference path, carriages) and ``platform``
 (moves with the platform; ``/tf`` publishes world → platform every step). Entities with the
@@ -18,8 +25,14 @@ same ``id`` on ``/robot/scene`` replace each other, so the per-step entities (``
 from __future__ import annotations
 
 import math
+import operator
+import re
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
+
+from gpcbench.log.encoding import encode_message, json_number
 
 WORLD_FRAME = "world"
 PLATFORM_FRAME = "platform"
@@ -62,6 +75,22 @@ def platform_rotation(psi: float) -> tuple[float, float, float, float]:
     return (0.0, -math.sin(half), 0.0, math.cos(half))
 
 
+def _frame_transform_message(sec: Any, nsec: Any, x: Any, z: Any, qx: Any, qy: Any, qz: Any,
+                             qw: Any) -> dict:
+    # The one definition of /tf; its arguments are numbers, or placeholders (_Template).
+    return {
+        "timestamp": {"sec": sec, "nsec": nsec},
+        "parent_frame_id": WORLD_FRAME,
+        "child_frame_id": PLATFORM_FRAME,
+        "translation": {"x": x, "y": 0.0, "z": z},
+        "rotation": {"x": qx, "y": qy, "z": qz, "w": qw},
+    }
+
+
+def _frame_transform_values(t_ns: int, x: float, z: float, psi: float) -> list:
+    return [*_stamp(t_ns), float(x), float(z), *platform_rotation(psi)]
+
+
 def frame_transform(t_ns: int, x: float, z: float, psi: float) -> dict:
     """``foxglove.FrameTransform`` world → platform at one instant.
 
@@ -78,15 +107,38 @@ def frame_transform(t_ns: int, x: float, z: float, psi: float) -> dict:
     -------
     dict
         JSON-ready message (see :func:`platform_rotation` for the rotation).
+
+    Examples
+    --------
+    >>> frame_transform(1_500_000_000, 0.01, 0.02, 0.0)["timestamp"]
+    {'sec': 1, 'nsec': 500000000}
     """
-    qx, qy, qz, qw = platform_rotation(psi)
-    return {
-        "timestamp": _time(t_ns),
-        "parent_frame_id": WORLD_FRAME,
-        "child_frame_id": PLATFORM_FRAME,
-        "translation": {"x": float(x), "y": 0.0, "z": float(z)},
-        "rotation": {"x": qx, "y": qy, "z": qz, "w": qw},
-    }
+    return _frame_transform_message(*_frame_transform_values(t_ns, x, z, psi))
+
+
+def frame_transform_json(t_ns: int, x: float, z: float, psi: float) -> bytes:
+    """Return :func:`frame_transform` encoded, from its template (same bytes as encoding it).
+
+    Parameters
+    ----------
+    t_ns : int >= 0
+        Simulated time [ns].
+    x, z : float
+        Platform centre [m].
+    psi : float
+        Platform rotation [rad].
+
+    Returns
+    -------
+    bytes
+        ``encode_message(frame_transform(t_ns, x, z, psi))``.
+
+    Examples
+    --------
+    >>> frame_transform_json(0, 0.0, 0.0, 0.0)[:40]
+    b'{"timestamp":{"sec":0,"nsec":0},"parent_'
+    """
+    return _FRAME_TRANSFORM.format(_frame_transform_values(t_ns, x, z, psi))
 
 
 def static_scene(
@@ -212,6 +264,34 @@ def force_color(force: float, max_force: float) -> tuple[float, float, float, fl
     return (ratio, 1.0 - ratio, 0.0, 1.0)
 
 
+def _dynamic_scene_message(sec: Any, nsec: Any, carriage_size: Any, marker_size: Any,
+                           *values: Any) -> dict:
+    # The one definition of the per-step scene. values: for each of the four carriages
+    # x, z, r, g, b, a, then the reference marker's x, z. Numbers, or placeholders (_Template).
+    time = {"sec": sec, "nsec": nsec}
+    cubes = [_box(values[i], values[i + 1], carriage_size, values[i + 2:i + 6])
+             for i in range(0, 24, 6)]
+    rx, rz = values[24:26]
+    return {
+        "deletions": [],
+        "entities": [
+            _entity(time, "carriages", WORLD_FRAME, cubes=cubes),
+            _entity(
+                time, "ref_now", WORLD_FRAME, spheres=[_box(rx, rz, marker_size, _REF_NOW_COLOR)]
+            ),
+        ],
+    }
+
+
+def _dynamic_scene_values(t_ns: int, q, a: float, b: float, forces, max_force: float, ref_xz,
+                          carriage_size: float, marker_size: float) -> list:
+    values: list = [*_stamp(t_ns), float(carriage_size), float(marker_size)]
+    for (x, z), f in zip(_carriage_xz(q, a, b), _floats(forces, 4, "forces"), strict=True):
+        values += (x, z, *force_color(f, max_force))
+    values += _floats(ref_xz, 2, "ref_xz")
+    return values
+
+
 def dynamic_scene(
     t_ns: int,
     q,
@@ -248,28 +328,15 @@ def dynamic_scene(
     dict
         Entities ``carriages`` (4 cubes) and ``ref_now`` (a sphere), frame ``world``. They
         replace the previous step's entities with the same ids.
+
+    Examples
+    --------
+    >>> update = dynamic_scene(0, [0.0] * 4, 0.35, 0.35, [0.0] * 4, 160.0, [0.0, 0.0])
+    >>> [e["id"] for e in update["entities"]]
+    ['carriages', 'ref_now']
     """
-    time = _time(t_ns)
-    cubes = [
-        _box(x, z, carriage_size, force_color(f, max_force))
-        for (x, z), f in zip(_carriage_xz(q, a, b), _floats(forces, 4, "forces"), strict=True)
-    ]
-    rx, rz = _floats(ref_xz, 2, "ref_xz")
-    return {
-        "deletions": [],
-        "entities": [
-            _entity(time, "carriages", WORLD_FRAME, cubes=cubes),
-            _entity(
-                time, "ref_now", WORLD_FRAME, spheres=[_box(rx, rz, marker_size, _REF_NOW_COLOR)]
-            ),
-        ],
-    }
-
-
-def _json_number(value: float) -> str:
-    # What json.dumps writes for a float (float.__repr__), with null for NaN and ±inf as
-    # gpcbench.log.runlog.encode_message does.
-    return repr(value) if math.isfinite(value) else "null"
+    return _dynamic_scene_message(*_dynamic_scene_values(
+        t_ns, q, a, b, forces, max_force, ref_xz, carriage_size, marker_size))
 
 
 def dynamic_scene_json(
@@ -284,69 +351,59 @@ def dynamic_scene_json(
     carriage_size: float = 0.04,
     marker_size: float = 0.015,
 ) -> bytes:
-    """:func:`dynamic_scene` already encoded: the bytes of ``encode_message(dynamic_scene(...))``.
+    """Return :func:`dynamic_scene` encoded, from its template (same bytes as encoding it).
 
-    The message has the same structure every step and only 26 numbers change, so it is
-    formatted from a fixed template instead of walking ~200 dict entries through the JSON
-    encoder (about 8x cheaper; it is the largest message of a step). The output is
-    byte-identical to encoding :func:`dynamic_scene` (tests/test_fast_path.py).
+    Parameters
+    ----------
+    t_ns, q, a, b, forces, max_force, ref_xz, carriage_size, marker_size
+        As for :func:`dynamic_scene`.
+
+    Returns
+    -------
+    bytes
+        ``encode_message(dynamic_scene(...))`` with the same arguments; only its 30 numbers
+        are formatted per call.
     """
+    return _DYNAMIC_SCENE.format(_dynamic_scene_values(
+        t_ns, q, a, b, forces, max_force, ref_xz, carriage_size, marker_size))
+
+
+class _Template:
+    """A message builder's encoded form with its numbers left as format fields.
+
+    ``build`` is called once with the strings ``"@0@"``, ``"@1@"``, ... in place of its
+    ``n`` numbers, the message is encoded by :func:`encode_message`, and each quoted
+    placeholder becomes a ``%s`` field. :meth:`format` writes the numbers as the encoder
+    would (``repr``, or :func:`json_number` when one is not finite), which gives the bytes
+    of ``encode_message(build(*values))`` (tests/test_fast_path.py checks it).
+    """
+
+    def __init__(self, build: Callable[..., dict], n: int) -> None:
+        text = encode_message(build(*(f"@{i}@" for i in range(n)))).decode().replace("%", "%%")
+        order = [int(i) for i in re.findall(r'"@(\d+)@"', text)]
+        if sorted(set(order)) != list(range(n)):
+            raise AssertionError(f"{build.__name__}: placeholders {sorted(set(order))}, "
+                                 f"expected 0..{n - 1}")
+        self.text = re.sub(r'"@\d+@"', "%s", text)
+        # The placeholder of each field in order of appearance (a number may appear twice).
+        self._pick = operator.itemgetter(*order)
+
+    def format(self, values: list) -> bytes:
+        """Return the encoded message with ``values`` (Python floats and ints) in its fields."""
+        # repr is what the encoder writes for a finite number; the sum is finite only if all are.
+        number = repr if math.isfinite(sum(values)) else json_number
+        return (self.text % self._pick(list(map(number, values)))).encode()
+
+
+def _stamp(t_ns: int) -> tuple[int, int]:
     sec, nsec = divmod(int(t_ns), 1_000_000_000)
     if sec < 0:
         raise ValueError(f"t_ns must be >= 0, got {t_ns}")
-    stamp = f'{{"sec":{sec},"nsec":{nsec}}}'
-    num = _json_number
-    size_c = num(float(carriage_size))
-    size_m = num(float(marker_size))
-    cubes = []
-    for (x, z), f in zip(_carriage_xz(q, a, b), _floats(forces, 4, "forces"), strict=True):
-        r, g, bl, al = force_color(f, max_force)
-        cubes.append(
-            f'{{"pose":{{"position":{{"x":{num(x)},"y":0.0,"z":{num(z)}}},'
-            f'"orientation":{{"x":0.0,"y":0.0,"z":0.0,"w":1.0}}}},'
-            f'"size":{{"x":{size_c},"y":{size_c},"z":{size_c}}},'
-            f'"color":{{"r":{num(r)},"g":{num(g)},"b":{num(bl)},"a":{num(al)}}}}}'
-        )
-    rx, rz = _floats(ref_xz, 2, "ref_xz")
-    wr, wg, wb, wa = (num(c) for c in _REF_NOW_COLOR)
-    sphere = (
-        f'{{"pose":{{"position":{{"x":{num(rx)},"y":0.0,"z":{num(rz)}}},'
-        f'"orientation":{{"x":0.0,"y":0.0,"z":0.0,"w":1.0}}}},'
-        f'"size":{{"x":{size_m},"y":{size_m},"z":{size_m}}},'
-        f'"color":{{"r":{wr},"g":{wg},"b":{wb},"a":{wa}}}}}'
-    )
-    empty = '"arrows":[],'
-    tail = '"cylinders":[],"lines":[],"triangles":[],"texts":[],"models":[]'
-    head = '"frame_id":"' + WORLD_FRAME + '",'
-    meta = '"lifetime":{"sec":0,"nsec":0},"frame_locked":false,"metadata":[],'
-    return (
-        f'{{"deletions":[],"entities":['
-        f'{{"timestamp":{stamp},{head}"id":"carriages",{meta}{empty}'
-        f'"cubes":[{",".join(cubes)}],"spheres":[],{tail}}},'
-        f'{{"timestamp":{stamp},{head}"id":"ref_now",{meta}{empty}'
-        f'"cubes":[],"spheres":[{sphere}],{tail}}}]}}'
-    ).encode()
-
-
-def frame_transform_json(t_ns: int, x: float, z: float, psi: float) -> bytes:
-    """:func:`frame_transform` already encoded (byte-identical to ``encode_message`` of it)."""
-    sec, nsec = divmod(int(t_ns), 1_000_000_000)
-    if sec < 0:
-        raise ValueError(f"t_ns must be >= 0, got {t_ns}")
-    qx, qy, qz, qw = platform_rotation(psi)
-    num = _json_number
-    return (
-        f'{{"timestamp":{{"sec":{sec},"nsec":{nsec}}},"parent_frame_id":"{WORLD_FRAME}",'
-        f'"child_frame_id":"{PLATFORM_FRAME}",'
-        f'"translation":{{"x":{num(float(x))},"y":0.0,"z":{num(float(z))}}},'
-        f'"rotation":{{"x":{num(qx)},"y":{num(qy)},"z":{num(qz)},"w":{num(qw)}}}}}'
-    ).encode()
+    return sec, nsec
 
 
 def _time(t_ns: int) -> dict:
-    sec, nsec = divmod(int(t_ns), 1_000_000_000)
-    if sec < 0:
-        raise ValueError(f"t_ns must be >= 0, got {t_ns}")
+    sec, nsec = _stamp(t_ns)
     return {"sec": sec, "nsec": nsec}
 
 
@@ -366,11 +423,11 @@ def _identity_pose() -> dict:
     }
 
 
-def _box(x: float, z: float, size: float, rgba) -> dict:
+def _box(x: Any, z: Any, size: Any, rgba) -> dict:
     # Cube and sphere primitives share this shape (pose, size, color).
     return {
         "pose": {
-            "position": {"x": float(x), "y": 0.0, "z": float(z)},
+            "position": {"x": x, "y": 0.0, "z": z},
             "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
         },
         "size": {"x": size, "y": size, "z": size},
@@ -420,161 +477,6 @@ def _entity(
     }
 
 
-# --- JSON Schemas of the Foxglove messages -------------------------------------------------
-# Transcribed from Foxglove's published JSON schemas (foxglove/foxglove-sdk,
-# schemas/jsonschema/*.json): the same titles, fields, types, enums and required lists, with
-# shorter descriptions. The recent optional provenance fields (message_id, lineage) are left
-# out: no gpcbench message sets them.
-
-
-def _s_object(title: str, properties: dict, description: str = "") -> dict:
-    out = {"title": title, "type": "object", "properties": properties, "required": list(properties)}
-    if description:
-        out["description"] = description
-    return out
-
-
-def _s_time(title: str = "time") -> dict:
-    # Both are {sec, nsec}; a duration's sec may be negative.
-    sec = {"type": "integer", "minimum": 0} if title == "time" else {"type": "integer"}
-    nsec = {"type": "integer", "minimum": 0, "maximum": 999_999_999}
-    return {"type": "object", "title": title, "properties": {"sec": sec, "nsec": nsec}}
-
-
-def _s_numbers(title: str, names: str) -> dict:
-    return _s_object(title, {name: {"type": "number"} for name in names})
-
-
-def _s_array(items: dict) -> dict:
-    return {"type": "array", "items": items}
-
-
-def _s_enum(title: str, values: dict[str, int]) -> dict:
-    return {"title": title, "oneOf": [{"title": k, "const": v} for k, v in values.items()]}
-
-
-_STRING = {"type": "string"}
-
-
-def _s_vector3() -> dict:
-    return _s_numbers("foxglove.Vector3", "xyz")
-
-
-def _s_pose() -> dict:
-    orientation = _s_numbers("foxglove.Quaternion", "xyzw")
-    return _s_object("foxglove.Pose", {"position": _s_vector3(), "orientation": orientation})
-
-
-def _s_color() -> dict:
-    return _s_numbers("foxglove.Color", "rgba")
-
-
-#: Primitive arrays of a SceneEntity: (type name, its fields in the published order).
-_PRIMITIVES = {
-    "arrows": ("Arrow", "pose shaft_length shaft_diameter head_length head_diameter color"),
-    "cubes": ("Cube", "pose size color"),
-    "spheres": ("Sphere", "pose size color"),
-    "cylinders": ("Cylinder", "pose size bottom_scale top_scale color"),
-    "lines": ("Line", "type pose thickness scale_invariant points color colors indices"),
-    "triangles": ("TriangleList", "pose points color colors indices"),
-    "texts": ("Text", "pose billboard font_size scale_invariant color text"),
-    "models": ("Model", "pose scale color override_color url media_type data"),
-}
-
-
-def _primitive_field(name: str) -> dict:
-    # Any field not named here is a number (lengths, diameters, scales, thickness, font size).
-    if name == "pose":
-        return _s_pose()
-    if name in ("size", "scale"):
-        return _s_vector3()
-    if name == "color":
-        return _s_color()
-    if name == "colors":
-        return _s_array(_s_color())
-    if name == "points":
-        return _s_array(_s_numbers("foxglove.Point3", "xyz"))
-    if name == "indices":
-        return _s_array({"type": "integer", "minimum": 0})
-    if name == "type":
-        return _s_enum("foxglove.LineType", {"LINE_STRIP": 0, "LINE_LOOP": 1, "LINE_LIST": 2})
-    if name == "data":
-        return {"type": "string", "contentEncoding": "base64"}
-    if name in ("scale_invariant", "billboard", "override_color"):
-        return {"type": "boolean"}
-    if name in ("text", "url", "media_type"):
-        return {"type": "string"}
-    return {"type": "number"}
-
-
-def _primitives() -> dict:
-    return {
-        key: _s_array(
-            _s_object(f"foxglove.{kind}Primitive", {f: _primitive_field(f) for f in fields.split()})
-        )
-        for key, (kind, fields) in _PRIMITIVES.items()
-    }
-
-
-#: JSON Schema of ``foxglove.FrameTransform`` (``/tf``).
-FRAME_TRANSFORM_SCHEMA: dict = _s_object(
-    "foxglove.FrameTransform",
-    {
-        "timestamp": _s_time(),
-        "parent_frame_id": _STRING,
-        "child_frame_id": _STRING,
-        "translation": _s_vector3(),
-        "rotation": _s_numbers("foxglove.Quaternion", "xyzw"),
-    },
-    "A transform between two reference frames in 3D space",
-)
-
-_SCENE_ENTITY = _s_object(
-    "foxglove.SceneEntity",
-    {
-        "timestamp": _s_time(),
-        "frame_id": _STRING,
-        "id": {"type": "string", "description": "Replaces any earlier entity with this id"},
-        "lifetime": _s_time("duration"),
-        "frame_locked": {"type": "boolean", "description": "Follow frame_id as it moves"},
-        "metadata": _s_array(
-            _s_object("foxglove.KeyValuePair", {"key": _STRING, "value": _STRING})
-        ),
-        **_primitives(),
-    },
-    "A visual element in a 3D scene",
-)
-
-_SCENE_DELETION = _s_object(
-    "foxglove.SceneEntityDeletion",
-    {
-        "timestamp": _s_time(),
-        "type": _s_enum("foxglove.SceneEntityDeletionType", {"MATCHING_ID": 0, "ALL": 1}),
-        "id": _STRING,
-    },
-    "Command to remove previously published entities",
-)
-
-#: JSON Schema of ``foxglove.SceneUpdate`` (``/robot/scene``).
-SCENE_UPDATE_SCHEMA: dict = _s_object(
-    "foxglove.SceneUpdate",
-    {"deletions": _s_array(_SCENE_DELETION), "entities": _s_array(_SCENE_ENTITY)},
-    "An update to the entities displayed in a 3D scene",
-)
-
-#: JSON Schema of ``foxglove.Log`` (``/log``).
-LOG_SCHEMA: dict = _s_object(
-    "foxglove.Log",
-    {
-        "timestamp": _s_time(),
-        "level": _s_enum(
-            "foxglove.LogLevel",
-            {"UNKNOWN": 0, "DEBUG": 1, "INFO": 2, "WARNING": 3, "ERROR": 4, "FATAL": 5},
-        ),
-        "message": _STRING,
-        "name": {"type": "string", "description": "Process or node name"},
-        "file": _STRING,
-        "line": {"type": "integer", "minimum": 0},
-    },
-    "A log message",
-)
+#: The templates of the two per-step messages, made once from their builders.
+_FRAME_TRANSFORM = _Template(_frame_transform_message, 8)
+_DYNAMIC_SCENE = _Template(_dynamic_scene_message, 30)

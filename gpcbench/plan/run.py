@@ -28,9 +28,10 @@ import numpy as np
 
 from gpcbench.build import build_plan, build_robot
 from gpcbench.config import ExperimentConfig
+from gpcbench.control.gpc import STAGES
 from gpcbench.errors import ConfigError
-from gpcbench.log import rundir
-from gpcbench.planning import STAGES, PlanResult, drive_columns, progress, reference_progress
+from gpcbench.log import RunLogger, rundir, scene, topics
+from gpcbench.planning import PlanResult, drive_columns, progress, reference_progress
 
 __all__ = ["MONOTONE_TOL", "PlanRun", "plan_summary", "run_plan"]
 
@@ -181,51 +182,34 @@ def plan_summary(cfg: ExperimentConfig, result: PlanResult, wall_time_s: float) 
 def _write_mcap(path: Path, cfg: ExperimentConfig, result: PlanResult, samples: dict,
                 extra: dict, run_meta: dict[str, str], config_yaml: str, summary: dict) -> None:
     """plan.mcap: the planned samples on the run topics (see the module docstring)."""
-    from gpcbench.log import scene
-    from gpcbench.log.runlog import RunLogger
-
     robot = build_robot(cfg)
     geo = cfg.robot.geometry
+    a, b = geo.guide_half_distance_x, geo.guide_half_distance_z
     limit = cfg.simulation.safety.max_drive_force
     t, pos, vel, acc, forces = (samples[k] for k in ("t", "pos", "vel", "acc", "actuator"))
     q = np.column_stack([extra[f"q{j}"] for j in range(1, 5)])
-    dt_ns = int(round(result.dt * 1e9))
     with RunLogger(path, sample_time=result.dt, metadata=run_meta,
                    attachments={"config.yaml": ("application/yaml", config_yaml.encode())}) as log:
         log.log_event(0, 2, f"plan {run_meta['run_id']}: {result.variant} model, "
                             f"horizons {summary['horizons']['schedule']}")
         for k in range(t.size):
-            y, v, a = pos[k], vel[k], acc[k]
+            y, v, f = pos[k], vel[k], forces[k]
             tk = float(t[k])
-            log.log("/reference", k, {"t": tk, "x": y[0], "z": y[1], "psi": y[2], "vx": v[0],
-                                      "vz": v[1], "omega": v[2], "ax": a[0], "az": a[1],
-                                      "alpha": a[2]})
-            log.log("/state", k, {"t": tk, "x": y[0], "z": y[1], "psi": y[2], "vx": v[0],
-                                  "vz": v[1], "omega": v[2], "q": q[k],
-                                  "dq": robot.drive_velocity(y, v)})
-            f = forces[k]
-            log.log("/control/drive_force", k, {
-                "t": tk, "applied": f, "commanded": f, "saturated": (np.abs(f) > limit).tolist(),
-                "internal_force": robot.internal_force(y, f)})
+            log.log("/reference", k, topics.reference(tk, y, v, acc[k]))
+            log.log("/state", k, topics.state(tk, y, v, q[k], robot.drive_velocity(y, v)))
+            log.log("/control/drive_force", k, topics.drive_force(
+                tk, f, f, np.abs(f) > limit, robot.internal_force(y, f)))
             if k < result.horizons.size:
                 st = result.stage_times[k]
-                total = float(st.sum())
-                stages: dict[str, float | None] = {name: float(st[j] * 1e6)
-                                                   for j, name in enumerate(STAGES)}
-                stages["observer"] = None
-                log.log("/controller/stats", k, {"t": tk, "cost": float(result.cost[k]),
-                                                 "step_time_us": total * 1e6,
-                                                 "deadline_miss": total > result.dt,
-                                                 "stages": stages})
-            t_ns = k * dt_ns
-            log.log("/tf", k, scene.frame_transform(t_ns, y[0], y[1], y[2]))
+                log.log("/controller/stats", k, topics.controller_stats(
+                    tk, float(result.cost[k]), float(st.sum()), result.dt,
+                    dict(zip(STAGES, st.tolist(), strict=True)), None))
+            t_ns = k * log.sample_time_ns
+            log.log("/tf", k, topics.transform(t_ns, y[0], y[1], y[2]))
             if k == 0:
-                log.log("/robot/scene", k, scene.static_scene(
-                    t_ns, geo.guide_half_distance_x, geo.guide_half_distance_z, geo.arm_length,
-                    geo.stroke, pos[:, :2]))
-            log.log("/robot/scene", k, scene.dynamic_scene(
-                t_ns, q[k], geo.guide_half_distance_x, geo.guide_half_distance_z, f, limit,
-                y[:2]))
+                log.log("/robot/scene", k, scene.static_scene(t_ns, a, b, geo.arm_length,
+                                                              geo.stroke, pos[:, :2]))
+            log.log("/robot/scene", k, topics.robot_scene(t_ns, q[k], a, b, f, limit, y[:2]))
             if k == summary["horizons"]["min_horizon_from_step"] and result.shrinking:
                 log.log_event(k, 2, f"horizon reached N_min = {result.min_horizon} at "
                                     f"t = {tk:.2f} s; the end window stays at N_max")

@@ -19,17 +19,20 @@ import numpy as np
 import yaml
 
 from gpcbench.errors import RunLogError
-from gpcbench.log.runlog import describe_error, read_run
+from gpcbench.log import topics
+from gpcbench.log.reader import describe_error, read_run, run_file
 
 __all__ = ["REPORT_TOPICS", "STAGES", "RunRecord", "load_run", "load_runs", "run_label",
            "format_number"]
 
+_REF, _STATE, _ERR, _FORCE, _STATS = (topics.reference, topics.state, topics.tracking_error,
+                                      topics.drive_force, topics.controller_stats)
+
 #: The topics a report decodes (``read_run`` skips the rest).
-REPORT_TOPICS = ("/reference", "/state", "/tracking/error", "/control/drive_force",
-                 "/controller/stats")
+REPORT_TOPICS = tuple(topic.name for topic in (_REF, _STATE, _ERR, _FORCE, _STATS))
 
 #: Stages of the controller step, in execution order (``/controller/stats`` ``stages.*``).
-STAGES = ("composition", "linearization", "discretization", "prediction", "solve", "observer")
+STAGES = topics.STATS_STAGES
 
 
 @dataclass
@@ -211,10 +214,8 @@ def run_label(config: dict, controller: str = "") -> str:
 
 
 def _mcap_path(path: Path) -> Path:
-    if path.is_dir():
-        return path / "run.mcap"
-    if path.suffix == ".mcap" or path.exists():
-        return path
+    if path.is_dir() or path.suffix == ".mcap" or path.exists():
+        return run_file(path)
     raise RunLogError(f"{path}: no such run directory")
 
 
@@ -280,19 +281,22 @@ def load_run(path: str | Path) -> RunRecord:
     config = _read_config(data.attachments, mcap)
     metrics = _read_metrics(run_dir)
     meta = data.metadata.get("gpcbench.run", {})
-    ref, state = data.topics["/reference"], data.topics["/state"]
-    err, force = data.topics["/tracking/error"], data.topics["/control/drive_force"]
-    stats = data.topics["/controller/stats"]
+    ref, state = data.topics[_REF.name], data.topics[_STATE.name]
+    err, force, stats = data.topics[_ERR.name], data.topics[_FORCE.name], data.topics[_STATS.name]
+    t = _REF.field("t")
     # An interrupted run may stop between topics of its last sample: cut to the shortest.
-    n = min(len(ref["t"]), len(state["t"]), len(err["t"]), len(force["t"]), len(stats["t"]))
+    n = min(len(ref[t]), len(state[t]), len(err[t]), len(force[t]), len(stats[t]))
     if n == 0:
         raise RunLogError(f"{mcap}: the run has no samples to plot")
 
     def cols(topic: dict, names: Sequence[str]) -> np.ndarray:
         return np.column_stack([np.asarray(topic[k][:n], dtype=float) for k in names])
 
+    def column(columns: dict, name: str) -> np.ndarray:
+        return np.asarray(columns[name][:n], dtype=float)
+
     def per_drive(name: str, dtype=float) -> np.ndarray:
-        values = np.asarray(force[name][:n], dtype=dtype)
+        values = np.asarray(force[_FORCE.field(name)][:n], dtype=dtype)
         return values.reshape(n, -1)
 
     controller = str(meta.get("controller") or metrics.get("controller") or "")
@@ -300,8 +304,7 @@ def load_run(path: str | Path) -> RunRecord:
     if not math.isfinite(sample_time):
         sample_time = (_optional_float(metrics.get("sample_time_s"))
                        or _optional_float(_get(config, "simulation.sample_time")) or math.nan)
-    stages = {s: np.asarray(stats[f"stages.{s}"][:n], dtype=float)
-              for s in STAGES if f"stages.{s}" in stats}
+    stages = {s: column(stats, f"stages.{s}") for s in STAGES if f"stages.{s}" in stats}
     return RunRecord(
         run_dir=run_dir,
         run_id=str(meta.get("run_id") or run_dir.name),
@@ -313,17 +316,17 @@ def load_run(path: str | Path) -> RunRecord:
         sample_time=sample_time,
         max_drive_force=_optional_float(_get(config, "simulation.safety.max_drive_force")),
         steady_state_window=_optional_float(_get(config, "simulation.steady_state_window")),
-        t=np.asarray(ref["t"][:n], dtype=float),
-        ref=cols(ref, ("x", "z", "psi")),
-        pose=cols(state, ("x", "z", "psi")),
-        error=cols(err, ("ex", "ez", "epsi")),
-        position_error=np.asarray(err["position"][:n], dtype=float),
+        t=column(ref, t),
+        ref=cols(ref, topics.POSE),
+        pose=cols(state, topics.POSE),
+        error=cols(err, topics.ERROR),
+        position_error=column(err, _ERR.field("position")),
         applied=per_drive("applied"),
         commanded=per_drive("commanded"),
         saturated=per_drive("saturated", dtype=bool),
-        internal_force=np.asarray(force["internal_force"][:n], dtype=float),
-        step_time_us=np.asarray(stats["step_time_us"][:n], dtype=float),
-        cost=np.asarray(stats["cost"][:n], dtype=float),
+        internal_force=column(force, _FORCE.field("internal_force")),
+        step_time_us=column(stats, _STATS.field("step_time_us")),
+        cost=column(stats, _STATS.field("cost")),
         stages=stages,
         events=list(data.events),
         meta=dict(meta),

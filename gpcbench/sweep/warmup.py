@@ -17,8 +17,8 @@ def warm_up() -> None:
         import threadpoolctl  # noqa: F401
 
         import gpcbench.experiment  # noqa: F401
-        import gpcbench.log.runlog  # noqa: F401
         import gpcbench.log.scene  # noqa: F401
+        import gpcbench.log.writer  # noqa: F401
         from gpcbench.build import build_experiment
         from gpcbench.config import default_config
 

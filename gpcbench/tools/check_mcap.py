@@ -58,7 +58,7 @@ from mcap.records import (
 )
 from mcap.stream_reader import get_chunk_data_stream
 
-from gpcbench.log.runlog import MCAP_MAGIC, describe_error
+from gpcbench.log.reader import MCAP_MAGIC, describe_error
 
 __all__ = ["check_mcap", "main"]
 
