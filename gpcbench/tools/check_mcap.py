@@ -30,118 +30,35 @@ what it does not need):
 from __future__ import annotations
 
 import argparse
-import io
-import json
-import struct
 import sys
 import zlib
 from collections import Counter
-from collections.abc import Iterable, Iterator
-from dataclasses import dataclass, field
+from collections.abc import Iterable
 from pathlib import Path
 
-from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
-from mcap.records import (
-    AttachmentIndex,
-    Channel,
-    Chunk,
-    ChunkIndex,
-    DataEnd,
-    Footer,
-    MessageIndex,
-    Metadata,
-    MetadataIndex,
-    Schema,
-    Statistics,
-    SummaryOffset,
-)
-from mcap.stream_reader import get_chunk_data_stream
+from mcap.records import Channel, DataEnd, Footer, Schema, Statistics
 
 from gpcbench.log.reader import MCAP_MAGIC, describe_error
+from gpcbench.tools.mcap_data import (
+    DATA_RECORDS,
+    PREFIX,
+    SUMMARY_PARSERS,
+    SUMMARY_RECORDS,
+    ChunkInfo,
+    DataSection,
+    opcode_name,
+    parse_record,
+)
 
-__all__ = ["check_mcap", "main"]
+__all__ = ["MAX_PROBLEMS", "check_mcap", "main"]
 
 #: At most this many problems are listed per file; the rest are counted.
 MAX_PROBLEMS = 50
 
-_PREFIX = 9  # record opcode (1) + length (8)
-_MESSAGE_HEADER = struct.Struct("<HIQQ")  # channel_id, sequence, log_time, publish_time
-_DATA_RECORDS = {Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE, Opcode.CHUNK,
-                 Opcode.MESSAGE_INDEX, Opcode.ATTACHMENT, Opcode.METADATA}
-_SUMMARY_RECORDS = {Opcode.SCHEMA, Opcode.CHANNEL, Opcode.CHUNK_INDEX, Opcode.ATTACHMENT_INDEX,
-                    Opcode.METADATA_INDEX, Opcode.STATISTICS, Opcode.SUMMARY_OFFSET}
-_SUMMARY_PARSERS: dict[int, type] = {Opcode.STATISTICS: Statistics, Opcode.CHUNK_INDEX: ChunkIndex,
-                    Opcode.ATTACHMENT_INDEX: AttachmentIndex,
-                    Opcode.METADATA_INDEX: MetadataIndex, Opcode.SUMMARY_OFFSET: SummaryOffset}
 
-
-def _name(opcode: int) -> str:
-    try:
-        return Opcode(opcode).name
-    except ValueError:
-        return f"opcode 0x{opcode:02x}"
-
-
-def _parse(cls, body: bytes):
-    return cls.read(ReadDataStream(io.BytesIO(body)))
-
-
-def _reject_constant(token: str):
-    raise ValueError(f"non-JSON constant {token}")
-
-
-@dataclass
-class _Chunk:
-    offset: int
-    length: int
-    record: Chunk
-    entries: dict[int, list[tuple[int, int]]]  # channel -> [(log_time, offset in chunk)]
-    index_offsets: dict[int, int] = field(default_factory=dict)  # channel -> MessageIndex at
-    index_length: int = 0
-    damaged: bool = False  # could not be decompressed, or failed its CRC
-
-
-class _Checker:
-    def __init__(self, buf: bytes) -> None:
-        self.buf = buf
-        self.problems: list[str] = []
-        self.schemas: dict[int, Schema] = {}
-        self.channels: dict[int, Channel] = {}
-        self.counts: Counter[int] = Counter()
-        self.last_time: dict[int, int] = {}
-        self.decreasing: Counter[int] = Counter()
-        self.bad_json: dict[int, tuple[int, str]] = {}
-        self.orphans: set[int] = set()
-        self.times: list[int] = []  # [first, last] log time over the file
-        self.chunks: dict[int, _Chunk] = {}
-        self.attachments: dict[int, tuple[str, int]] = {}  # offset -> (name, record length)
-        self.metadata: dict[int, tuple[str, int]] = {}
-        self.summary: dict[int, list] = {opcode: [] for opcode in _SUMMARY_PARSERS}
-        self.summary_schemas: dict[int, Schema] = {}
-        self.summary_channels: dict[int, Channel] = {}
-        self.record_at: dict[int, int] = {}  # summary-section offset -> opcode
-
-    def problem(self, text: str) -> None:
-        self.problems.append(text)
-
-    def records(self, buf: bytes, start: int, where: str) -> Iterator[tuple[int, int, bytes]]:
-        """(offset, opcode, body) of the records in buf[start:]; reports a truncated one."""
-        pos, end = start, len(buf)
-        while pos < end:
-            if end - pos < _PREFIX:
-                self.problem(f"{where}: {end - pos} stray bytes at offset {pos}")
-                return
-            opcode = buf[pos]
-            (length,) = struct.unpack_from("<Q", buf, pos + 1)
-            if length > end - pos - _PREFIX:
-                self.problem(f"{where}: {_name(opcode)} record at offset {pos} runs past the end "
-                             f"({length} bytes; file truncated?)")
-                return
-            yield pos, opcode, buf[pos + _PREFIX:pos + _PREFIX + length]
-            pos += _PREFIX + length
-
-    # -- the walk over the file -------------------------------------------------------------
+class _Checker(DataSection):
+    """The walk over the whole file, and the summary-section checks."""
 
     def run(self) -> None:
         buf = self.buf
@@ -153,12 +70,12 @@ class _Checker:
         pos = len(MCAP_MAGIC)
         in_summary = False
         data_end_at = footer_at = None
-        chunk: _Chunk | None = None  # the chunk whose MessageIndex records may follow
+        chunk: ChunkInfo | None = None  # the chunk whose MessageIndex records may follow
         for offset, opcode, body in self.records(buf, pos, "file"):
-            pos = offset + _PREFIX + len(body)
+            pos = offset + PREFIX + len(body)
             if offset == len(MCAP_MAGIC):
                 if opcode != Opcode.HEADER:
-                    self.problem(f"first record is {_name(opcode)}, not HEADER")
+                    self.problem(f"first record is {opcode_name(opcode)}, not HEADER")
                 continue
             if chunk is not None and opcode != Opcode.MESSAGE_INDEX:
                 chunk.index_length = offset - (chunk.offset + chunk.length)
@@ -167,19 +84,19 @@ class _Checker:
             try:
                 if opcode == Opcode.FOOTER:
                     footer_at = offset
-                    self.footer(offset, _parse(Footer, body), data_end_at)
+                    self.footer(offset, parse_record(Footer, body), data_end_at)
                     break
                 if in_summary:
-                    if opcode in _SUMMARY_RECORDS:
+                    if opcode in SUMMARY_RECORDS:
                         self.record_at[offset] = opcode
                         self.summary_record(opcode, body)
                     else:
-                        self.problem(f"{_name(opcode)} record at offset {offset} in the summary")
+                        self.problem(f"{opcode_name(opcode)} record at offset {offset} in the summary")
                 elif opcode == Opcode.DATA_END:
                     data_end_at, in_summary = offset, True
-                    self.data_end(offset, _parse(DataEnd, body))
-                elif opcode not in _DATA_RECORDS:
-                    self.problem(f"{_name(opcode)} record at offset {offset} in the data section")
+                    self.data_end(offset, parse_record(DataEnd, body))
+                elif opcode not in DATA_RECORDS:
+                    self.problem(f"{opcode_name(opcode)} record at offset {offset} in the data section")
                 elif opcode == Opcode.CHUNK:
                     chunk = self.chunk(offset, body)
                 elif opcode == Opcode.MESSAGE_INDEX:
@@ -187,7 +104,7 @@ class _Checker:
                 else:
                     self.data_record(offset, opcode, body)
             except Exception as exc:  # a damaged record body: report it and go on
-                self.problem(f"malformed {_name(opcode)} record at offset {offset}: "
+                self.problem(f"malformed {opcode_name(opcode)} record at offset {offset}: "
                              f"{describe_error(exc)}")
         if footer_at is None:
             self.problem("no Footer record (file truncated)")
@@ -199,166 +116,25 @@ class _Checker:
         if any(self.summary.values()):
             self.check_summary()
 
-    # -- data section -----------------------------------------------------------------------
-
-    def data_record(self, offset: int, opcode: int, body: bytes) -> None:
-        if opcode == Opcode.SCHEMA:
-            self.schema(_parse(Schema, body), self.schemas)
-        elif opcode == Opcode.CHANNEL:
-            self.channel(_parse(Channel, body), self.channels)
-        elif opcode == Opcode.MESSAGE:
-            self.message(body)
-        elif opcode == Opcode.ATTACHMENT:
-            self.attachment(offset, body)
-        elif opcode == Opcode.METADATA:
-            self.metadata[offset] = (_parse(Metadata, body).name, _PREFIX + len(body))
-
-    def schema(self, schema: Schema, into: dict[int, Schema]) -> None:
-        if schema.id == 0:
-            self.problem(f"schema {schema.name!r} uses the reserved id 0")
-            return
-        known = into.get(schema.id)
-        if known is not None and known != schema:
-            self.problem(f"schema id {schema.id} redefined with different content")
-        if known is None and into is self.schemas and schema.encoding == "jsonschema":
-            try:
-                json.loads(schema.data)
-            except ValueError as exc:
-                self.problem(f"schema {schema.id} ({schema.name}) is not valid JSON: "
-                             f"{describe_error(exc)}")
-        into[schema.id] = schema
-
-    def channel(self, channel: Channel, into: dict[int, Channel]) -> None:
-        if channel.schema_id != 0 and channel.schema_id not in self.schemas:
-            self.problem(f"channel {channel.id} ({channel.topic}) uses schema {channel.schema_id} "
-                         "before it is defined")
-        known = into.get(channel.id)
-        if known is not None and known != channel:
-            self.problem(f"channel id {channel.id} redefined with different content")
-        into[channel.id] = channel
-
-    def message(self, body: bytes) -> tuple[int, int]:
-        channel_id, _, log_time, _ = _MESSAGE_HEADER.unpack_from(body, 0)
-        channel = self.channels.get(channel_id)
-        if channel is None and channel_id not in self.orphans:
-            self.orphans.add(channel_id)
-            self.problem(f"message on channel {channel_id} before its Channel record")
-        self.counts[channel_id] += 1
-        if log_time < self.last_time.get(channel_id, log_time):
-            self.decreasing[channel_id] += 1
-        self.last_time[channel_id] = log_time
-        if not self.times:
-            self.times = [log_time, log_time]
-        elif log_time < self.times[0]:
-            self.times[0] = log_time
-        elif log_time > self.times[1]:
-            self.times[1] = log_time
-        if channel is not None and channel.message_encoding == "json":
-            try:
-                json.loads(body[_MESSAGE_HEADER.size:], parse_constant=_reject_constant)
-            except ValueError as exc:
-                count, first = self.bad_json.get(
-                    channel_id, (0, f"log_time {log_time}: {describe_error(exc)}"))
-                self.bad_json[channel_id] = (count + 1, first)
-        return channel_id, log_time
-
-    def attachment(self, offset: int, body: bytes) -> None:
-        (name_length,) = struct.unpack_from("<I", body, 16)  # after log_time, create_time
-        name = body[20:20 + name_length].decode("utf-8", "replace")
-        (stored,) = struct.unpack_from("<I", body, len(body) - 4)
-        if stored == 0:
-            self.problem(f"attachment {name!r} has no CRC")
-        elif zlib.crc32(body[:-4]) != stored:
-            self.problem(f"attachment {name!r} at offset {offset} fails its CRC")
-        self.attachments[offset] = (name, _PREFIX + len(body))
-
-    def chunk(self, offset: int, body: bytes) -> _Chunk:
-        record = _parse(Chunk, body)
-        info = self.chunks[offset] = _Chunk(offset, _PREFIX + len(body), record, {})
-        where = f"chunk at offset {offset}"
-        if record.compression not in ("", "zstd", "lz4"):
-            self.problem(f"{where}: unknown compression {record.compression!r}")
-            info.damaged = True
-            return info
-        try:
-            stream, size = get_chunk_data_stream(record, validate_crc=False)
-            data = stream.read(size) if size else b""
-        except Exception as exc:
-            self.problem(f"{where}: cannot decompress ({describe_error(exc)})")
-            info.damaged = True
-            return info
-        if len(data) != record.uncompressed_size:
-            self.problem(f"{where}: {len(data)} bytes after decompression, header says "
-                         f"{record.uncompressed_size}")
-        if record.uncompressed_crc == 0:
-            self.problem(f"{where}: no CRC")
-        elif zlib.crc32(data) != record.uncompressed_crc:
-            self.problem(f"{where}: fails its CRC (data corrupted)")
-            info.damaged = True  # the records inside cannot be trusted
-            return info
-        times = []
-        for inner, opcode, inner_body in self.records(data, 0, where):
-            try:
-                if opcode == Opcode.MESSAGE:
-                    channel_id, log_time = self.message(inner_body)
-                    info.entries.setdefault(channel_id, []).append((log_time, inner))
-                    times.append(log_time)
-                elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
-                    self.data_record(offset, opcode, inner_body)
-                else:
-                    self.problem(f"{where}: {_name(opcode)} record is not allowed in a chunk")
-            except Exception as exc:
-                self.problem(f"{where}: malformed {_name(opcode)} record at {inner}: "
-                             f"{describe_error(exc)}")
-        span = (record.message_start_time, record.message_end_time)
-        if times and (min(times), max(times)) != span:
-            self.problem(f"{where}: message times [{min(times)}, {max(times)}] differ from the "
-                         f"chunk's {list(span)}")
-        return info
-
-    def message_index(self, offset: int, body: bytes, chunk: _Chunk | None) -> None:
-        index = _parse(MessageIndex, body)
-        if chunk is None:
-            self.problem(f"MessageIndex at offset {offset} does not follow a chunk")
-            return
-        chunk.index_offsets[index.channel_id] = offset
-        listed = sorted(chunk.entries.get(index.channel_id, []))
-        if not chunk.damaged and sorted(index.records) != listed:
-            self.problem(f"chunk at offset {chunk.offset}: MessageIndex of channel "
-                         f"{index.channel_id} does not match the messages in the chunk")
-
-    def finish_chunk(self, chunk: _Chunk) -> None:
-        if not chunk.index_offsets or chunk.damaged:
-            return  # a file written without message indexes, or a chunk already reported
-        for channel_id in sorted(chunk.entries.keys() - chunk.index_offsets.keys()):
-            self.problem(f"chunk at offset {chunk.offset}: no MessageIndex for channel "
-                         f"{channel_id}")
-
-    def data_end(self, offset: int, record: DataEnd) -> None:
-        if record.data_section_crc == 0:
-            self.problem("data section has no CRC (DataEnd.data_section_crc = 0)")
-        elif zlib.crc32(self.buf[:offset]) != record.data_section_crc:
-            self.problem("data section fails its CRC (file corrupted)")
-
     # -- summary section --------------------------------------------------------------------
 
     def summary_record(self, opcode: int, body: bytes) -> None:
         if opcode == Opcode.SCHEMA:
-            self.schema(_parse(Schema, body), self.summary_schemas)
+            self.schema(parse_record(Schema, body), self.summary_schemas)
         elif opcode == Opcode.CHANNEL:
-            self.channel(_parse(Channel, body), self.summary_channels)
+            self.channel(parse_record(Channel, body), self.summary_channels)
         else:
-            self.summary[opcode].append(_parse(_SUMMARY_PARSERS[opcode], body))
+            self.summary[opcode].append(parse_record(SUMMARY_PARSERS[opcode], body))
 
     def footer(self, offset: int, footer: Footer, data_end_at: int | None) -> None:
         if footer.summary_start == 0:
             self.problem("no summary section (Footer.summary_start = 0)")
             return
-        if data_end_at is not None and footer.summary_start != data_end_at + _PREFIX + 4:
+        if data_end_at is not None and footer.summary_start != data_end_at + PREFIX + 4:
             self.problem(f"Footer.summary_start is {footer.summary_start}, the summary starts at "
-                         f"{data_end_at + _PREFIX + 4}")
+                         f"{data_end_at + PREFIX + 4}")
         # The CRC covers the summary and the footer up to its summary_offset_start field.
-        covered = self.buf[footer.summary_start:offset + _PREFIX + 16]
+        covered = self.buf[footer.summary_start:offset + PREFIX + 16]
         if footer.summary_crc == 0:
             self.problem("summary section has no CRC (Footer.summary_crc = 0)")
         elif zlib.crc32(covered) != footer.summary_crc:
@@ -402,7 +178,7 @@ class _Checker:
         for group in self.summary[Opcode.SUMMARY_OFFSET]:
             # The Python writer also points at empty groups (group_length 0): nothing to check.
             if group.group_length and self.record_at.get(group.group_start) != group.group_opcode:
-                self.problem(f"SummaryOffset for {_name(group.group_opcode)} points at offset "
+                self.problem(f"SummaryOffset for {opcode_name(group.group_opcode)} points at offset "
                              f"{group.group_start}, which holds no such record")
 
     def check_statistics(self, stats: Statistics) -> None:
@@ -451,9 +227,7 @@ class _Checker:
                 self.problem(f"{where}: message index offsets differ from the MessageIndex "
                              "records")
 
-    def topic(self, channel_id: int) -> str:
-        channel = self.channels.get(channel_id)
-        return f"channel {channel_id} ({channel.topic})" if channel else f"channel {channel_id}"
+
 
 
 def _run(path, expect_topics: Iterable[str] | None) -> _Checker:
