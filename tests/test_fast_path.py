@@ -401,8 +401,8 @@ def test_safety_clip_equals_np_clip():
 
 
 def test_scene_templates_are_byte_identical_to_encoding_the_dicts():
-    from gpcbench.log import scene
-    from gpcbench.log.runlog import encode_message
+    # The templates are generated from the dict builders; this checks the generator.
+    from gpcbench.log import encode_message, scene
 
     rng = np.random.default_rng(14)
     for i in range(300):

@@ -16,9 +16,9 @@ from hypothesis import strategies as st
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
+from gpcbench.control.gpc import STAGES
 from gpcbench.errors import RunLogError
-from gpcbench.log import scene
-from gpcbench.log import TOPICS, RunLogger, encode_message, read_run, topics
+from gpcbench.log import TOPICS, RunLogger, encode_message, read_run, scene, topics
 from gpcbench.tools.check_mcap import check_mcap, main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -394,6 +394,67 @@ def test_exception_inside_with_still_leaves_a_finished_file(tmp_path):
     run = read_run(path)
     assert run.topics["/tracking/error"]["position"].shape == (25,)
     assert run.metadata["gpcbench.run"]["status"] == "running"
+
+
+def test_topic_builders_make_the_schema_s_fields_in_order():
+    rng = np.random.default_rng(3)
+    v = rng.standard_normal(20)
+    messages = {
+        "/reference": topics.reference(0.1, v[0:3], v[3:6], v[6:9]),
+        "/state": topics.state(0.1, v[0:3], v[3:6], v[9:13], v[13:17]),
+        "/measurement": topics.measurement(0.1, v[9:13], v[0:3], 1e-9, None),
+        "/estimate": topics.estimate(0.1, v[0:12]),
+        "/control/drive_force": topics.drive_force(0.1, v[9:13], v[13:17], v[9:13] > 0, 3.0),
+        "/tracking/error": topics.tracking_error(0.1, v[0:3], v[3:6]),
+        "/controller/stats": topics.controller_stats(0.1, None, 2e-4, 0.02, {"solve": 1e-4}, 5e-6),
+    }
+    for name, message in messages.items():
+        topic = TOPICS[name]
+        assert tuple(message) == topic.fields, name
+        assert not validate(json.loads(encode_message(message)), topic.schema), name
+    stats = messages["/controller/stats"]
+    assert list(stats["stages"]) == list(topics.STATS_STAGES)
+    assert stats["stages"]["solve"] == pytest.approx(100.0) and stats["stages"]["prediction"] is None
+    assert stats["step_time_us"] == pytest.approx(200.0) and stats["deadline_miss"] is False
+    error = messages["/tracking/error"]
+    assert error["ex"] == v[0] - v[3] and error["position"] == pytest.approx(np.hypot(v[0] - v[3], v[1] - v[4]))
+    assert topics.STATS_STAGES == (*STAGES, "observer")
+    assert topics.controller_stats.field("stages.solve") == "stages.solve"
+    with pytest.raises(KeyError, match="/controller/stats has no field 'stages.nope'"):
+        topics.controller_stats.field("stages.nope")
+    with pytest.raises(ValueError):  # a builder giving fewer values than the schema has fields
+        topics.estimate(0.1, v[0:5])
+
+
+def test_log_writes_encoded_bytes_as_they_are(tmp_path):
+    path = tmp_path / "run.mcap"
+    data = scene.frame_transform_json(0, 0.01, 0.02, 0.1)
+    with RunLogger(path, sample_time=DT, metadata={}) as log:
+        log.log("/tf", 0, data)
+        log.log("/tf", 1, scene.frame_transform(DT_NS, 0.01, 0.02, 0.1))
+    (_, _, first), (_, _, second) = list(raw_messages(path))
+    assert first.data == data
+    assert json.loads(second.data)["timestamp"] == {"sec": 0, "nsec": DT_NS}
+
+
+def test_read_run_takes_a_run_directory_or_its_file(tmp_path, run_file):
+    good, _ = run_file
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    shutil.copy(good, run_dir / "run.mcap")
+    from_dir, from_file = read_run(run_dir), read_run(run_dir / "run.mcap")
+    assert set(from_dir.topics) == set(from_file.topics) and from_dir.metadata == from_file.metadata
+    np.testing.assert_array_equal(from_dir.topics["/state"]["q"], from_file.topics["/state"]["q"])
+    plan_dir = tmp_path / "plan"
+    plan_dir.mkdir()
+    shutil.copy(good, plan_dir / "plan.mcap")
+    assert read_run(plan_dir).metadata == from_file.metadata
+    (tmp_path / "empty").mkdir()
+    for path, pattern in ((tmp_path / "empty", "empty/run.mcap: no such file"),
+                          (tmp_path / "nowhere", "nowhere: no such file")):
+        with pytest.raises(RunLogError, match=pattern) as info:
+            read_run(path)
+        assert "\n" not in str(info.value)
 
 
 def test_read_run_errors_are_one_line_and_name_the_file(tmp_path, run_file):

@@ -8,8 +8,11 @@ with a one-line message naming the file.
 
 Examples
 --------
->>> read_run("tests/data/golden-run").topics["/state"]["x"].shape  # doctest: +SKIP
-(51,)
+>>> from pathlib import Path
+>>> import gpcbench
+>>> golden = Path(gpcbench.__file__).parents[1] / "tests" / "data" / "golden-run"
+>>> read_run(golden).topics["/state"]["x"].shape
+(50,)
 """
 
 from __future__ import annotations
@@ -91,9 +94,12 @@ def read_run(path: str | Path, topics: Iterable[str] | None = None) -> RunData:
 
     Examples
     --------
-    >>> run = read_run("tests/data/golden-run")  # doctest: +SKIP
+    >>> from pathlib import Path
+    >>> import gpcbench
+    >>> run_dir = Path(gpcbench.__file__).parents[1] / "tests" / "data" / "golden-run"
+    >>> run = read_run(run_dir)  # the directory, or run_dir / "run.mcap"
     >>> run.topics["/tracking/error"]["position"].shape, run.metadata["gpcbench.run"]["name"]
-    ((51,), 'golden-run')
+    ((50,), 'golden-run')
     """
     path = run_file(path)
     size = _check_mcap_file(path)

@@ -92,7 +92,7 @@ def _progress_stats(result: PlanResult) -> dict:
 
 
 def plan_summary(cfg: ExperimentConfig, result: PlanResult, wall_time_s: float) -> dict:
-    """The plan.json summary of one plan.
+    """Return the plan.json summary of one plan.
 
     Parameters
     ----------

@@ -135,7 +135,7 @@ def _get(tree: dict, dotted: str, default=None):
 
 
 def format_number(value, digits: int = 3) -> str:
-    """A short number for labels and tables: ``5e-6``, ``5000``, ``0.16``.
+    """Format a short number for labels and tables: ``5e-6``, ``5000``, ``0.16``.
 
     Parameters
     ----------
