@@ -1,216 +1,45 @@
-"""run.mcap: writer/reader round trips, the checker, the Node reader and the scene messages."""
+"""run.mcap: writer/reader round trips, the topic builders, the encoding and the logging cost."""
 
 from __future__ import annotations
 
 import json
 import math
 import shutil
-import subprocess
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from mcap.reader import make_reader
 from mcap.writer import Writer
+from support.runlog import (
+    ARM,
+    CONFIG,
+    DT,
+    DT_NS,
+    MAX_FORCE,
+    METADATA,
+    NUMERIC_TOPICS,
+    STROKE,
+    A,
+    B,
+    expected_columns,
+    flipped,
+    make_run_file,
+    raw_messages,
+    step_messages,
+    validate,
+)
 
 from gpcbench.control.gpc import STAGES
 from gpcbench.errors import RunLogError
 from gpcbench.log import TOPICS, RunLogger, encode_message, read_run, scene, topics
-from gpcbench.tools.check_mcap import check_mcap, main
-
-ROOT = Path(__file__).resolve().parents[1]
-JS_DIR = ROOT / "tests" / "js"
-DT = 0.02
-DT_NS = 20_000_000
-A = B = 0.35
-ARM, STROKE, MAX_FORCE = 0.55, 0.20, 160.0
-NUMERIC_TOPICS = [t for t in TOPICS if t not in ("/log", "/tf", "/robot/scene")]
-METADATA = {"seed": "7", "note": "hello-metadata"}
-CONFIG = b"controller: {type: gpc}\n"
-
-
-# --- helpers -------------------------------------------------------------------------------
-
-
-def step_messages(k: int, rng: np.random.Generator) -> dict[str, dict]:
-    """One step of every numeric topic, with numpy types, nulls and non-finite values."""
-    t = k * DT
-    v = rng.standard_normal(40)
-    v[0] = np.nan if k % 5 == 1 else v[0]
-    v[1] = np.inf if k % 7 == 2 else v[1]
-    v[2] = -np.inf if k % 11 == 3 else v[2]
-    pose = {"x": v[0], "z": v[1], "psi": float(v[2])}
-    motion = {**pose, "vx": v[3], "vz": v[4], "omega": v[5], "ax": v[6], "az": v[7], "alpha": v[8]}
-    commanded = v[26:30].copy()
-    commanded[k % 4] = np.inf if k % 3 == 0 else commanded[k % 4]
-    return {
-        "/reference": {"t": t, **motion},
-        "/state": {
-            "t": t,
-            **pose,
-            "vx": v[3],
-            "vz": v[4],
-            "omega": v[5],
-            "q": v[10:14],
-            "dq": v[14:18].astype(np.float32),
-        },
-        "/measurement": {
-            "t": t,
-            "q": v[10:14].tolist(),
-            **pose,
-            "fk_residual": np.float32(abs(v[20])),
-            "consistency_residual": None if k % 3 == 0 else v[21],
-        },
-        "/estimate": {"t": t, **motion},
-        "/control/drive_force": {
-            "t": t,
-            "applied": v[22:26].tolist(),
-            "commanded": commanded,
-            "saturated": v[22:26] > 0.5,
-            "internal_force": v[30],
-        },
-        "/tracking/error": {
-            "t": t,
-            "ex": v[0],
-            "ez": v[1],
-            "epsi": v[2],
-            "position": float(np.hypot(v[0], v[1])),
-            "rotation": abs(float(v[2])),
-        },
-        "/controller/stats": {
-            "t": t,
-            "cost": None if k % 4 == 0 else v[31],
-            "step_time_us": 250 + k,
-            "deadline_miss": np.bool_(k % 9 == 0),
-            "stages": {
-                "composition": 1.5,
-                "linearization": v[32],
-                "discretization": 3,
-                "prediction": np.float32(4.25),
-                "solve": None if k % 2 else v[33],
-                "observer": np.nan,
-            },
-        },
-    }
-
-
-def expected_columns(messages: list[dict]) -> dict[str, np.ndarray]:
-    """Reference conversion: flatten, null and non-finite -> NaN, booleans stay booleans."""
-
-    def flat(m, prefix=""):
-        out = {}
-        for key, value in m.items():
-            if isinstance(value, dict):
-                out.update(flat(value, f"{prefix}{key}."))
-            else:
-                out[prefix + key] = value
-        return out
-
-    rows = [flat(m) for m in messages]
-    columns = {}
-    for key in rows[0]:
-        values = [r[key] for r in rows]
-        if isinstance(values[0], bool | np.bool_) or (
-            isinstance(values[0], np.ndarray) and values[0].dtype == bool
-        ):
-            columns[key] = np.array([np.asarray(v, dtype=bool) for v in values])
-        else:
-            arr = np.array([np.asarray(np.nan if v is None else v, dtype=float) for v in values])
-            arr[~np.isfinite(arr)] = np.nan
-            columns[key] = arr
-    return columns
-
-
-def write_run(path: Path, n: int) -> dict[str, list[dict]]:
-    """Write n steps of every topic; return the numeric messages per topic."""
-    rng = np.random.default_rng(0)
-    written: dict[str, list[dict]] = {t: [] for t in NUMERIC_TOPICS}
-    reference = np.c_[np.linspace(-0.08, 0.08, n), np.linspace(-0.1, 0.1, n)]
-    with RunLogger(
-        path,
-        sample_time=DT,
-        metadata=METADATA,
-        attachments={"config.yaml": ("application/yaml", CONFIG)},
-    ) as log:
-        log.log_event(0, "INFO", "run started")
-        for k in range(n):
-            for topic, message in step_messages(k, rng).items():
-                log.log(topic, k, message)
-                written[topic].append(message)
-            t_ns = k * DT_NS
-            q = 0.05 * rng.standard_normal(4)
-            x, z = reference[k]
-            log.log("/tf", k, scene.frame_transform(t_ns, x, z, 0.01 * k))
-            if k == 0:
-                log.log("/robot/scene", k, scene.static_scene(t_ns, A, B, ARM, STROKE, reference))
-            update = scene.dynamic_scene(t_ns, q, A, B, 100 * q, MAX_FORCE, reference[k])
-            log.log("/robot/scene", k, update)
-        log.log_event(n - 1, 4, "run ended", name="test", file="test_runlog.py", line=12)
-    return written
-
-
-def validate(instance, schema: dict, path: str = "$") -> list[str]:
-    """Minimal JSON Schema check (type, const, oneOf, properties, required, items, bounds)."""
-    if "oneOf" in schema:
-        matches = [s for s in schema["oneOf"] if not validate(instance, s, path)]
-        return (
-            [] if len(matches) == 1 else [f"{path}: {instance!r} matches {len(matches)} of oneOf"]
-        )
-    if "const" in schema and instance != schema["const"]:
-        return [f"{path}: {instance!r} != {schema['const']!r}"]
-    kinds = schema.get("type")
-    if kinds is not None:
-        kinds = [kinds] if isinstance(kinds, str) else kinds
-        checks = {
-            "null": instance is None,
-            "boolean": isinstance(instance, bool),
-            "integer": isinstance(instance, int) and not isinstance(instance, bool),
-            "number": isinstance(instance, int | float) and not isinstance(instance, bool),
-            "string": isinstance(instance, str),
-            "array": isinstance(instance, list),
-            "object": isinstance(instance, dict),
-        }
-        if not any(checks[k] for k in kinds):
-            return [f"{path}: {instance!r} is not {kinds}"]
-    errors = []
-    if isinstance(instance, dict):
-        errors += [
-            f"{path}: missing {key}" for key in schema.get("required", []) if key not in instance
-        ]
-        for key, sub in schema.get("properties", {}).items():
-            if key in instance:
-                errors += validate(instance[key], sub, f"{path}.{key}")
-    if isinstance(instance, list):
-        if not schema.get("minItems", 0) <= len(instance) <= schema.get("maxItems", math.inf):
-            errors.append(f"{path}: {len(instance)} items")
-        for i, item in enumerate(instance):
-            errors += validate(item, schema.get("items", {}), f"{path}[{i}]")
-    if isinstance(instance, int | float) and not isinstance(instance, bool):
-        if not schema.get("minimum", -math.inf) <= instance <= schema.get("maximum", math.inf):
-            errors.append(f"{path}: {instance} out of bounds")
-    return errors
-
-
-def raw_messages(path: Path):
-    with open(path, "rb") as f:
-        yield from make_reader(f, validate_crcs=True).iter_messages()
-
-
-def flipped(src: Path, dst: Path, offset: int) -> Path:
-    data = bytearray(src.read_bytes())
-    data[offset] ^= 0x01
-    dst.write_bytes(bytes(data))
-    return dst
+from gpcbench.tools.check_mcap import check_mcap
 
 
 @pytest.fixture(scope="module")
 def run_file(tmp_path_factory):
-    path = tmp_path_factory.mktemp("runlog") / "run.mcap"
-    written = write_run(path, 40)
-    return path, written
+    return make_run_file(tmp_path_factory)
 
 
 # --- writer and reader ---------------------------------------------------------------------
@@ -496,140 +325,6 @@ def test_an_unfinished_file_is_rejected(tmp_path):
     assert any("truncated" in p or "Footer" in p for p in check_mcap(path))
 
 
-# --- checker -------------------------------------------------------------------------------
-
-
-def test_check_mcap_passes_a_good_file(run_file):
-    path, _ = run_file
-    assert check_mcap(path, expect_topics=list(TOPICS)) == []
-
-
-def test_check_mcap_catches_a_flipped_byte_and_truncation(run_file, tmp_path):
-    path, _ = run_file
-    data = path.read_bytes()
-    problems = check_mcap(flipped(path, tmp_path / "flip.mcap", len(data) // 3))
-    assert any("CRC" in p or "decompress" in p for p in problems), problems
-    problems = check_mcap(
-        flipped(path, tmp_path / "flip2.mcap", data.rindex(b"gpcbench.Reference"))
-    )
-    assert "summary section fails its CRC (file corrupted)" in problems
-    (tmp_path / "half.mcap").write_bytes(data[: len(data) // 2])
-    problems = check_mcap(tmp_path / "half.mcap")
-    assert "no Footer record (file truncated)" in problems
-    assert any("runs past the end" in p for p in problems)
-    assert check_mcap(tmp_path / "missing.mcap") == ["cannot read file: No such file or directory"]
-
-
-def test_flipping_any_byte_is_detected(tmp_path):
-    # A small file, and a sample of positions over every record: headers, chunks, summary, footer.
-    good = tmp_path / "small.mcap"
-    with RunLogger(
-        good,
-        sample_time=DT,
-        metadata={"a": "b"},
-        attachments={"c.yaml": ("application/yaml", b"x: 1\n")},
-    ) as log:
-        for k in range(3):
-            log.log("/tracking/error", k, {"t": k * DT, "ex": 0.1, "ez": None})
-        log.log_event(1, "INFO", "hello")
-    data = good.read_bytes()
-    rng = np.random.default_rng(1)
-    for offset in rng.choice(len(data), size=150, replace=False):
-        bad = flipped(good, tmp_path / "bad.mcap", int(offset))
-        assert check_mcap(bad), f"flip at {offset} not detected by check_mcap"
-        with pytest.raises(RunLogError):
-            read_run(bad)
-
-
-def test_check_mcap_catches_nan_tokens_and_missing_records(tmp_path):
-    path = tmp_path / "nan.mcap"
-    with open(path, "wb") as f:
-        writer = Writer(f, enable_data_crcs=True)
-        writer.start()
-        schema = writer.register_schema("gpcbench.X", "jsonschema", b'{"type":"object"}')
-        channel = writer.register_channel("/x", "json", schema)
-        writer.add_message(channel, log_time=0, publish_time=0, data=b'{"t":0.0,"v":NaN}')
-        writer.add_message(channel, log_time=1, publish_time=1, data=b'{"t":1.0,"v":1}')
-        writer.finish()
-    problems = check_mcap(path, expect_topics=["/x", "/y"])
-    assert any("channel 1 (/x): 1 message(s) are not valid JSON" in p for p in problems), problems
-    assert "no Metadata record" in problems and "no Attachment record" in problems
-    assert "expected topic /y has no channel" in problems
-
-
-def test_check_mcap_cli(run_file, tmp_path, capsys):
-    path, _ = run_file
-    assert main([str(path), "--expect-topics", "/state,/tf"]) == 0
-    assert capsys.readouterr().out.startswith(f"{path}: OK (")
-    bad = flipped(path, tmp_path / "bad.mcap", path.read_bytes().rindex(b"gpcbench.Reference"))
-    assert main([str(path), str(bad), "--expect-topics", "/nope"]) == 1
-    lines = capsys.readouterr().out.splitlines()
-    assert f"{path}: expected topic /nope has no channel" in lines
-    assert f"{bad}: summary section fails its CRC (file corrupted)" in lines
-    assert all(line.startswith((str(path), str(bad))) for line in lines)
-
-
-# --- the independent TypeScript reader -----------------------------------------------------
-
-
-def _node_missing() -> str | None:
-    if shutil.which("node") is None:
-        return "node is not installed"
-    if not (JS_DIR / "node_modules" / "@mcap" / "core").is_dir():
-        return "tests/js/node_modules is missing (run `npm install` in tests/js)"
-    return None
-
-
-def run_validate_js(path: Path) -> tuple[int, dict]:
-    proc = subprocess.run(
-        ["node", str(JS_DIR / "validate.mjs"), str(path), "--json"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-    )
-    return proc.returncode, json.loads(proc.stdout)
-
-
-@pytest.mark.node
-@pytest.mark.skipif(_node_missing() is not None, reason=_node_missing() or "")
-def test_node_reader_accepts_a_run_and_rejects_damage(run_file, tmp_path):
-    path, _ = run_file
-    code, result = run_validate_js(path)
-    assert code == 0 and result["ok"], result["errors"]
-    with open(path, "rb") as f:
-        summary = make_reader(f).get_summary()
-    counts, channels = summary.statistics.channel_message_counts, summary.channels
-    assert result["channels"] == {channels[cid].topic: n for cid, n in counts.items()}
-    assert result["channels"]["/tf"] == 40 and result["channels"]["/robot/scene"] == 41
-    assert result["metadata"] == 1 and result["attachments"] == 1
-    data = path.read_bytes()
-    # A byte of the metadata record: only the data-section CRC covers it.
-    code, result = run_validate_js(
-        flipped(path, tmp_path / "meta.mcap", data.index(b"hello-metadata"))
-    )
-    assert code == 1 and "stream: data section fails its CRC" in result["errors"]
-    (tmp_path / "half.mcap").write_bytes(data[: len(data) // 2])
-    code, result = run_validate_js(tmp_path / "half.mcap")
-    assert code == 1 and not result["ok"]
-
-
-@pytest.mark.node
-@pytest.mark.skipif(_node_missing() is not None, reason=_node_missing() or "")
-def test_node_reader_rejects_nan_tokens(tmp_path):
-    path = tmp_path / "nan.mcap"
-    with open(path, "wb") as f:
-        writer = Writer(f, enable_data_crcs=True)
-        writer.start()
-        channel = writer.register_channel("/x", "json", 0)
-        writer.add_message(channel, log_time=0, publish_time=0, data=b'{"v":NaN}')
-        writer.add_metadata("m", {"a": "b"})
-        writer.add_attachment(0, 0, "a.txt", "text/plain", b"a")
-        writer.finish()
-    code, result = run_validate_js(path)
-    assert code == 1 and any(e.startswith("json: 1 message(s) on /x") for e in result["errors"])
-
-
 # --- encoding ------------------------------------------------------------------------------
 
 _leaf = st.one_of(
@@ -684,128 +379,6 @@ def test_encode_message_converts_numpy():
         "e": [2, None],
         "f": {"g": 1.0},
     }
-
-
-# --- scene ---------------------------------------------------------------------------------
-
-
-def test_carriage_positions_follow_the_drive_layout():
-    q = [0.01, -0.02, 0.03, -0.04]
-    np.testing.assert_array_equal(
-        scene.carriage_positions(q, A, B), [[-A, 0.01], [A, -0.02], [0.03, B], [-0.04, -B]]
-    )
-    update = scene.dynamic_scene(
-        1_500_000_000, q, A, B, [0.0, 80.0, -160.0, 1e4], MAX_FORCE, [0.02, -0.03]
-    )
-    carriages, ref_now = update["entities"]
-    assert (carriages["id"], ref_now["id"]) == ("carriages", "ref_now")
-    assert carriages["timestamp"] == {"sec": 1, "nsec": 500_000_000}
-    positions = [
-        (c["pose"]["position"]["x"], c["pose"]["position"]["y"], c["pose"]["position"]["z"])
-        for c in carriages["cubes"]
-    ]
-    assert positions == [(-A, 0.0, 0.01), (A, 0.0, -0.02), (0.03, 0.0, B), (-0.04, 0.0, -B)]
-    colors = [(c["color"]["r"], c["color"]["g"]) for c in carriages["cubes"]]
-    assert colors == [(0.0, 1.0), (0.5, 0.5), (1.0, 0.0), (1.0, 0.0)]  # green -> red, clipped
-    assert ref_now["spheres"][0]["pose"]["position"] == {"x": 0.02, "y": 0.0, "z": -0.03}
-    assert carriages["lifetime"] == {"sec": 0, "nsec": 0}  # replaced by id each step
-    assert not validate(update, TOPICS["/robot/scene"].schema)
-    with pytest.raises(ValueError, match="q must have 4 elements"):
-        scene.dynamic_scene(0, [0.0] * 3, A, B, [0.0] * 4, MAX_FORCE, [0.0, 0.0])
-
-
-def _rotate(q, v):
-    """Rotate vector v by unit quaternion q = (x, y, z, w)."""
-    u, w = np.array(q[:3]), q[3]
-    return v + 2 * w * np.cross(u, v) + 2 * np.cross(u, np.cross(u, v))
-
-
-@pytest.mark.parametrize("psi", [0.0, 0.1, -0.17, math.pi / 2, 3.0])
-def test_frame_transform_sign_convention(psi):
-    tf = scene.frame_transform(2_020_000_000, 0.05, -0.03, psi)
-    assert tf["timestamp"] == {"sec": 2, "nsec": 20_000_000}
-    assert (tf["parent_frame_id"], tf["child_frame_id"]) == ("world", "platform")
-    assert tf["translation"] == {"x": 0.05, "y": 0.0, "z": -0.03}
-    r = tf["rotation"]
-    q = (r["x"], r["y"], r["z"], r["w"])
-    assert math.isclose(math.fsum(c * c for c in q), 1.0, rel_tol=1e-15)
-    assert r["x"] == r["z"] == 0.0 and r["y"] == -math.sin(psi / 2)
-    # psi turns the platform's local +x toward world +z (counterclockwise in the x-z plane).
-    c, s = math.cos(psi), math.sin(psi)
-    np.testing.assert_allclose(_rotate(q, np.array([1.0, 0, 0])), [c, 0, s], atol=1e-15)
-    np.testing.assert_allclose(_rotate(q, np.array([0, 0, 1.0])), [-s, 0, c], atol=1e-15)
-    np.testing.assert_allclose(_rotate(q, np.array([0, 1.0, 0])), [0, 1, 0], atol=1e-15)
-    assert not validate(tf, TOPICS["/tf"].schema)
-
-
-def test_static_scene_entities():
-    path = np.c_[np.linspace(0, 0.1, 7), np.zeros(7)]
-    update = scene.static_scene(0, A, B, ARM, STROKE, path)
-    entities = {e["id"]: e for e in update["entities"]}
-    assert list(entities) == ["guides", "workspace", "reference", "platform"]
-    guides = entities["guides"]["lines"][0]
-    assert guides["type"] == scene.LINE_LIST and len(guides["points"]) == 8
-    xz = [(p["x"], p["z"]) for p in guides["points"]]
-    assert xz[:4] == [(-A, -STROKE), (-A, STROKE), (A, -STROKE), (A, STROKE)]
-    assert xz[4:] == [(-STROKE, B), (STROKE, B), (-STROKE, -B), (STROKE, -B)]
-    box = entities["workspace"]["lines"][0]
-    assert box["type"] == scene.LINE_LOOP and {abs(p["x"]) for p in box["points"]} == {0.12}
-    strip = entities["reference"]["lines"][0]
-    assert strip["type"] == scene.LINE_STRIP and len(strip["points"]) == 7
-    platform = entities["platform"]
-    assert platform["frame_id"] == "platform" and platform["frame_locked"] is True
-    arms = [(p["x"], p["z"]) for p in platform["lines"][0]["points"]]
-    assert arms == [(-ARM, 0.0), (ARM, 0.0), (0.0, -ARM), (0.0, ARM)]
-    assert all(e["frame_id"] == "world" for i, e in entities.items() if i != "platform")
-    assert not validate(update, TOPICS["/robot/scene"].schema)
-    with pytest.raises(ValueError, match=r"shape \(n, 2\)"):
-        scene.static_scene(0, A, B, ARM, STROKE, np.zeros(3))
-
-
-# --- Foxglove layout -----------------------------------------------------------------------
-
-
-def _panels(node):
-    if node.get("type") == "panel":
-        yield node
-    for item in node.get("items", []):
-        yield from _panels(item["content"])
-
-
-def test_layout_refers_to_logged_fields():
-    layout = json.loads((ROOT / "configs" / "foxglove" / "layout.json").read_text())
-    panels = list(_panels(layout["content"]))
-    three_d = next(p for p in panels if p["panelType"] == "ThreeDee")["config"]
-    assert three_d["followTf"] == "world"
-    assert all(three_d["topics"][t]["visible"] for t in ("/robot/scene", "/tf"))
-    # phi 90 deg and theta 0: the camera is on -y looking along +y at the x-z plane.
-    assert (three_d["cameraState"]["phi"], three_d["cameraState"]["thetaOffset"]) == (90, 0)
-    paths = [
-        p[key]
-        for panel in panels
-        if panel["panelType"] == "Plot"
-        for p in panel["config"]["paths"]
-        for key in ("value", "xValuePath")
-        if key in p
-    ]
-    for message_path in paths:
-        topic = next(
-            t for t in sorted(TOPICS, key=len, reverse=True) if message_path.startswith(t + ".")
-        )
-        schema = TOPICS[topic].schema
-        for part in message_path[len(topic) + 1 :].replace("[", ".[").split("."):
-            schema = schema["items"] if part.startswith("[") else schema["properties"][part]
-        assert "number" in schema["type"], message_path
-    for needed in (
-        "/tracking/error.position",
-        "/tracking/error.rotation",
-        "/tracking/error.ex",
-        "/tracking/error.ez",
-        "/controller/stats.cost",
-        "/controller/stats.step_time_us",
-        *(f"/control/drive_force.applied[{i}]" for i in range(4)),
-    ):
-        assert needed in paths
 
 
 # --- cost (printed, not asserted) ----------------------------------------------------------

@@ -22,9 +22,10 @@ import json
 import math
 import struct
 import zlib
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import IO
 
 import numpy as np
 from mcap.records import Attachment, Channel, DataEnd, Message, Metadata
@@ -303,7 +304,12 @@ def _decode_packed(packed: bytearray, ends: array.array) -> list:
     return [json.loads(bytes(packed[a:b])) for a, b in zip(starts, ends, strict=True)]
 
 
-def _read_records(stream, keep=None, flush=None):
+_Raw = dict[int, tuple[list[int], bytearray, array.array]]
+
+
+def _read_records(stream: IO[bytes], keep: Callable[[str], bool] | None = None,
+                  flush: Callable[[int, str, bytearray, array.array], bool] | None = None,
+                  ) -> tuple[_Raw, dict[int, str], dict[str, dict[str, str]], dict[str, bytes]]:
     """One stream pass: messages per channel, channel topics, metadata, attachments.
 
     The stream reader checks every chunk CRC and the data-section CRC, and raises on a record
@@ -314,7 +320,7 @@ def _read_records(stream, keep=None, flush=None):
     dropped: set[int] = set()
     # Per channel: log times, the payloads packed as "[p0,p1,..." (no object per message:
     # a 10-minute run holds ~240k of them) and the offset past each payload.
-    raw: dict[int, tuple[list[int], bytearray, array.array]] = {}
+    raw: _Raw = {}
     channel_topics: dict[int, str] = {}
     metadata: dict[str, dict[str, str]] = {}
     attachments: dict[str, bytes] = {}

@@ -121,12 +121,8 @@ def frame_transform_json(t_ns: int, x: float, z: float, psi: float) -> bytes:
 
     Parameters
     ----------
-    t_ns : int >= 0
-        Simulated time [ns].
-    x, z : float
-        Platform centre [m].
-    psi : float
-        Platform rotation [rad].
+    t_ns, x, z, psi
+        As for :func:`frame_transform`.
 
     Returns
     -------
