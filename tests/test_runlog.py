@@ -416,3 +416,17 @@ def test_print_logging_cost(tmp_path, capsys):
             f"\n[runlog cost] 3000 steps x all topics ({messages} msgs, "
             f"{path.stat().st_size / 1e6:.2f} MB): write {written:.3f} s, read_run {read:.3f} s"
         )
+
+
+def test_the_log_package_exports_its_names_lazily():
+    import subprocess
+    import sys
+
+    import gpcbench.log as log
+
+    assert sorted(log.__all__) == sorted(log._EXPORTS) and set(log.__all__) <= set(dir(log))
+    assert all(getattr(log, name) is not None for name in log.__all__)
+    # A light submodule does not load the MCAP library (nor the numerics through topics).
+    code = "import sys, gpcbench.log.rundir; print('mcap' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
