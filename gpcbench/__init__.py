@@ -111,7 +111,7 @@ _LAZY = {
     "SimulationResult": "gpcbench.results",
     "run_experiment": "gpcbench.experiment",
     "simulate_experiment": "gpcbench.experiment",
-    "read_run": "gpcbench.log.runlog",
+    "read_run": "gpcbench.log",
 }
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -120,7 +120,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from gpcbench.control.psd import PSDController
     from gpcbench.errors import ConfigError, DimensionError, GpcbenchError, RunLogError, SimulationError
     from gpcbench.experiment import run_experiment, simulate_experiment
-    from gpcbench.log.runlog import read_run
+    from gpcbench.log import read_run
     from gpcbench.results import RunResult, SimulationResult
 
 

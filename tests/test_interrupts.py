@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from gpcbench.log.runlog import read_run
+from gpcbench.log import read_run
 from gpcbench.tools.check_mcap import check_mcap
 
 # 1200 s simulated is 60 000 samples: at ~70x real time the run needs at least ~17 s of wall time,
