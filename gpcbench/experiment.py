@@ -225,7 +225,11 @@ def run_experiment(
                     "gpcbench_version": str(meta["gpcbench_version"]), "name": run_name}
         with RunLogger(temp / "run.mcap", sample_time=exp.dt, metadata=run_meta,
                        attachments={"config.yaml": ("application/yaml", config_yaml.encode())}) as logger:
-            callbacks: list[Callback] = [McapRecorder(logger, cfg, ref_xz)]
+            geo = cfg.robot.geometry
+            recorder = McapRecorder(logger, ref_xz, guide_half_distance_x=geo.guide_half_distance_x,
+                                    guide_half_distance_z=geo.guide_half_distance_z, arm_length=geo.arm_length,
+                                    stroke=geo.stroke, max_drive_force=cfg.simulation.safety.max_drive_force)
+            callbacks: list[Callback] = [recorder]
             if progress is not None:
                 callbacks.append(progress)
             logger.log_event(0, 2, f"run started: {controller}, {exp.n_steps} samples of {exp.dt:g} s")

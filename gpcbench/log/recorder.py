@@ -15,7 +15,6 @@ from gpcbench.log import scene, topics
 from gpcbench.log.writer import RunLogger
 
 if TYPE_CHECKING:
-    from gpcbench.config import ExperimentConfig
     from gpcbench.simulate import StepRecord
 
 __all__ = ["McapRecorder"]
@@ -27,11 +26,15 @@ class McapRecorder:
     Parameters
     ----------
     logger : RunLogger
-        Open logger.
-    cfg : ExperimentConfig
-        For the scene geometry and limits.
+        Open logger; its sample time is the loop's.
     reference_xz : (n, 2) ndarray
         The whole reference path [m], drawn once in the static scene.
+    guide_half_distance_x, guide_half_distance_z : float > 0
+        Half-distances a and b of the vertical and horizontal guides [m] (the drawing).
+    arm_length, stroke : float > 0
+        Platform arm length and drive stroke [m] (the drawing).
+    max_drive_force : float > 0
+        Force limit [N]: the carriages' colour scale.
 
     Notes
     -----
@@ -40,15 +43,15 @@ class McapRecorder:
     saturate.
     """
 
-    def __init__(self, logger: RunLogger, cfg: ExperimentConfig, reference_xz: np.ndarray) -> None:
+    def __init__(self, logger: RunLogger, reference_xz: np.ndarray, *, guide_half_distance_x: float,
+                 guide_half_distance_z: float, arm_length: float, stroke: float, max_drive_force: float) -> None:
         self.log = logger.log
         self.logger = logger
-        self.dt = cfg.simulation.sample_time
+        self.dt = logger.sample_time
         self.dt_ns = logger.sample_time_ns
-        geo = cfg.robot.geometry
-        self.a, self.b = geo.guide_half_distance_x, geo.guide_half_distance_z
-        self.arm, self.stroke = geo.arm_length, geo.stroke
-        self.max_force = cfg.simulation.safety.max_drive_force
+        self.a, self.b = float(guide_half_distance_x), float(guide_half_distance_z)
+        self.arm, self.stroke = float(arm_length), float(stroke)
+        self.max_force = float(max_drive_force)
         self.reference_xz = reference_xz
         self._was_saturated = False
 

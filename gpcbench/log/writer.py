@@ -78,6 +78,7 @@ class RunLogger:
         dt = float(sample_time)
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"sample_time must be a finite number > 0 [s], got {sample_time!r}")
+        self._sample_time = dt
         self._dt_ns = round(dt * 1e9)
         if self._dt_ns < 1:
             raise ValueError(f"sample_time ({sample_time} s) is below 1 ns")
@@ -102,6 +103,11 @@ class RunLogger:
             self._closed = True
             self._file.close()
             raise
+
+    @property
+    def sample_time(self) -> float:
+        """Sample time [s], as given."""
+        return self._sample_time
 
     @property
     def sample_time_ns(self) -> int:
