@@ -10,6 +10,7 @@ edges: a re-export cannot hide a dependency. A module importing its own package'
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -183,3 +184,26 @@ def test_numerics_import_no_config_io_or_plotting(module: str) -> None:
 def test_no_module_over_500_lines(module: str) -> None:
     lines = len(MODULES[module].read_text(encoding="utf-8").splitlines())
     assert lines <= MAX_LINES, f"{MODULES[module].relative_to(PACKAGE.parent)} has {lines} lines"
+
+
+def _code_map() -> str:
+    readme = (PACKAGE.parent / "README.md").read_text(encoding="utf-8")
+    start = readme.index("## Code map")
+    return readme[start:readme.index("\n## ", start + 1)]
+
+
+def test_the_readme_code_map_names_every_module() -> None:
+    # Every module file and package of the tree is named in the README's "Code map", and every
+    # name the map gives as a file exists: the map cannot drift from the tree unnoticed.
+    text = _code_map()
+    missing = []
+    for name, path in MODULES.items():
+        if name == "gpcbench" or path.name == "__main__.py":
+            continue
+        short = path.name if path.name != "__init__.py" else path.parent.name + "/"
+        if not re.search(rf"(?<![\w/]){re.escape(short)}", text):
+            missing.append(str(path.relative_to(PACKAGE.parent)))
+    assert missing == []
+    named = set(re.findall(r"\b([a-z_]+\.py)\b", text))
+    existing = {path.name for path in PACKAGE.rglob("*.py")}
+    assert sorted(named - existing) == []
