@@ -204,6 +204,6 @@ def test_the_readme_code_map_names_every_module() -> None:
         if not re.search(rf"(?<![\w/]){re.escape(short)}", text):
             missing.append(str(path.relative_to(PACKAGE.parent)))
     assert missing == []
-    named = set(re.findall(r"\b([a-z_]+\.py)\b", text))
+    named = set(re.findall(r"(?<![\w/])([a-z_]+\.py)\b", text))
     existing = {path.name for path in PACKAGE.rglob("*.py")}
     assert sorted(named - existing) == []
