@@ -142,11 +142,21 @@ class SlidingStar(Kinematics):
         g = float(p.gravity) if p.vertical else 0.0
         self._g_platform = self._mp * g  # weight of the platform [N]
         self._g_carriage = float(p.carriage_mass) * g  # weight of one carriage [N]
+        self._mass_key: tuple[float, float, float] | None = None
+        self._mass_val: PoseFactor = pose_factor(self._a, self._b, self._mp, self._ir, self._md, 0.0, 0.0, 0.0)
 
     # ------------------------------------------------------------------ scalar API
     def mass_factor(self, x: float, z: float, psi: float) -> PoseFactor:
-        """:func:`~gpcbench.robot.kinematics.pose_factor` of M(y) at a pose given as floats."""
-        return pose_factor(self._a, self._b, self._mp, self._ir, self._md, x, z, psi)
+        """:func:`~gpcbench.robot.kinematics.pose_factor` of M(y) at a pose given as floats.
+
+        The last pose's factor is kept: the controller model asks for it twice per sample
+        (the drift's velocity path and the input matrix, at the same pose).
+        """
+        key = (x, z, psi)
+        if key != self._mass_key:
+            self._mass_key = key
+            self._mass_val = pose_factor(self._a, self._b, self._mp, self._ir, self._md, x, z, psi)
+        return self._mass_val
 
     def accelerations(
         self,
