@@ -25,7 +25,7 @@ LAYERS = {
     "safety": 1, "simulate": 1, "metrics": 1, "policy": 1, "planning": 1,
     "config": 2, "log": 2,
     "build": 3,
-    "experiment": 4, "results": 4, "plan": 4, "sweep": 4, "report": 4, "tools": 4,
+    "experiment": 4, "results": 4, "analysis": 4, "plan": 4, "sweep": 4, "report": 4, "tools": 4,
     "cli": 5,
     # config/validate.py checks a config against the numerics it would build (DESIGN.md: "validate
     # (cross-field, may build)") and load.py validates what it loads: both sit beside build, above the

@@ -92,7 +92,11 @@ def test_coupled_loop_delay_margin_brackets_the_delayed_simulation_and_disk_marg
     assert _delayed_radius(plant, gain, below) < 1.0 < _delayed_radius(plant, gain, above)
     loop = -control.ss(*_static(gain), T) * control.ss(*plant, T)
     grid = np.logspace(math.log10(1e-4 * math.pi / T), math.log10(math.pi / T * (1 - 1e-9)), 2000)
-    assert m.disk_margin == pytest.approx(float(control.disk_margins(loop, grid)[0]), rel=1e-9)
+    # loop_margins refines the grid around the worst frequency: never above python-control's
+    # value on the plain grid, and close to it (the minimum moves only between grid points)
+    on_grid = float(control.disk_margins(loop, grid)[0])
+    assert m.disk_margin <= on_grid + 1e-12
+    assert m.disk_margin == pytest.approx(on_grid, rel=1e-4)
     assert 0.0 < m.disk_margin < 2.0
 
 

@@ -158,6 +158,22 @@ def _delay_margin(loop: Any, dt: float, omega: Array) -> float:
     return best
 
 
+def _disk_margins(loop: Any, omega: Array) -> tuple[float, float, float]:
+    """Balanced disk margin (α, gain dB, phase deg) by python-control, on a refined grid.
+
+    For MIMO loops every frequency costs a μ bound (slycot ``ab13md``, ~1 ms): the margins are
+    evaluated on every 8th point of `omega`, then on 200 points between the neighbours of the
+    worst one, so a narrow resonance is resolved at a quarter of the cost of the whole grid.
+    """
+    coarse = omega[::8] if omega.size > 64 else omega
+    dm, dgm, dpm = (np.asarray(v, dtype=float) for v in control.disk_margins(loop, coarse, skew=0.0, returnall=True))
+    i = int(np.argmin(dm))
+    lo, hi = coarse[max(i - 1, 0)], coarse[min(i + 1, coarse.size - 1)]
+    fine = np.geomspace(lo, hi, 200) if hi > lo else coarse[i:i + 1]
+    fdm, fdgm, fdpm = (np.asarray(v, dtype=float) for v in control.disk_margins(loop, fine, skew=0.0, returnall=True))
+    return (float(min(dm.min(), fdm.min())), float(min(dgm.min(), fdgm.min())), float(min(dpm.min(), fdpm.min())))
+
+
 def loop_margins(
     plant: StateSpaceArrays,
     controller: StateSpaceArrays,
@@ -239,15 +255,15 @@ def loop_margins(
         broken = control.feedback(loop, control.ss([], [], [], others, dt)) if m > 1 else loop
         per_input.append(_siso_margins(broken[i, i] if m > 1 else loop))
 
-    dm, dgm, dpm = control.disk_margins(loop, grid, skew=0.0)
+    dm, dgm, dpm = _disk_margins(loop, grid)
     delay = _delay_margin(loop, dt, grid) if radius < 1.0 else 0.0
     return LoopMargins(
         spectral_radius=radius,
         gain_margin_dB=min(x.gain_margin_dB for x in per_input),
         phase_margin_deg=min(x.phase_margin_deg for x in per_input),
-        disk_margin=float(dm),
-        disk_gain_margin_dB=_decibel(float(dgm)),
-        disk_phase_margin_deg=float(dpm),
+        disk_margin=dm,
+        disk_gain_margin_dB=dgm,  # python-control gives it in dB already
+        disk_phase_margin_deg=dpm,
         delay_margin_s=delay,
         inputs=tuple(per_input),
     )

@@ -144,7 +144,7 @@ class KalmanObserver:
             raise ValueError(f"{name} must be > 0, got {value!r}")
         return arr
 
-    def reset(self, y0: ArrayLike, ydot0: ArrayLike | None = None) -> None:
+    def reset(self, y0: ArrayLike, ydot0: ArrayLike | None = None, yddot0: ArrayLike | None = None) -> None:
         """Set the predicted state for the next :meth:`step`.
 
         Parameters
@@ -152,18 +152,27 @@ class KalmanObserver:
         y0 : (ny,) array_like
             Initial position estimate [m, rad].
         ydot0 : (ny,) array_like, optional
-            Initial velocity estimate [m/s, rad/s] (default zeros). The
-            acceleration estimate starts at zero.
+            Initial velocity estimate [m/s, rad/s] (default zeros).
+        yddot0 : (ny,) array_like, optional
+            Initial acceleration estimate [m/s², rad/s²] (default zeros).
         """
         self._prior[0] = check_array("y0", y0, (self.ny,))
         self._prior[1] = 0.0 if ydot0 is None else check_array("ydot0", ydot0, (self.ny,))
-        self._prior[2] = 0.0
+        self._prior[2] = 0.0 if yddot0 is None else check_array("yddot0", yddot0, (self.ny,))
         self._post[:] = self._prior
 
     @property
     def state(self) -> Array:
         """(3·ny,) ndarray: the last filtered estimate [y, ẏ, ÿ] (copy)."""
         return self._post.reshape(-1).copy()
+
+    @property
+    def prediction(self) -> Array:
+        """(3·ny,) ndarray: the predicted state [y, ẏ, ÿ] for the next :meth:`step` (copy).
+
+        It is the observer's whole memory: ``reset(*prediction.reshape(3, ny))`` restores it.
+        """
+        return self._prior.reshape(-1).copy()
 
     def step(self, y_meas: ArrayLike) -> Array:
         """Correct with one position measurement and predict to the next sample.
