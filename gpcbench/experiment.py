@@ -158,6 +158,31 @@ def simulate_experiment(cfg: ExperimentConfig, *, callbacks: Sequence[Callback] 
     return ClosedLoop(cfg).run(callbacks, should_stop)
 
 
+class Pacer:
+    """Loop callback that holds sample k until ``k · dt / speed`` seconds after the first one.
+
+    Parameters
+    ----------
+    dt : float > 0
+        Sample time [s].
+    speed : float > 0
+        Simulated seconds per wall-clock second.
+    """
+
+    def __init__(self, dt: float, speed: float) -> None:
+        self.period = float(dt) / float(speed)
+        self._start: float | None = None
+
+    def __call__(self, record: StepRecord) -> None:
+        """Sleep until the wall-clock time of this sample."""
+        now = time.monotonic()
+        if self._start is None:
+            self._start = now - record.k * self.period
+        delay = self._start + record.k * self.period - now
+        if delay > 0:
+            time.sleep(delay)
+
+
 def run_experiment(
     cfg: ExperimentConfig,
     out: str | Path = "runs",
@@ -167,6 +192,8 @@ def run_experiment(
     progress: Callback | None = None,
     should_stop: Callable[[], bool] | None = None,
     report: bool = True,
+    sink: Callable[[str, int, bytes], None] | None = None,
+    pace: float = 0.0,
 ) -> RunResult:
     """Run one closed-loop experiment and write its run directory.
 
@@ -186,6 +213,11 @@ def run_experiment(
         Polled every sample; True ends the run as ``interrupted``.
     report : bool
         Draw the single-run report into ``figures/`` at the end (the default, as ``gpcbench run``).
+    sink : callable, optional
+        ``sink(topic, log_time_ns, data)`` gets every run.mcap message as it is written, e.g.
+        :meth:`gpcbench.log.live.LiveServer.publish` (``gpcbench run --live``).
+    pace : float >= 0, optional
+        Hold the loop to wall-clock time × `pace` (1: real time; default 0: as fast as possible).
 
     Returns
     -------
@@ -223,7 +255,7 @@ def run_experiment(
         run_meta = {"run_id": base_name, "controller": controller, "seed": str(cfg.simulation.seed),
                     "config_sha256": sha, "git_commit": str(meta["git"]["commit"]),
                     "gpcbench_version": str(meta["gpcbench_version"]), "name": run_name}
-        with RunLogger(temp / "run.mcap", sample_time=exp.dt, metadata=run_meta,
+        with RunLogger(temp / "run.mcap", sample_time=exp.dt, metadata=run_meta, sink=sink,
                        attachments={"config.yaml": ("application/yaml", config_yaml.encode())}) as logger:
             geo = cfg.robot.geometry
             recorder = McapRecorder(logger, ref_xz, guide_half_distance_x=geo.guide_half_distance_x,
@@ -232,6 +264,8 @@ def run_experiment(
             callbacks: list[Callback] = [recorder]
             if progress is not None:
                 callbacks.append(progress)
+            if pace > 0:
+                callbacks.append(Pacer(exp.dt, pace))
             logger.log_event(0, 2, f"run started: {controller}, {exp.n_steps} samples of {exp.dt:g} s")
             simulation = loop.run(callbacks, should_stop)
             status, reason = simulation.status, simulation.stop_reason

@@ -15,7 +15,7 @@ from typing import Annotated, Any
 import typer
 from typer.core import TyperGroup
 
-from gpcbench.cli import analyze, plan, report, run, schema, sweep, validate
+from gpcbench.cli import analyze, plan, replay, report, run, schema, sweep, validate
 from gpcbench.errors import ConfigError, GpcbenchError, RunLogError
 
 _state = {"debug": False}
@@ -61,6 +61,7 @@ app.add_typer(sweep.sweep_app, name="sweep")
 app.command()(plan.plan)
 app.command()(report.report)
 app.command()(analyze.analyze)
+app.command()(replay.replay)
 
 
 def main() -> None:

@@ -11,6 +11,7 @@ from typing import Annotated, Any
 import typer
 
 from gpcbench.cli.options import SetOption, StopFlag, load_experiment
+from gpcbench.cli.replay import HostOption, PortOption, WaitOption
 
 
 def run(
@@ -22,6 +23,13 @@ def run(
     name: Annotated[str | None, typer.Option("--name", help="Run name (default: the config's name).")] = None,
     report: Annotated[bool, typer.Option("--report/--no-report", help="Draw the figures at the end.")] = True,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar or table.")] = False,
+    live: Annotated[bool, typer.Option("--live", help="Stream every topic to Foxglove while the run goes.")] = False,
+    host: HostOption = "127.0.0.1",
+    port: PortOption = 8765,
+    speed: Annotated[
+        float, typer.Option("--speed", min=0.0, help="With --live: simulated s per wall-clock s (0: fastest).")
+    ] = 1.0,
+    wait_for_client: WaitOption = False,
 ) -> None:
     """Run one closed-loop experiment and write its run directory."""
     from gpcbench.experiment import run_experiment
@@ -30,9 +38,16 @@ def run(
     cfg = load_experiment(config, set_)
     check_run_name(name or cfg.name)
     n_steps = int(round(cfg.total_time / cfg.simulation.sample_time))
-    with StopFlag() as stop, _progress(cfg.name, n_steps, quiet) as progress:
-        result = run_experiment(cfg, out, name=name, argv=sys.argv, progress=progress, should_stop=stop,
-                                report=report)
+    with StopFlag() as stop, _live(live, host, port) as server:
+        if server is not None and wait_for_client and not server.wait_for_client(stop):
+            raise typer.Exit(1)
+        with _progress(cfg.name, n_steps, quiet) as progress:
+            result = run_experiment(cfg, out, name=name, argv=sys.argv, progress=progress, should_stop=stop,
+                                    report=report, sink=server.publish if server is not None else None,
+                                    pace=speed if server is not None else 0.0)
+        if server is not None and not stop():
+            typer.echo("live: run finished; serving until the viewer disconnects (Ctrl-C ends)", err=True)
+            server.wait_for_clients_to_leave(stop)
     m = result.metrics
     if not quiet:
         from rich.console import Console
@@ -42,6 +57,20 @@ def run(
     typer.echo(f"status: {result.status}" + (f" ({m['stop_reason']})" if m.get("stop_reason") else ""))
     if result.status != "completed":
         raise typer.Exit(1)
+
+
+@contextmanager
+def _live(live: bool, host: str, port: int) -> Iterator[Any]:
+    """Start the Foxglove server of ``--live`` (yield None without it) and print where to connect."""
+    if not live:
+        yield None
+        return
+    from gpcbench.log.live import LiveServer
+
+    with LiveServer(host, port) as server:
+        typer.echo(f"live: {server.url}", err=True)
+        typer.echo(server.hint, err=True)
+        yield server
 
 
 @contextmanager

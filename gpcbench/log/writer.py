@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 import operator
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -62,6 +62,9 @@ class RunLogger:
         Uncompressed bytes per chunk; smaller chunks lose less on a crash.
     library : str, optional
         Header ``library`` field.
+    sink : callable, optional
+        ``sink(topic, log_time_ns, data)`` receives every message as it is written (its
+        encoded bytes), e.g. :meth:`gpcbench.log.live.LiveServer.publish` for a live view.
 
     Notes
     -----
@@ -74,11 +77,13 @@ class RunLogger:
 
     def __init__(self, path: str | Path, *, sample_time: float, metadata: Mapping[str, str],
                  attachments: Mapping[str, tuple[str, bytes]] | None = None,
-                 chunk_size: int = 256 * 1024, library: str = "gpcbench") -> None:
+                 chunk_size: int = 256 * 1024, library: str = "gpcbench",
+                 sink: Callable[[str, int, bytes], None] | None = None) -> None:
         dt = float(sample_time)
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"sample_time must be a finite number > 0 [s], got {sample_time!r}")
         self._sample_time = dt
+        self._sink = sink
         self._dt_ns = round(dt * 1e9)
         if self._dt_ns < 1:
             raise ValueError(f"sample_time ({sample_time} s) is below 1 ns")
@@ -148,6 +153,8 @@ class RunLogger:
         self._writer.add_message(channel_id, log_time=t_ns, data=data, publish_time=t_ns,
                                  sequence=step)
         self.message_counts[topic] += 1
+        if self._sink is not None:
+            self._sink(topic, t_ns, data)
 
     def log_event(self, step: int, level: int | str, message: str, name: str = "gpcbench", *,
                   file: str = "", line: int = 0) -> None:

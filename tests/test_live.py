@@ -1,0 +1,140 @@
+"""Live view: `gpcbench run --live` and `gpcbench replay` serve every run.mcap topic over the Foxglove
+WebSocket protocol, checked with the independent client (@foxglove/ws-protocol over `ws`)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+from gpcbench.errors import ConfigError, RunLogError
+from gpcbench.log import TOPICS
+
+ROOT = Path(__file__).resolve().parents[1]
+JS = ROOT / "tests" / "js"
+GOLDEN_RUN = ROOT / "tests" / "data" / "golden-run"
+ENV = dict(os.environ, OPENBLAS_NUM_THREADS="1", MPLBACKEND="Agg")
+
+pytest.importorskip("foxglove", reason="the Foxglove SDK (gpcbench[live]) is not installed")
+
+
+def _node_missing() -> bool:
+    return shutil.which("node") is None or not (JS / "node_modules" / "@foxglove" / "ws-protocol").is_dir()
+
+
+def _file_counts(path: Path) -> Counter:
+    with open(path, "rb") as handle:
+        return Counter(channel.topic for _, channel, _ in make_reader(handle).iter_messages())
+
+
+def _serve(args: list[str]) -> tuple[subprocess.Popen, str]:
+    """Start a serving gpcbench command and return it with the ws:// address it printed."""
+    proc = subprocess.Popen([sys.executable, "-m", "gpcbench.cli", *args, "--port", "0", "--wait-for-client"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT)
+    assert proc.stderr is not None
+    for line in proc.stderr:
+        if "ws://" in line:
+            return proc, line.split()[-1]
+    proc.kill()
+    pytest.fail(f"no address printed: {proc.communicate()}")
+
+
+def _client(url: str, expect: int) -> dict:
+    res = subprocess.run(["node", str(JS / "live_client.mjs"), url, "--expect", str(expect), "--timeout", "60"],
+                         capture_output=True, text=True, timeout=90)
+    return json.loads(res.stdout)
+
+
+@pytest.mark.node
+@pytest.mark.skipif(_node_missing(), reason="node or tests/js/node_modules missing (run `make js`)")
+def test_replay_serves_every_message_of_the_file_with_its_schema() -> None:
+    expected = _file_counts(GOLDEN_RUN / "run.mcap")
+    proc, url = _serve(["replay", str(GOLDEN_RUN), "--speed", "0"])
+    summary = _client(url, sum(expected.values()))
+    _, stderr = proc.communicate(timeout=30)
+    assert summary["ok"], summary["errors"]
+    assert summary["channels"] == dict(expected)
+    assert summary["schemas"] == {name: topic.schema_name for name, topic in TOPICS.items()}
+    assert set(summary["encodings"].values()) == {"json"}
+    assert proc.returncode == 0 and f"replayed {sum(expected.values())} messages" in stderr
+
+
+@pytest.mark.node
+@pytest.mark.skipif(_node_missing(), reason="node or tests/js/node_modules missing (run `make js`)")
+def test_run_live_streams_what_it_writes(tmp_path: Path) -> None:
+    args = ["run", "--live", "--speed", "0", "-q", "--no-report", "--out", str(tmp_path),
+            "--set", "simulation.duration=1.0"]
+    proc, url = _serve(args)
+    # 1 s at 20 ms: 50 samples on each per-sample topic, one more scene (the static part), 2 events
+    expected = 50 * 9 + 1 + 2
+    summary = _client(url, expected)
+    stdout, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 0, stdout
+    assert summary["ok"], summary["errors"]
+    run_dir = next(p for p in tmp_path.iterdir() if not p.name.startswith("."))
+    assert summary["channels"] == dict(_file_counts(run_dir / "run.mcap"))
+    assert sum(summary["channels"].values()) == expected
+    # the live log times are the file's: sample k at k * 20 ms
+    assert summary["last_time_ns"]["/state"] == str(49 * 20_000_000)
+
+
+def test_replay_is_paced_to_the_log_times() -> None:
+    # At speed 4 the golden run's 1 s of log time takes at least 0.25 s of wall time (a lower bound:
+    # a loaded machine can only make it slower).
+    from gpcbench.log.live import LiveServer, replay
+
+    with LiveServer(port=0) as server:
+        t0 = time.monotonic()
+        sent = replay(GOLDEN_RUN, server, speed=4.0)
+        elapsed = time.monotonic() - t0
+    assert sent == sum(_file_counts(GOLDEN_RUN / "run.mcap").values())
+    assert elapsed >= 0.98 * 0.98 / 4.0  # the last message is at 0.98 s
+
+
+def test_replay_refuses_what_is_not_a_run(tmp_path: Path) -> None:
+    from gpcbench.log.live import LiveServer, replay
+
+    fifo = tmp_path / "run.mcap"
+    os.mkfifo(fifo)
+    with LiveServer(port=0) as server:
+        with pytest.raises(RunLogError, match="not a regular file"):
+            replay(tmp_path, server)
+        with pytest.raises(RunLogError, match="no such file"):
+            replay(tmp_path / "missing", server)
+        with pytest.raises(KeyError, match="not a run.mcap topic"):
+            server.publish("/nope", 0, b"{}")
+
+
+def test_a_port_in_use_is_one_line_exit_2() -> None:
+    from gpcbench.log.live import LiveServer
+
+    with LiveServer(port=0) as server:
+        res = subprocess.run([sys.executable, "-m", "gpcbench.cli", "replay", str(GOLDEN_RUN), "--port",
+                              str(server.port)], capture_output=True, text=True, env=ENV, timeout=60)
+    assert res.returncode == 2
+    assert res.stderr.strip().count("\n") == 0 and f"--port {server.port}" in res.stderr
+
+
+def test_without_the_sdk_live_is_one_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    import builtins
+
+    from gpcbench.log import live
+
+    real_import = builtins.__import__
+
+    def no_foxglove(name, *args, **kwargs):
+        if name == "foxglove":
+            raise ImportError("No module named 'foxglove'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_foxglove)
+    with pytest.raises(ConfigError, match=r"pip install 'gpcbench\[live\]'"):
+        live.LiveServer(port=0)
