@@ -47,9 +47,13 @@ def _serve(args: list[str]) -> tuple[subprocess.Popen, str]:
     pytest.fail(f"no address printed: {proc.communicate()}")
 
 
-def _client(url: str, expect: int) -> dict:
-    res = subprocess.run(["node", str(JS / "live_client.mjs"), url, "--expect", str(expect), "--timeout", "60"],
-                         capture_output=True, text=True, timeout=90)
+def _client_command(url: str, expect: int, dump: str | None = None) -> list[str]:
+    return ["node", str(JS / "live_client.mjs"), url, "--expect", str(expect), "--timeout", "60",
+            *(["--dump", dump] if dump else [])]
+
+
+def _client(url: str, expect: int, dump: str | None = None) -> dict:
+    res = subprocess.run(_client_command(url, expect, dump), capture_output=True, text=True, timeout=90)
     return json.loads(res.stdout)
 
 
@@ -84,6 +88,45 @@ def test_run_live_streams_what_it_writes(tmp_path: Path) -> None:
     assert sum(summary["channels"].values()) == expected
     # the live log times are the file's: sample k at k * 20 ms
     assert summary["last_time_ns"]["/state"] == str(49 * 20_000_000)
+
+
+@pytest.mark.node
+@pytest.mark.skipif(_node_missing(), reason="node or tests/js/node_modules missing (run `make js`)")
+def test_live_default_run_at_speed_4_delivers_the_file_in_order(tmp_path: Path) -> None:
+    # The acceptance: the default experiment, --wait-for-client --speed 4.
+    proc, url = _serve(["run", "--live", "--speed", "4", "-q", "--no-report", "--out", str(tmp_path)])
+    summary = _client(url, 300 * 9 + 1 + 2, dump="/state")
+    proc.communicate(timeout=60)
+    assert proc.returncode == 0 and summary["ok"], summary["errors"]
+    run_dir = next(p for p in tmp_path.iterdir() if not p.name.startswith("."))
+    with open(run_dir / "run.mcap", "rb") as handle:
+        written = [(m.log_time, json.loads(m.data)) for _, _, m in make_reader(handle).iter_messages(topics=["/state"])]
+    got = [(int(t), msg) for t, msg in summary["dump"]]
+    assert len(got) >= 0.9 * len(written) == 270
+    assert [t for t, _ in got] == sorted(t for t, _ in got)
+    assert all(msg == dict(written)[t] for t, msg in got)
+    rtf = json.loads((run_dir / "metrics.json").read_text())["timing"]["realtime_factor"]
+    assert rtf <= 4.0 * 1.05  # the pacing holds the loop to 4x; it can only be slower, not faster
+    assert rtf >= 3.0  # the loop needs ~0.5 ms of the 5 ms a sample has at 4x
+
+
+@pytest.mark.node
+@pytest.mark.skipif(_node_missing(), reason="node or tests/js/node_modules missing (run `make js`)")
+def test_replay_reaches_two_clients_at_once() -> None:
+    from gpcbench.log.live import LiveServer, replay
+
+    expected = sum(_file_counts(GOLDEN_RUN / "run.mcap").values())
+    with LiveServer(port=0) as server:
+        clients = [subprocess.Popen(_client_command(server.url, expected), stdout=subprocess.PIPE, text=True)
+                   for _ in range(2)]
+        # the replay starts once both have subscribed: each must receive the whole run, in order
+        assert server.wait_for_client(clients=2)
+        assert replay(GOLDEN_RUN, server, speed=0) == expected
+        outs = [json.loads(c.communicate(timeout=90)[0]) for c in clients]
+        assert server.wait_for_clients_to_leave()
+    for out in outs:
+        assert out["ok"], out["errors"]
+        assert out["channels"] == dict(_file_counts(GOLDEN_RUN / "run.mcap"))
 
 
 def test_replay_is_paced_to_the_log_times() -> None:

@@ -106,14 +106,16 @@ class LiveServer:
             raise KeyError(f"{topic}: not a run.mcap topic ({', '.join(self._channels)})")
         channel.log(message, log_time=int(log_time_ns))
 
-    def wait_for_client(self, should_stop: Callable[[], bool] | None = None, poll_s: float = 0.05) -> bool:
-        """Block until a client has subscribed and its burst of subscriptions has settled.
+    def wait_for_client(self, should_stop: Callable[[], bool] | None = None, poll_s: float = 0.05,
+                        clients: int = 1) -> bool:
+        """Block until `clients` clients have subscribed and their burst of subscriptions has settled.
 
         Returns False if `should_stop` said so first.
         """
-        while not self._listener.first.wait(poll_s):
+        while self._listener.clients < clients:
             if should_stop is not None and should_stop():
                 return False
+            self._listener.first.wait(poll_s)
         while time.monotonic() - self._listener.last_change < SUBSCRIPTION_QUIET_S:
             if should_stop is not None and should_stop():
                 return False
@@ -157,6 +159,12 @@ class _Listener:
         """True while at least one client is subscribed to a channel."""
         with self._lock:
             return bool(self._open)
+
+    @property
+    def clients(self) -> int:
+        """Number of clients subscribed to at least one channel."""
+        with self._lock:
+            return len({client for client, _ in self._open})
 
     def on_subscribe(self, client: Any, channel: Any) -> None:
         with self._lock:

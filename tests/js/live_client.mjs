@@ -2,13 +2,14 @@
 // Independent live client for gpcbench's Foxglove WebSocket server: the official
 // @foxglove/ws-protocol client over `ws`, as a viewer would connect.
 //
-//   node tests/js/live_client.mjs ws://127.0.0.1:8765 [--expect N] [--timeout S]
+//   node tests/js/live_client.mjs ws://127.0.0.1:8765 [--expect N] [--timeout S] [--dump TOPIC]
 //
 // Subscribes to every advertised channel, decodes each JSON message (rejecting NaN/Infinity
 // tokens), checks that log times never go backwards on a channel, and stops after N messages
 // in all, or when the server closes, or after the timeout. Prints one JSON summary:
 // {ok, messages, channels: {topic: count}, schemas: {topic: schemaName}, encodings: {...},
-//  first_time_ns: {topic: t}, last_time_ns: {topic: t}, errors: [...]}; exits 0 when ok.
+//  first_time_ns: {topic: t}, last_time_ns: {topic: t}, errors: [...]}, plus with --dump
+// `dump: [[log_time_ns, message], ...]` for that topic; exits 0 when ok.
 
 import wsProtocol from "@foxglove/ws-protocol";
 import WebSocket from "ws";
@@ -27,10 +28,13 @@ const option = (name, fallback) => {
 };
 const expect = option("--expect", Infinity);
 const timeoutS = option("--timeout", 30);
+const dumpIndex = args.indexOf("--dump");
+const dumpTopic = dumpIndex >= 0 ? args[dumpIndex + 1] : null;
 
 const utf8 = new TextDecoder("utf-8", { fatal: true });
 const summary = { ok: false, messages: 0, channels: {}, schemas: {}, encodings: {}, first_time_ns: {},
   last_time_ns: {}, errors: [] };
+if (dumpTopic !== null) summary.dump = [];
 const topics = new Map(); // channel id -> topic
 const subscriptions = new Map(); // subscription id -> channel id
 let finished = false;
@@ -39,9 +43,9 @@ function finish(code) {
   if (finished) return;
   finished = true;
   summary.ok = summary.errors.length === 0 && summary.messages > 0;
-  console.log(JSON.stringify(summary));
   try { client.close(); } catch { /* already closed */ }
-  process.exit(code ?? (summary.ok ? 0 : 1));
+  // A pipe is written asynchronously: exit only once the whole summary is out.
+  process.stdout.write(JSON.stringify(summary) + "\n", () => process.exit(code ?? (summary.ok ? 0 : 1)));
 }
 
 // The Foxglove SDK server speaks the ws-protocol spec under the subprotocol name "foxglove.sdk.v1";
@@ -63,7 +67,8 @@ client.on("message", ({ subscriptionId, timestamp, data }) => {
   const topic = topics.get(subscriptions.get(subscriptionId)) ?? `<subscription ${subscriptionId}>`;
   const t = BigInt(timestamp);
   try {
-    JSON.parse(utf8.decode(data));
+    const decoded = JSON.parse(utf8.decode(data));
+    if (topic === dumpTopic) summary.dump.push([t.toString(), decoded]);
   } catch (err) {
     summary.errors.push(`${topic}: not JSON: ${err.message}`);
   }
