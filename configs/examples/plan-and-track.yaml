@@ -9,9 +9,11 @@
 # 0.7 %. `trajectory: {type: planned}` plans this when the run starts; `gpcbench plan` writes
 # the same samples to trajectory.csv (usable as `trajectory: {type: file, path: ...}`).
 #
-# The tracker is the paper's incremental GPC (N = 10, Nu = 9, No = 1, lambda_u = 3e-5 s/N in SI,
-# see configs/paper/incremental.yaml) with the same plant mismatch: gravity model 10 % low and
-# viscous drive friction. The steady-state error at the end pose converges to zero.
+# The tracker is the paper's incremental GPC with the weights of configs/paper/incremental.yaml
+# (N = 10, Nu = 9, No = 1, lambda_u = 5e-6 s/N in SI) and the same plant mismatch: gravity model
+# 10 % low and viscous drive friction. Measured (gpcbench run, 2026-12-15): peak position error
+# 0.23 mm during the 160 mm move, steady state 0.0006 mm at the end pose (under one encoder count).
+# With lambda_u = 3e-5 s/N, which that file calls laggy, the peak is 0.84 mm.
 name: plan-and-track
 description: >-
   Shrinking-horizon quadratically-optimal plan (absolute model, N 100 -> 12, 2 s, large move with
@@ -32,7 +34,7 @@ controller:
   control_horizon: 9
   insensitivity_horizon: 1
   output_weight: 1.0             # lambda_y [1/m, 1/rad]
-  input_weight: 3.0e-5           # lambda_u [s/N] on u' (SI)
+  input_weight: 5.0e-6           # lambda_u [s/N] on u' (SI), as configs/paper/incremental.yaml
   inputs: drives
   linearization: difference
   discretization: {method: series, order: 12}
