@@ -23,6 +23,7 @@ from gpcbench.cli import app
 from gpcbench.control.model import RobotModel
 from gpcbench.errors import ConfigError, DimensionError
 from gpcbench.plan.progress import progress, reference_progress
+from gpcbench.plan.run import PLAN_TOPICS
 from gpcbench.planning import (
     drive_columns,
     model_order,
@@ -422,3 +423,18 @@ def test_plan_figures_structure():
     assert labels[:4] == ["F1", "F2", "F3", "F4"]
     assert "limit 160 N" in ax_force.get_title()
     assert "start" in " ".join(t.get_text() for t in ax_path.get_legend().get_texts())
+
+
+def test_every_channel_of_plan_mcap_has_messages(tmp_path: Path) -> None:
+    # A plan has no measurement, estimate or tracking error: plan.mcap declares only what it logs.
+    from mcap.reader import make_reader
+
+    res = CliRunner().invoke(app, ["plan", str(ROOT / "configs/examples/plan.yaml"), "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    plan_mcap = next(tmp_path.glob("*/plan.mcap"))
+    with open(plan_mcap, "rb") as handle:
+        summary = make_reader(handle).get_summary()
+    assert summary is not None and summary.statistics is not None
+    counts = summary.statistics.channel_message_counts
+    assert {ch.topic for ch in summary.channels.values()} == set(PLAN_TOPICS)
+    assert all(counts.get(channel_id, 0) > 0 for channel_id in summary.channels)

@@ -190,7 +190,7 @@ def test_bad_arguments_raise(tmp_path):
     with pytest.raises(TypeError, match="attachment"):
         RunLogger(tmp_path / "x.mcap", sample_time=DT, metadata={}, attachments={"a": b"x"})
     with RunLogger(tmp_path / "x.mcap", sample_time=DT, metadata={}) as log:
-        with pytest.raises(ValueError, match="unknown topic '/nope'"):
+        with pytest.raises(ValueError, match="topic '/nope' is not a channel of this file"):
             log.log("/nope", 0, {"t": 0.0})
         with pytest.raises(ValueError, match="step must be >= 0"):
             log.log("/state", -1, {"t": 0.0})

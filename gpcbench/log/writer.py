@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 import operator
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -65,12 +65,16 @@ class RunLogger:
     sink : callable, optional
         ``sink(topic, log_time_ns, data)`` receives every message as it is written (its
         encoded bytes), e.g. :meth:`gpcbench.log.live.LiveServer.publish` for a live view.
+    topics : iterable of str, optional
+        The channels of this file (default every topic of :data:`~gpcbench.log.topics.TOPICS`).
+        A file whose writer logs only some topics (plan.mcap) names them, so that no channel of
+        the file is without messages.
 
     Notes
     -----
-    All channels of :data:`~gpcbench.log.topics.TOPICS` are registered up front, so every
-    file has the same channel set whatever was logged. :meth:`close` (also run by
-    ``__exit__``, whether or not an exception is propagating) writes metadata and
+    The channels are registered up front (every topic of :data:`~gpcbench.log.topics.TOPICS`
+    unless `topics` says otherwise), so a run's file has the same channel set whatever happened.
+    :meth:`close` (also run by ``__exit__``, whether or not an exception is propagating) writes metadata and
     attachments, then the summary and footer, so even a failed run leaves a file that indexed
     readers open.
     """
@@ -78,7 +82,8 @@ class RunLogger:
     def __init__(self, path: str | Path, *, sample_time: float, metadata: Mapping[str, str],
                  attachments: Mapping[str, tuple[str, bytes]] | None = None,
                  chunk_size: int = 256 * 1024, library: str = "gpcbench",
-                 sink: Callable[[str, int, bytes], None] | None = None) -> None:
+                 sink: Callable[[str, int, bytes], None] | None = None,
+                 topics: Iterable[str] | None = None) -> None:
         dt = float(sample_time)
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"sample_time must be a finite number > 0 [s], got {sample_time!r}")
@@ -90,7 +95,11 @@ class RunLogger:
         self._metadata = _check_metadata(metadata)
         self._attachments = _check_attachments(attachments or {})
         self.path = Path(path)
-        self.message_counts: dict[str, int] = dict.fromkeys(TOPICS, 0)
+        names = list(TOPICS) if topics is None else list(topics)
+        unknown = sorted(set(names) - set(TOPICS))
+        if unknown:
+            raise ValueError(f"unknown topics {', '.join(unknown)}; expected some of {', '.join(TOPICS)}")
+        self.message_counts: dict[str, int] = dict.fromkeys(names, 0)
         self._closed = False
         self._file = open(self.path, "wb")  # closed by close()
         try:
@@ -98,7 +107,7 @@ class RunLogger:
                                   compression=CompressionType.ZSTD, enable_data_crcs=True)
             self._writer.start(profile="", library=library)
             self._channel_ids: dict[str, int] = {}
-            for topic in TOPICS.values():
+            for topic in (TOPICS[name] for name in self.message_counts):
                 schema_id = self._writer.register_schema(
                     name=topic.schema_name, encoding=SchemaEncoding.JSONSchema,
                     data=topic.schema_data)
@@ -135,7 +144,8 @@ class RunLogger:
         """
         channel_id = self._channel_ids.get(topic)
         if channel_id is None:
-            raise ValueError(f"unknown topic {topic!r}; expected one of {', '.join(TOPICS)}")
+            raise ValueError(f"topic {topic!r} is not a channel of this file; expected one of "
+                             f"{', '.join(self._channel_ids)}")
         if self._closed:
             raise RuntimeError(f"RunLogger for {self.path} is closed")
         step = operator.index(step)

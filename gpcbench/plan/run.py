@@ -180,6 +180,10 @@ def plan_summary(cfg: ExperimentConfig, result: PlanResult, wall_time_s: float) 
     }
 
 
+#: The channels of plan.mcap: a plan has no measurement, estimate or tracking error.
+PLAN_TOPICS = ("/reference", "/state", "/control/drive_force", "/controller/stats", "/tf", "/robot/scene", "/log")
+
+
 def _write_mcap(path: Path, cfg: ExperimentConfig, result: PlanResult, samples: dict,
                 extra: dict, run_meta: dict[str, str], config_yaml: str, summary: dict) -> None:
     """plan.mcap: the planned samples on the run topics (see the module docstring)."""
@@ -189,7 +193,7 @@ def _write_mcap(path: Path, cfg: ExperimentConfig, result: PlanResult, samples: 
     limit = cfg.simulation.safety.max_drive_force
     t, pos, vel, acc, forces = (samples[k] for k in ("t", "pos", "vel", "acc", "actuator"))
     q = np.column_stack([extra[f"q{j}"] for j in range(1, 5)])
-    with RunLogger(path, sample_time=result.dt, metadata=run_meta,
+    with RunLogger(path, sample_time=result.dt, metadata=run_meta, topics=PLAN_TOPICS,
                    attachments={"config.yaml": ("application/yaml", config_yaml.encode())}) as log:
         log.log_event(0, 2, f"plan {run_meta['run_id']}: {result.variant} model, "
                             f"horizons {summary['horizons']['schedule']}")
