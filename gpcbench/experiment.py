@@ -11,6 +11,7 @@ happened.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import traceback
 from collections.abc import Callable, Sequence
@@ -242,17 +243,26 @@ def run_experiment(
         failure_trace = traceback.format_exc()
         simulation = loop.result(status, reason)
     metrics = simulation.metrics
-    rundir.write_json(temp / "metrics.json", metrics)
+    report_error = None
     if report and (temp / "run.mcap").exists() and status in ("completed", "safety_stop"):
         try:
             from gpcbench.report import write_report  # matplotlib: imported only when drawing
 
             write_report([temp], out=temp / "figures")
-        except Exception as exc:  # a plotting problem must not lose the run
-            meta["report_error"] = f"{type(exc).__name__}: {exc}"
+        except KeyboardInterrupt:  # a second signal while drawing: the figures written so far are whole
+            status, reason = "interrupted", "interrupted by signal while drawing the figures"
+        except Exception as exc:  # a plotting problem (or a full disk) must not lose the run
+            report_error = meta["report_error"] = f"{type(exc).__name__}: {exc}"
+    if status != "interrupted" and should_stop is not None and should_stop():
+        # a signal after the loop (while drawing): the run did not end as asked
+        status, reason = "interrupted", "interrupted by signal after the loop, while drawing the figures"
+    if status != metrics.get("status"):
+        metrics = {**metrics, "status": status, "stop_reason": reason}
+        simulation = dataclasses.replace(simulation, metrics=metrics, status=status, stop_reason=reason)
+    rundir.write_json(temp / "metrics.json", metrics)
     meta.update(status=status, stop_reason=reason, finished_utc=rundir.utc_iso(), steps=loop.steps)
     if failure_trace:
         meta["traceback"] = failure_trace
     rundir.write_json(temp / "meta.json", meta)
     final = rundir.finalize(temp, out, base_name)
-    return RunResult(run_dir=final, status=status, metrics=metrics, simulation=simulation)
+    return RunResult(run_dir=final, status=status, metrics=metrics, simulation=simulation, report_error=report_error)

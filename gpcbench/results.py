@@ -85,6 +85,8 @@ class RunResult:
     """The content of metrics.json."""
     simulation: SimulationResult
     """The arrays of the run (empty when it failed before the loop started)."""
+    report_error: str | None = None
+    """Why the figures could not be drawn (also in meta.json), or None."""
 
 
 @dataclass

@@ -19,7 +19,7 @@ MAX_LINES = 500
 
 #: Layer of each top-level part of the package; a module may import only its own layer or lower ones.
 LAYERS = {
-    "errors": 0, "_validate": 0,
+    "errors": 0, "_validate": 0, "_files": 0, "_text": 0,
     "robot": 1, "control": 1, "plant": 1, "drives": 1, "integrate": 1, "trajectory": 1, "preview": 1,
     "safety": 1, "simulate": 1, "metrics": 1, "policy": 1, "planning": 1,
     "config": 2, "log": 2,

@@ -49,7 +49,7 @@ def test_check_mcap_catches_a_flipped_byte_and_truncation(run_file, tmp_path):
     problems = check_mcap(tmp_path / "half.mcap")
     assert "no Footer record (file truncated)" in problems
     assert any("runs past the end" in p for p in problems)
-    assert check_mcap(tmp_path / "missing.mcap") == ["cannot read file: No such file or directory"]
+    assert check_mcap(tmp_path / "missing.mcap") == [f"cannot read file: {tmp_path / 'missing.mcap'}: no such file"]
 
 
 def test_flipping_any_byte_is_detected(tmp_path):

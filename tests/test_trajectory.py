@@ -358,7 +358,7 @@ def test_bad_csv_raises(tmp_path: Path, text: str, problem: str) -> None:
 
 def test_missing_file_raises(tmp_path: Path) -> None:
     path = tmp_path / "nope.csv"
-    with pytest.raises(ValueError, match=re.escape(str(path)) + ".*cannot read"):
+    with pytest.raises(ValueError, match=re.escape(str(path)) + ": no such file"):
         FileTrajectory.from_csv(path)
 
 

@@ -1,20 +1,30 @@
 """The ``gpcbench`` command line: the Typer app, its error handling and ``main``.
 
 Each command is one module of :mod:`gpcbench.cli` (``run``, ``validate``, ``schema``, ``plan``,
-``report``, ``sweep``), a thin function over one library function. Exit codes: 0 done, 1 the run
-failed or was stopped (safety, signal), 2 bad input. A library error is one line on stderr
-(``--debug`` shows the traceback); this is handled once, here, for every command. The commands
-import the library inside their function so that ``gpcbench --help`` stays fast.
+``report``, ``sweep``), a thin function over one library function. Exit codes, for every command:
+
+- 0: done;
+- 1: the run failed or was stopped (safety stop, SIGINT/SIGTERM: ``gpcbench: interrupted``), the
+  figures could not be drawn, or the machine failed (disk full, read-only file system, out of
+  memory: one line naming the file);
+- 2: bad input (config, sweep file, option, run directory), nothing written.
+
+A library error is one line on stderr (``--debug`` shows the traceback); this is handled once,
+here, for every command, and file-derived text in it is shown with its control characters escaped.
+The commands import the library inside their function so that ``gpcbench --help`` stays fast.
 """
 
 from __future__ import annotations
 
+import signal
 import sys
+from types import FrameType
 from typing import Annotated, Any
 
 import typer
 from typer.core import TyperGroup
 
+from gpcbench._text import printable
 from gpcbench.cli import plan, report, run, schema, sweep, validate
 from gpcbench.errors import ConfigError, GpcbenchError, RunLogError
 
@@ -31,8 +41,23 @@ class _App(TyperGroup):
             if _state["debug"]:
                 raise
             code = 2 if isinstance(exc, ConfigError | RunLogError) else 1
-            typer.echo(f"gpcbench: error: {exc}", err=True)
-            raise typer.Exit(code) from None
+            _fail(str(exc), code)
+        except KeyboardInterrupt:
+            _fail("interrupted", 1, prefix="gpcbench: ")
+        except OSError as exc:  # disk full, quota, read-only file system, I/O error
+            if _state["debug"]:
+                raise
+            where = f"{exc.filename}: " if exc.filename else ""
+            _fail(f"{where}{exc.strerror or exc}", 1)
+        except MemoryError:
+            if _state["debug"]:
+                raise
+            _fail("out of memory", 1)
+
+
+def _fail(message: str, code: int, prefix: str = "gpcbench: error: ") -> None:
+    typer.echo(prefix + printable(message), err=True)
+    raise typer.Exit(code) from None
 
 
 app = typer.Typer(
@@ -62,13 +87,18 @@ app.command()(plan.plan)
 app.command()(report.report)
 
 
+def _terminate(signum: int, frame: FrameType | None) -> None:
+    raise KeyboardInterrupt
+
+
 def main() -> None:
-    """Console-script entry point."""
+    """Console-script entry point: SIGTERM ends a command as SIGINT does (exit 1, cleaned up)."""
+    signal.signal(signal.SIGTERM, _terminate)
     try:
         app()
     except KeyboardInterrupt:
         typer.echo("gpcbench: interrupted", err=True)
-        sys.exit(130)
+        sys.exit(1)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -24,6 +24,7 @@ def run(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar or table.")] = False,
 ) -> None:
     """Run one closed-loop experiment and write its run directory."""
+    from gpcbench._text import printable
     from gpcbench.experiment import run_experiment
     from gpcbench.log.rundir import check_run_name
 
@@ -39,8 +40,10 @@ def run(
 
         Console().print(_metrics_table(m, f"{m['controller']}: {result.status}"))
     typer.echo(f"run directory: {result.run_dir}")
-    typer.echo(f"status: {result.status}" + (f" ({m['stop_reason']})" if m.get("stop_reason") else ""))
-    if result.status != "completed":
+    typer.echo(printable(f"status: {result.status}" + (f" ({m['stop_reason']})" if m.get("stop_reason") else "")))
+    if result.report_error:
+        typer.echo(printable(f"gpcbench: error: the figures could not be drawn: {result.report_error}"), err=True)
+    if result.status != "completed" or result.report_error:
         raise typer.Exit(1)
 
 

@@ -29,10 +29,14 @@ sweep_app = typer.Typer(
 
 
 def _gate_table(result):
-    from rich.markup import escape
+    from rich.markup import escape as rich_escape
     from rich.table import Table
 
+    from gpcbench._text import printable
     from gpcbench.sweep.summary import condition_text, format_number
+
+    def escape(text: str) -> str:
+        return rich_escape(printable(text))
 
     table = Table(title="gates", show_header=True, header_style="bold")
     table.add_column("gate", overflow="fold")
@@ -60,9 +64,11 @@ def _print_sweep_result(result, heading: str) -> None:
         Console().print(_gate_table(result))
     else:
         typer.echo("no gates")
+    from gpcbench._text import printable
+
     for row in result.failed_rows:
         reason = f" ({row['stop_reason']})" if row["stop_reason"] else ""
-        typer.echo(f"variant {row['name']}: {row['status']}{reason}")
+        typer.echo(printable(f"variant {row['name']}: {row['status']}{reason}"))
     done = len(result.rows) - len(result.failed_rows)
     verdict = "passed" if result.gates_passed else "FAILED"
     typer.echo(f"{heading}: {done}/{len(result.rows)} variants completed, gates {verdict}")
@@ -79,6 +85,8 @@ def _sweep_progress(console, plan, run):
         TimeElapsedColumn,
         TimeRemainingColumn,
     )
+
+    from gpcbench._text import printable
 
     columns = (TextColumn("[bold]{task.description}"), BarColumn(),
                TextColumn("{task.completed}/{task.total}"),
@@ -99,7 +107,7 @@ def _sweep_progress(console, plan, run):
     def on_result(row: dict) -> None:
         if row["status"] != "completed":
             text = f"variant {row['name']}: {row['status']} ({row['stop_reason']})"
-            bar.console.print(escape(text))
+            bar.console.print(escape(printable(text)))
             bar.update(task, failed=bar.tasks[task].fields["failed"] + 1)
         bar.advance(task)
 
@@ -136,6 +144,7 @@ def sweep_run(
     """
     from rich.console import Console
 
+    from gpcbench._text import printable
     from gpcbench.errors import ConfigError
     from gpcbench.sweep import format_overrides, load_sweep, parse_shard, run_sweep, select_shard
 
@@ -150,9 +159,9 @@ def sweep_run(
         where = f" (shard {shard}: {len(chosen)})" if shard_spec else ""
         typer.echo(f"sweep {plan.name}: {len(plan.variants)} variants{where}")
         for v in chosen:
-            typer.echo(f"{v.index:4d}  {v.name}  {format_overrides(v.overrides)}")
+            typer.echo(printable(f"{v.index:4d}  {v.name}  {format_overrides(v.overrides)}"))
         for gate, indices in zip(plan.gates, plan.gate_variants, strict=True):
-            typer.echo(f"gate: {gate.label} ({len(indices)} variants)")
+            typer.echo(printable(f"gate: {gate.label} ({len(indices)} variants)"))
         return
 
     def run(on_start=None, on_result=None):

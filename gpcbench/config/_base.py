@@ -11,14 +11,24 @@ from typing import Annotated, Any
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 
 __all__ = [
-    "MAX_PREDICTION_HORIZON", "MAX_STEPS", "FiniteFloat", "NonNegFloat", "PositiveFloat", "Vec3", "Vec4",
+    "MAX_MAGNITUDE", "MAX_PREDICTION_BYTES", "MAX_PREDICTION_HORIZON", "MAX_STEPS", "MAX_TEXT_LENGTH",
+    "MAX_TOTAL_TIME", "FiniteFloat", "NonNegFloat", "NonNegSeconds", "PositiveFloat", "Seconds", "Vec3", "Vec4",
 ]
 
 #: Largest prediction horizon accepted; G alone is (3N x 4N) doubles and the
 #: step cost grows as N^3, so N = 500 already takes seconds per sample.
 MAX_PREDICTION_HORIZON = 500
-#: Largest number of simulated samples (a 2-hour run at 50 Hz).
+#: Largest number of simulated samples, the settle phase included (a 2-hour run at 50 Hz).
 MAX_STEPS = 360_000
+#: Longest simulated time [s] (the settle phase included), and the cap of every time field.
+MAX_TOTAL_TIME = 7200.0
+#: Largest memory of the prediction matrices of one horizon (G: 3N x n_u N doubles) [bytes]; with
+#: N <= 500 and 4 drives it is 24 MB, so the cap (64 MB) holds for every accepted horizon.
+MAX_PREDICTION_BYTES = 64_000_000
+#: Largest magnitude of any other real-valued field (weights, offsets, limits); SI units.
+MAX_MAGNITUDE = 1e12
+#: Longest free-text field (``description``) [characters].
+MAX_TEXT_LENGTH = 10_000
 
 
 class _Model(BaseModel):
@@ -41,9 +51,15 @@ def _not_bool(value: Any) -> Any:
     return value
 
 
-PositiveFloat = Annotated[float, BeforeValidator(_not_bool), Field(gt=0, allow_inf_nan=False)]
-NonNegFloat = Annotated[float, BeforeValidator(_not_bool), Field(ge=0, allow_inf_nan=False)]
-FiniteFloat = Annotated[float, BeforeValidator(_not_bool), Field(allow_inf_nan=False)]
+PositiveFloat = Annotated[float, BeforeValidator(_not_bool), Field(gt=0, le=MAX_MAGNITUDE, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, BeforeValidator(_not_bool), Field(ge=0, le=MAX_MAGNITUDE, allow_inf_nan=False)]
+FiniteFloat = Annotated[
+    float, BeforeValidator(_not_bool), Field(ge=-MAX_MAGNITUDE, le=MAX_MAGNITUDE, allow_inf_nan=False)
+]
+#: A time span [s]: positive, at most :data:`MAX_TOTAL_TIME`.
+Seconds = Annotated[float, BeforeValidator(_not_bool), Field(gt=0, le=MAX_TOTAL_TIME, allow_inf_nan=False)]
+#: A time span [s] that may be 0, at most :data:`MAX_TOTAL_TIME`.
+NonNegSeconds = Annotated[float, BeforeValidator(_not_bool), Field(ge=0, le=MAX_TOTAL_TIME, allow_inf_nan=False)]
 
 
 #: Before-validator refusing booleans; physical parameters also get [lo, hi] ranges so that absurd

@@ -19,22 +19,51 @@ import numpy as np
 import yaml
 from pydantic import ValidationError
 
+from gpcbench._files import MAX_YAML_BYTES, read_text_bounded
 from gpcbench.config.models import ExperimentConfig
 from gpcbench.config.validate import check_experiment
 from gpcbench.errors import ConfigError
 
 __all__ = [
     "apply_overrides", "config_from_dict", "default_config", "format_validation_error", "json_schema",
-    "load_config", "read_yaml_mapping", "replace", "set_field",
+    "load_config", "parse_yaml", "read_yaml_mapping", "replace", "set_field",
 ]
 
-_MAX_CONFIG_BYTES = 1_000_000
+#: Deepest nesting of mappings and sequences accepted in a YAML file (a config needs 4).
+MAX_YAML_DEPTH = 32
+
+
+class _DuplicateKey(yaml.YAMLError):
+    """A key given twice in one mapping."""
+
+    def __init__(self, key: Any, first: int, again: int) -> None:
+        super().__init__(f"key {key!r} appears twice (line {first} and line {again}); give it once")
+
+
+class _Loader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses a key given twice in one mapping (the last would silently win)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            line = key_node.start_mark.line + 1
+            try:
+                if key in seen:
+                    raise _DuplicateKey(key, seen[key], line)
+                seen[key] = line
+            except TypeError:  # an unhashable key: the base class reports it
+                continue
+        return super().construct_mapping(node, deep=deep)
 
 
 def _yaml_load(text: str, origin: str) -> Any:
-    """``yaml.safe_load`` with a one-line error naming the file and the position."""
+    """Parse YAML with :class:`_Loader`; every failure is one line naming ``origin`` and the position."""
+    _check_structure(text, origin)
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader
+    except _DuplicateKey as exc:
+        raise ConfigError(f"{origin}: {exc}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
@@ -43,17 +72,49 @@ def _yaml_load(text: str, origin: str) -> Any:
             # e.g. !!python/object tags: safe_load refuses to build them
             raise ConfigError(f"{origin}: unsupported YAML tag{where}: {problem}") from None
         raise ConfigError(f"{origin}: YAML syntax error{where}: {problem}") from None
+    except (ValueError, OverflowError, TypeError) as exc:  # e.g. a timestamp out of range
+        raise ConfigError(f"{origin}: YAML value out of range or malformed: {exc}") from None
 
 
-def _check_no_aliases(text: str, origin: str) -> None:
-    """Refuse YAML aliases: they allow exponential 'billion laughs' expansion."""
+def _check_structure(text: str, origin: str) -> None:
+    """Refuse aliases ('billion laughs' expansion) and nesting deeper than :data:`MAX_YAML_DEPTH`.
+
+    The event parser is iterative, so this walk cannot overflow the stack; the (recursive)
+    composer then only sees documents of bounded depth.
+    """
+    depth = 0
     try:
         for event in yaml.parse(text, Loader=yaml.SafeLoader):
             if isinstance(event, yaml.AliasEvent):
                 raise ConfigError(f"{origin}: YAML aliases (*name) are not allowed in configs")
+            if isinstance(event, yaml.MappingStartEvent | yaml.SequenceStartEvent):
+                depth += 1
+                if depth > MAX_YAML_DEPTH:
+                    line = event.start_mark.line + 1 if event.start_mark else "?"
+                    raise ConfigError(f"{origin}: YAML nested deeper than {MAX_YAML_DEPTH} levels (line {line})")
+            elif isinstance(event, yaml.MappingEndEvent | yaml.SequenceEndEvent):
+                depth -= 1
     except yaml.YAMLError:
         # Syntax errors are reported by the loader with a position.
         return
+
+
+def parse_yaml(text: str, origin: str) -> Any:
+    r"""Parse YAML text the way every gpcbench input is parsed.
+
+    Safe types only, no aliases, at most :data:`MAX_YAML_DEPTH` levels, no key twice in one
+    mapping; errors are one :class:`~gpcbench.errors.ConfigError` line naming ``origin``.
+
+    Examples
+    --------
+    >>> parse_yaml("a: 1\nb: [2, 3]", "x.yaml")
+    {'a': 1, 'b': [2, 3]}
+    >>> parse_yaml("a: 1\na: 2", "x.yaml")
+    Traceback (most recent call last):
+    ...
+    gpcbench.errors.ConfigError: x.yaml: key 'a' appears twice (line 1 and line 2); give it once
+    """
+    return _yaml_load(text, origin)
 
 
 def read_yaml_mapping(path: str | Path) -> dict[str, Any]:
@@ -62,7 +123,7 @@ def read_yaml_mapping(path: str | Path) -> dict[str, Any]:
     Parameters
     ----------
     path : str or Path
-        File to read.
+        File to read: a regular file of at most 1 MB (:mod:`gpcbench._files`).
 
     Returns
     -------
@@ -72,26 +133,12 @@ def read_yaml_mapping(path: str | Path) -> dict[str, Any]:
     Raises
     ------
     ConfigError
-        Missing file, a directory, not UTF-8, too large, YAML syntax error,
-        aliases, empty document or not a mapping; the message names the file.
+        Missing file, not a regular file (directory, FIFO, device), not UTF-8, too large, YAML
+        syntax error, aliases, too deep, a duplicate key, empty document or not a mapping; the
+        message names the file.
     """
-    p = Path(path)
-    origin = str(p)
-    if not p.exists():
-        raise ConfigError(f"{origin}: no such file")
-    if p.is_dir():
-        raise ConfigError(f"{origin}: is a directory, expected a YAML file")
-    try:
-        raw = p.read_bytes()
-    except OSError as exc:
-        raise ConfigError(f"{origin}: cannot read: {exc.strerror}") from None
-    if len(raw) > _MAX_CONFIG_BYTES:
-        raise ConfigError(f"{origin}: file is {len(raw)} bytes; configs are limited to 1 MB")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{origin}: not UTF-8 text (byte {exc.start})") from None
-    _check_no_aliases(text, origin)
+    origin = str(path)
+    text = read_text_bounded(path, MAX_YAML_BYTES, "YAML", ConfigError)
     data = _yaml_load(text, origin)
     if data is None:
         raise ConfigError(f"{origin}: file is empty, expected a YAML mapping")
@@ -131,11 +178,7 @@ def apply_overrides(
         parts = key.split(".")
         if any(not part for part in parts):
             raise ConfigError(f"{origin} {item!r}: malformed key {key!r}")
-        _check_no_aliases(value_text, f"{origin} {key}")
-        try:
-            value = yaml.safe_load(value_text) if value_text.strip() else None
-        except yaml.YAMLError:
-            raise ConfigError(f"{origin} {key}: cannot parse value {value_text!r}") from None
+        value = _yaml_load(value_text, f"{origin} {key}") if value_text.strip() else None
         set_field(out, key, value, origin)
     return out
 
@@ -367,7 +410,7 @@ def default_config(overrides: Sequence[str] | None = None) -> ExperimentConfig:
     'absolute'
     """
     text = resources.files("gpcbench").joinpath("data/paper-incremental.yaml").read_text("utf-8")
-    data = yaml.safe_load(text)
+    data = _yaml_load(text, "<built-in default>")
     data = apply_overrides(data, list(overrides or []), origin="--set")
     return config_from_dict(data, origin="<built-in default>")
 

@@ -21,11 +21,15 @@ from pydantic import Field, PrivateAttr, model_validator
 
 from gpcbench.config._base import (
     _NB,
+    MAX_PREDICTION_BYTES,
     MAX_PREDICTION_HORIZON,
     MAX_STEPS,
+    MAX_TEXT_LENGTH,
+    MAX_TOTAL_TIME,
     FiniteFloat,
     NonNegFloat,
     PositiveFloat,
+    Seconds,
     Vec3,
     Vec4,
     _Model,
@@ -69,6 +73,10 @@ __all__ = [
 ]
 
 
+#: Longest settle phase [s]: it is simulated but not logged, so it is kept short.
+MAX_SETTLE_TIME = 60.0
+
+
 # --------------------------------------------------------------------------- simulation
 class SafetyConfig(_Model):
     """Limits of the safety logic; crossing one ends the run with status safety_stop."""
@@ -83,7 +91,7 @@ class SafetyConfig(_Model):
     """Largest cond(J) accepted before the pose counts as singular."""
     max_tracking_error: PositiveFloat = 0.05
     """Position error at which the run is stopped as diverging [m]."""
-    max_saturated_steps: Annotated[int, Field(strict=True, ge=1)] | None = None
+    max_saturated_steps: Annotated[int, Field(strict=True, ge=1, le=MAX_STEPS)] | None = None
     """Stop after this many consecutive saturated samples; null = never (only counted)."""
 
 
@@ -92,14 +100,14 @@ class SimulationConfig(_Model):
 
     sample_time: Annotated[float, _NB, Field(ge=1e-5, le=10.0, allow_inf_nan=False)] = 0.02
     """t_s [s]: control sample time (the paper's 20 ms)."""
-    duration: PositiveFloat | None = None
+    duration: Seconds | None = None
     """Simulated time [s]; default trajectory duration + hold."""
-    seed: Annotated[int, Field(strict=True, ge=0)] = 0
+    seed: Annotated[int, Field(strict=True, ge=0, le=2**63 - 1)] = 0
     """Seed of every random number (encoder noise)."""
-    steady_state_window: PositiveFloat = 1.0
+    steady_state_window: Seconds = 1.0
     """Steady-state metrics average the last this many seconds [s]; must fit inside the hold."""
-    settle_time: NonNegFloat = 1.0
-    """Time [s] the controller holds the start pose before the reference starts (not logged), as in a
+    settle_time: Annotated[float, _NB, Field(ge=0.0, le=MAX_SETTLE_TIME, allow_inf_nan=False)] = 1.0
+    """Time [s] (at most 60 s) the controller holds the start pose before the reference starts (not logged), as in a
     lab run; 0 starts from rest with empty integrators, so the first samples show the load being taken up."""
     initial_pose_offset: Vec3 = (0.0, 0.0, 0.0)
     """Initial pose of the plant relative to the reference start [m, m, rad]."""
@@ -130,7 +138,7 @@ class ExperimentConfig(_Model):
         "experiment"
     )
     """Experiment name (letters, digits, '.', '_', '-'); part of the run directory name."""
-    description: str = ""
+    description: Annotated[str, Field(max_length=MAX_TEXT_LENGTH)] = ""
     """Free text: what the experiment shows and why its weights are chosen."""
     robot: RobotConfig = RobotConfig()
     """The nominal robot (the controller's model)."""
@@ -158,12 +166,19 @@ class ExperimentConfig(_Model):
                 f"plant.integrator.substeps ({self.plant.integrator.substeps}) makes the integrator "
                 f"step {substep:.3g} s; it must be >= 1e-6 s"
             )
-        steps = round(self.total_time / sim.sample_time)
-        if steps > MAX_STEPS:
+        if self.total_time + sim.settle_time > MAX_TOTAL_TIME:
             raise ValueError(
-                f"simulation runs {steps} samples; at most {MAX_STEPS} are supported "
-                "(shorten simulation.duration or the trajectory)"
+                f"simulation runs {self.total_time:g} s plus a {sim.settle_time:g} s settle phase; at most "
+                f"{MAX_TOTAL_TIME:g} s are supported (shorten simulation.duration, the trajectory or settle_time)"
             )
+        steps = round(self.total_time / sim.sample_time)
+        settle_steps = round(sim.settle_time / sim.sample_time)
+        if steps + settle_steps > MAX_STEPS:
+            raise ValueError(
+                f"simulation runs {steps} samples plus {settle_steps} settle samples; at most {MAX_STEPS} "
+                "are supported (shorten simulation.duration, the trajectory or settle_time, or raise sample_time)"
+            )
+        self._check_prediction_size()
         if isinstance(self.trajectory, PlannedTrajectoryConfig) and self.plan is None:
             raise ValueError("trajectory.type 'planned' needs a plan section")
         if self.plan is not None:
@@ -181,6 +196,23 @@ class ExperimentConfig(_Model):
                 f"simulated time ({self.total_time:g} s)"
             )
         return self
+
+    def _check_prediction_size(self) -> None:
+        """Refuse horizons whose prediction matrices (3N x n_u N doubles) exceed :data:`MAX_PREDICTION_BYTES`."""
+        horizons = []
+        if isinstance(self.controller, GPCConfig):
+            n_u = 4 if self.controller.inputs == "drives" else 3
+            horizons.append(("controller.prediction_horizon", self.controller.prediction_horizon, n_u))
+        if self.plan is not None:
+            horizons.append(("plan.max_horizon", self.plan.horizon(self.simulation.sample_time), 4))
+        for field, n, n_u in horizons:
+            if n > MAX_PREDICTION_HORIZON:
+                raise ValueError(f"{field} is {n} samples; at most {MAX_PREDICTION_HORIZON} are supported "
+                                 "(for the plan: shorten plan.duration or raise simulation.sample_time)")
+            size = 3 * n * n_u * n * 8
+            if size > MAX_PREDICTION_BYTES:
+                raise ValueError(f"{field} = {n} needs {size / 1e6:.0f} MB of prediction matrices; "
+                                 f"at most {MAX_PREDICTION_BYTES / 1e6:.0f} MB are supported")
 
     @property
     def total_time(self) -> float:

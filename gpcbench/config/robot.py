@@ -143,9 +143,11 @@ class PlantConfig(_Model):
     """Unmodelled payload on the platform [kg] (adds weight and inertia)."""
     payload_inertia: Annotated[float, _NB, Field(ge=0.0, le=1e4, allow_inf_nan=False)] = 0.0
     """Unmodelled payload inertia about the platform centre [kg m^2]."""
-    mass_error: Annotated[float, BeforeValidator(_not_bool), Field(gt=-1.0, allow_inf_nan=False)] = 0.0
+    mass_error: Annotated[float, BeforeValidator(_not_bool), Field(gt=-1.0, le=100.0, allow_inf_nan=False)] = 0.0
     """Relative error of the true platform and carriage masses: m_true = (1 + e) m_nominal."""
-    gravity_model_error: Annotated[float, BeforeValidator(_not_bool), Field(gt=-1.0, allow_inf_nan=False)] = 0.0
+    gravity_model_error: Annotated[
+        float, BeforeValidator(_not_bool), Field(gt=-1.0, le=100.0, allow_inf_nan=False)
+    ] = 0.0
     """Relative error of the controller's gravity model: G_model = (1 + e) G_true (-0.10 = model 10 % low)."""
     friction: FrictionConfig = FrictionConfig()
     """Drive friction (plant only)."""

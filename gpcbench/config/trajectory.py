@@ -5,11 +5,23 @@ Units are SI throughout; poses are [x, z, psi] in [m, m, rad].
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
-from gpcbench.config._base import MAX_PREDICTION_HORIZON, FiniteFloat, NonNegFloat, PositiveFloat, Vec3, _Model
+from gpcbench._files import MAX_CSV_BYTES, read_text_bounded
+from gpcbench.config._base import (
+    MAX_PREDICTION_HORIZON,
+    MAX_TOTAL_TIME,
+    FiniteFloat,
+    NonNegFloat,
+    NonNegSeconds,
+    PositiveFloat,
+    Seconds,
+    Vec3,
+    _Model,
+)
 
 __all__ = [
     "CircleConfig", "FileTrajectoryConfig", "LineConfig", "PlanConfig", "PlannedTrajectoryConfig", "PointConfig",
@@ -19,7 +31,7 @@ __all__ = [
 
 # --------------------------------------------------------------------------- trajectory
 class _TrajectoryBase(_Model):
-    hold: NonNegFloat = 2.0
+    hold: NonNegSeconds = 2.0
     """Time the reference holds its end pose after the motion [s] (judges the steady state)."""
 
 
@@ -28,7 +40,7 @@ class SCurveConfig(_TrajectoryBase):
 
     type: Literal["s-curve"] = "s-curve"
     """Trajectory type."""
-    duration: PositiveFloat = 4.0
+    duration: Seconds = 4.0
     """Duration of the motion [s]; quintic time scaling."""
     amplitude: NonNegFloat = 0.08
     """Half-width of the S in x [m]: x = x_center + amplitude sin(pi (s - 1/2))."""
@@ -51,7 +63,7 @@ class LineConfig(_TrajectoryBase):
     """Start pose [m, m, rad]."""
     end: Vec3 = (0.08, 0.06, 0.05)
     """End pose [m, m, rad]."""
-    duration: PositiveFloat = 2.0
+    duration: Seconds = 2.0
     """Duration of the motion [s]."""
 
 
@@ -64,7 +76,7 @@ class PointConfig(_TrajectoryBase):
     """Start pose [m, m, rad]."""
     target: Vec3 = (0.05, 0.05, 0.05)
     """Target pose [m, m, rad]."""
-    duration: PositiveFloat = 1.5
+    duration: Seconds = 1.5
     """Duration of the move [s]."""
 
 
@@ -83,7 +95,7 @@ class CircleConfig(_TrajectoryBase):
     """Start angle [rad] measured from +x toward +z."""
     rotation_amplitude: FiniteFloat = 0.0
     """Rotation amplitude [rad]: psi = amplitude sin(pi s)."""
-    duration: PositiveFloat = 4.0
+    duration: Seconds = 4.0
     """Duration of the motion [s]."""
 
 
@@ -110,7 +122,7 @@ class PlanConfig(_Model):
     """Start pose [m, m, rad]."""
     end: Vec3 = (0.08, 0.08, 0.087266)
     """End pose [m, m, rad]."""
-    duration: PositiveFloat | None = 2.0
+    duration: Seconds | None = 2.0
     """Planned motion time [s]; sets N_max = duration / sample_time (give this or max_horizon)."""
     max_horizon: Annotated[int, Field(strict=True, ge=2)] | None = None
     """N_max [samples]: the first (longest) horizon; default duration / sample_time."""
@@ -129,7 +141,7 @@ class PlanConfig(_Model):
     Small against lambda_y makes the terminal constraint effectively hard: with lambda_y = 1 the
     terminal miss is ~1e-6 mm at 1e-7, 1e-4 mm at 1e-6 and 0.01 mm at 1e-5 (absolute, default
     move); the incremental plan lags its quintic noticeably from 1e-6 s/N up."""
-    hold: NonNegFloat = 1.0
+    hold: NonNegSeconds = 1.0
     """Time the planned trajectory rests at the end pose after N_max samples [s]."""
 
     @model_validator(mode="after")
@@ -170,21 +182,22 @@ TrajectoryConfig = Annotated[
 
 
 def _file_duration(path: str) -> float:
-    """Last time stamp of a trajectory CSV [s] (only the first column is read)."""
+    """Last time stamp of a trajectory CSV [s] (only the first column is read).
+
+    The file is read through the bounded reader (:mod:`gpcbench._files`): a FIFO, a device or a
+    file over the CSV size cap is refused, never read without bound.
+    """
     try:
-        with open(path, encoding="utf-8") as fh:
-            header = fh.readline()
-            last = None
-            for line in fh:
-                if line.strip():
-                    last = line
-    except OSError as exc:
-        raise ValueError(f"trajectory.path: cannot read {path!r}: {exc.strerror}") from None
-    except UnicodeDecodeError:
-        raise ValueError(f"trajectory.path: {path!r} is not UTF-8 text") from None
-    if not header.strip().startswith("t") or last is None:
+        text = read_text_bounded(path, MAX_CSV_BYTES, "trajectory CSV")
+    except ValueError as exc:
+        raise ValueError(f"trajectory.path: {exc}") from None
+    lines = [line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")]
+    if not lines or not lines[0].strip().startswith("t") or len(lines) < 2:
         raise ValueError(f"trajectory.path: {path!r} is not a trajectory CSV (header 't,x,z,psi,...')")
     try:
-        return float(last.split(",")[0])
+        last = float(lines[-1].split(",")[0])
     except ValueError:
         raise ValueError(f"trajectory.path: {path!r}: bad time value in the last row") from None
+    if not math.isfinite(last) or not 0.0 <= last <= MAX_TOTAL_TIME:
+        raise ValueError(f"trajectory.path: {path!r}: last time {last!r} s is outside [0, {MAX_TOTAL_TIME:g}] s")
+    return last

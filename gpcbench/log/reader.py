@@ -31,6 +31,7 @@ import numpy as np
 from mcap.records import Attachment, Channel, DataEnd, Message, Metadata
 from mcap.stream_reader import StreamReader
 
+from gpcbench._files import MAX_MCAP_BYTES, open_regular
 from gpcbench.errors import RunLogError
 from gpcbench.log.topics import DEFAULT_SKIPPED_TOPICS, TOPICS
 
@@ -128,7 +129,8 @@ def read_run(path: str | Path, topics: Iterable[str] | None = None) -> RunData:
 
     try:
         # Streamed from disk: a 10-minute run.mcap is ~25 MB that need not be held.
-        with open(path, "rb") as fh:
+        fh, _ = open_regular(path, MAX_MCAP_BYTES, "MCAP", RunLogError)
+        with fh:
             raw, channel_topics, metadata, attachments = _read_records(fh, keep, flush)
     except RunLogError:
         raise
@@ -139,7 +141,8 @@ def read_run(path: str | Path, topics: Iterable[str] | None = None) -> RunData:
     except Exception as exc:  # whatever a damaged file makes the parser raise
         raise RunLogError(f"{path}: unreadable MCAP file ({describe_error(exc)})") from exc
     # The mcap reader does not check the summary CRC.
-    with open(path, "rb") as fh:
+    fh, _ = open_regular(path, MAX_MCAP_BYTES, "MCAP", RunLogError)
+    with fh:
         fh.seek(size - len(MCAP_MAGIC) - FOOTER_RECORD_SIZE + 9)
         summary_start, _, summary_crc = struct.unpack("<QQI", fh.read(20))
         summary = b""
@@ -232,17 +235,13 @@ def describe_error(exc: BaseException) -> str:
 
 def _check_mcap_file(path: Path) -> int:
     """Size of ``path`` after checking it is a finished MCAP file (magic at both ends)."""
+    fh, size = open_regular(path, MAX_MCAP_BYTES, "MCAP", RunLogError)
     try:
-        size = path.stat().st_size
-        with open(path, "rb") as fh:
+        with fh:
             head = fh.read(len(MCAP_MAGIC))
             if size >= 2 * len(MCAP_MAGIC) + FOOTER_RECORD_SIZE:
                 fh.seek(size - len(MCAP_MAGIC))
             tail = fh.read(len(MCAP_MAGIC))
-    except FileNotFoundError:
-        raise RunLogError(f"{path}: no such file") from None
-    except IsADirectoryError:  # a directory named like a file, e.g. run.mcap/
-        raise RunLogError(f"{path}: is a directory, expected an MCAP file") from None
     except OSError as exc:
         raise RunLogError(f"{path}: cannot read ({exc.strerror or exc})") from None
     if size == 0:

@@ -21,9 +21,11 @@ from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
 
+from gpcbench._files import replacing
+from gpcbench._text import printable
 from gpcbench.errors import ConfigError
 
-_SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,79}$")
+_SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,79}")
 TEMP_PREFIX = ".incomplete-"
 
 
@@ -33,9 +35,9 @@ def check_run_name(name: str) -> str:
     Names with ``/``, ``..``, leading dots or other characters that could escape
     ``--out`` are refused.
     """
-    if not _SAFE_NAME.match(name) or ".." in name:
+    if not isinstance(name, str) or not _SAFE_NAME.fullmatch(name) or ".." in name:
         raise ConfigError(
-            f"--name {name!r}: use 1-80 letters, digits, '.', '_' or '-' (no '/', no '..', "
+            f"--name {printable(repr(name))}: use 1-80 letters, digits, '.', '_' or '-' (no '/', no '..', "
             "not starting with '.')"
         )
     return name
@@ -143,6 +145,6 @@ def base_meta(*, seed: int, argv: list[str] | None, config_sha256: str, name: st
 
 def write_json(path: Path, data: dict) -> None:
     """Write JSON (indented, NaN refused) via a temporary file and rename."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    text = json.dumps(data, indent=2, allow_nan=False) + "\n"
+    with replacing(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
+from gpcbench._files import MAX_JSON_BYTES, read_text_bounded, replacing
 from gpcbench.errors import RunLogError
 from gpcbench.plan.progress import progress, reference_progress
 
@@ -215,7 +216,7 @@ def write_plan_figures(plan_dir: str | Path, out: str | Path | None = None) -> l
     plan_dir = Path(plan_dir)
     out = plan_dir / "figures" if out is None else Path(out)
     try:
-        summary = json.loads((plan_dir / "plan.json").read_text(encoding="utf-8"))
+        summary = json.loads(read_text_bounded(plan_dir / "plan.json", MAX_JSON_BYTES, "JSON", ConfigError))
         traj = FileTrajectory.from_csv(plan_dir / "trajectory.csv")
     except (OSError, json.JSONDecodeError, ConfigError) as exc:
         raise RunLogError(f"{plan_dir}: not a readable plan directory ({exc})") from None
@@ -239,6 +240,7 @@ def write_plan_figures(plan_dir: str | Path, out: str | Path | None = None) -> l
     for name, fig in figs.items():
         for ext in ("png", "svg"):
             path = out / f"{name}.{ext}"
-            fig.savefig(path, dpi=130)
+            with replacing(path) as tmp:
+                fig.savefig(tmp, format=ext, dpi=130)
             written.append(path)
     return written

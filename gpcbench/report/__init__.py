@@ -28,6 +28,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from gpcbench._files import replacing
 from gpcbench.errors import ConfigError
 from gpcbench.report.data import RunRecord, load_run, load_runs, run_label
 from gpcbench.report.document import write_markdown, write_metrics_csv
@@ -150,7 +151,8 @@ def write_report(
             path = out_dir / f"{stem}.{fmt}"
             # No creation date in SVG/PDF: the same run gives the same file.
             meta = {"Date": None} if fmt in ("svg", "pdf") else {}
-            fig.savefig(path, format=fmt, dpi=PNG_DPI, metadata=meta)
+            with replacing(path) as tmp:
+                fig.savefig(tmp, format=fmt, dpi=PNG_DPI, metadata=meta)
             saved[stem].append(path)
     csv_path = write_metrics_csv(out_dir / "metrics.csv", runs)
     index = write_markdown(out_dir / "report.md", runs, saved, csv_path)

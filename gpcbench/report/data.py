@@ -16,9 +16,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from gpcbench.errors import RunLogError
+from gpcbench._files import MAX_JSON_BYTES, read_text_bounded
+from gpcbench.config.load import parse_yaml
+from gpcbench.errors import ConfigError, RunLogError
 from gpcbench.log import topics
 from gpcbench.log.reader import describe_error, read_run, run_file
 
@@ -221,12 +222,9 @@ def _mcap_path(path: Path) -> Path:
 
 def _read_metrics(run_dir: Path) -> dict:
     path = run_dir / "metrics.json"
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
+    if not path.exists() and not path.is_symlink():
         return {}
-    except OSError as exc:
-        raise RunLogError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    text = read_text_bounded(path, MAX_JSON_BYTES, "JSON", RunLogError)
     try:
         metrics = json.loads(text)
     except ValueError as exc:
@@ -241,8 +239,10 @@ def _read_config(attachments: dict[str, bytes], mcap: Path) -> dict:
     if raw is None:
         return {}
     try:
-        config = yaml.safe_load(raw.decode("utf-8"))
-    except (UnicodeDecodeError, yaml.YAMLError) as exc:
+        config = parse_yaml(raw.decode("utf-8"), f"{mcap}: config.yaml attachment")
+    except ConfigError as exc:
+        raise RunLogError(str(exc)) from None
+    except UnicodeDecodeError as exc:
         raise RunLogError(f"{mcap}: the config.yaml attachment is not valid YAML "
                           f"({describe_error(exc)})") from None
     return config if isinstance(config, dict) else {}

@@ -16,6 +16,7 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
+from gpcbench._files import replacing
 from gpcbench.report.data import RunRecord, format_number
 
 __all__ = ["metric_keys", "write_metrics_csv", "write_markdown", "config_differences"]
@@ -79,7 +80,7 @@ def write_metrics_csv(path: Path, runs: Sequence[RunRecord]) -> Path:
     """
     keys = metric_keys(runs)
     out = path.parent
-    with path.open("w", newline="", encoding="utf-8") as fh:
+    with replacing(path) as tmp, tmp.open("w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh)
         writer.writerow([*RUN_COLUMNS, *keys])
         for run in runs:
@@ -250,5 +251,6 @@ def write_markdown(path: Path, runs: Sequence[RunRecord], figures: dict[str, lis
     events = _event_lines(runs)
     if events:
         lines += ["## Warnings logged during the run" + ("" if single else "s"), "", *events, ""]
-    path.write_text("\n".join(lines), encoding="utf-8")
+    with replacing(path) as tmp:
+        tmp.write_text("\n".join(lines), encoding="utf-8")
     return path

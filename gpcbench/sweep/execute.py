@@ -28,7 +28,6 @@ import multiprocessing
 import os
 import shutil
 import signal
-import socket
 import sys
 import threading
 import time
@@ -44,6 +43,8 @@ from gpcbench.config import ExperimentConfig
 from gpcbench.errors import ConfigError
 from gpcbench.experiment import run_experiment
 from gpcbench.log.rundir import write_json
+from gpcbench.sweep.lifeline import OWNER_ENV, arm_worker
+from gpcbench.sweep.lock import STAGING, clean_staging, sweep_lock
 from gpcbench.sweep.spec import SweepPlan, load_sweep, parse_shard, select_shard
 from gpcbench.sweep.summary import (
     MANIFEST,
@@ -58,7 +59,6 @@ from gpcbench.sweep.summary import (
 EXECUTORS = ("local", "dask", "serial")
 #: Seconds to wait for a Dask scheduler given by address.
 CONNECT_TIMEOUT_S = 10.0
-STAGING = ".staging"
 
 
 @dataclass(frozen=True)
@@ -113,11 +113,16 @@ def _failure(task: VariantTask, exc: BaseException | str) -> dict[str, Any]:
 
 # --------------------------------------------------------------------------- executors
 Done = Callable[[dict[str, Any]], None]
+#: Called with the pids of the worker processes once they exist (recorded in the sweep lock).
+Pids = Callable[[list[int]], None] | None
 
 
 def _init_worker() -> None:
-    # Ctrl-C goes to the parent, which ends the pool; one BLAS thread per process.
+    # Ctrl-C goes to the parent, which ends the pool; SIGTERM is the parent's way to end a worker;
+    # the worker dies with its parent (lifeline); one BLAS thread per process.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    arm_worker()
     os.environ["OPENBLAS_NUM_THREADS"] = "1"
 
 
@@ -141,20 +146,23 @@ def _mp_context() -> multiprocessing.context.BaseContext:
     if "forkserver" in multiprocessing.get_all_start_methods():
         ctx = multiprocessing.get_context("forkserver")
         # Import numpy, scipy and gpcbench once in the server; each worker is a cheap, warm fork of it.
-        ctx.set_forkserver_preload([__name__, "gpcbench.sweep.warmup"])
+        # The lifeline module comes first: the forkserver dies with the sweep process.
+        ctx.set_forkserver_preload(["gpcbench.sweep.lifeline", __name__, "gpcbench.sweep.warmup"])
         return ctx
     return multiprocessing.get_context("spawn")
 
 
-def _execute_serial(tasks: list[VariantTask], workers: int, scheduler: str | None, done: Done) -> None:
+def _execute_serial(tasks: list[VariantTask], workers: int, scheduler: str | None, done: Done,
+                    on_pids: Pids = None) -> None:
     for task in tasks:
         done(run_variant(task))
 
 
-def _execute_local(tasks: list[VariantTask], workers: int, scheduler: str | None, done: Done) -> None:
+def _execute_local(tasks: list[VariantTask], workers: int, scheduler: str | None, done: Done,
+                   on_pids: Pids = None) -> None:
     ctx = _mp_context()
     pending = list(tasks)
-    with _single_thread_blas(), _sigterm_interrupts():
+    with _single_thread_blas(), _owner_env(), _sigterm_interrupts():
         # A worker that dies (segfault, OOM kill) breaks the whole pool: the variants still
         # pending get one more try in a fresh pool, then count as failed.
         for _attempt in range(2):
@@ -162,6 +170,8 @@ def _execute_local(tasks: list[VariantTask], workers: int, scheduler: str | None
             pool = ProcessPoolExecutor(max_workers=min(workers, len(pending)), mp_context=ctx, initializer=_init_worker)
             try:
                 futures = {pool.submit(run_variant, t): t for t in pending}
+                if on_pids is not None:
+                    on_pids(sorted(getattr(pool, "_processes", {}) or {}))
                 for fut in as_completed(futures):
                     task = futures[fut]
                     try:
@@ -187,6 +197,20 @@ def _execute_local(tasks: list[VariantTask], workers: int, scheduler: str | None
 
 
 @contextlib.contextmanager
+def _owner_env() -> Iterator[None]:
+    """Name this process as the pool's owner in the environment the forkserver and workers inherit."""
+    saved = os.environ.get(OWNER_ENV)
+    os.environ[OWNER_ENV] = str(os.getpid())
+    try:
+        yield
+    finally:
+        if saved is None:
+            os.environ.pop(OWNER_ENV, None)
+        else:
+            os.environ[OWNER_ENV] = saved
+
+
+@contextlib.contextmanager
 def _sigterm_interrupts() -> Iterator[None]:
     """Turn SIGTERM (a cancelled CI job) into KeyboardInterrupt so the workers are ended too."""
     if threading.current_thread() is not threading.main_thread():
@@ -203,7 +227,8 @@ def _sigterm_interrupts() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
-def _execute_dask(tasks: list[VariantTask], workers: int, scheduler: str | None, done: Done) -> None:
+def _execute_dask(tasks: list[VariantTask], workers: int, scheduler: str | None, done: Done,
+                  on_pids: Pids = None) -> None:
     from distributed import Client, LocalCluster, as_completed
 
     cluster = None
@@ -242,45 +267,6 @@ _RUNNERS = {"local": _execute_local, "dask": _execute_dask, "serial": _execute_s
 
 
 # --------------------------------------------------------------------------- the sweep
-LOCK = ".sweep.lock"
-
-
-@contextlib.contextmanager
-def _sweep_lock(out: Path) -> Iterator[None]:
-    """Refuse a second sweep writing into the same directory; a dead owner's lock is taken over."""
-    path = out / LOCK
-    me = f"{os.getpid()} {socket.gethostname()}"
-    for _attempt in range(2):
-        try:
-            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-        except FileExistsError:
-            pid_text, _, host = path.read_text(encoding="utf-8", errors="replace").partition(" ")
-            if host == socket.gethostname() and pid_text.isdigit() and not _alive(int(pid_text)):
-                path.unlink(missing_ok=True)
-                continue
-            raise ConfigError(
-                f"--out {out}: another sweep (pid {pid_text} on {host or '?'}) is writing to it; "
-                f"if it is gone, delete {path}"
-            ) from None
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(me)
-        break
-    try:
-        yield
-    finally:
-        path.unlink(missing_ok=True)
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 def default_out(plan: SweepPlan) -> Path:
     """``runs/sweeps/<sweep name>``."""
     return Path("runs") / "sweeps" / plan.name
@@ -372,7 +358,9 @@ def run_sweep(
     manifest = plan.manifest()
     _prepare_out(out, manifest, resume)
 
-    with _sweep_lock(out):
+    with sweep_lock(out) as lock:
+        # Half-written variants of an earlier, killed sweep: nobody else writes here (we hold the lock).
+        clean_staging(out / RUNS)
         selected = select_shard(plan.variants, shard)
         manifest = {
             **manifest,
@@ -416,7 +404,11 @@ def run_sweep(
 
         t0 = time.perf_counter()
         if tasks:
-            _RUNNERS[executor](tasks, workers, scheduler, done)
+            try:
+                _RUNNERS[executor](tasks, workers, scheduler, done, on_pids=lock.add_pids)
+            finally:
+                if executor != "dask":  # the local workers have ended: what they left is garbage
+                    clean_staging(out / RUNS)
         wall = time.perf_counter() - t0
         ordered = [rows[i] for i in sorted(rows)]
         gates, figures = write_outputs(out, manifest, ordered)

@@ -15,6 +15,7 @@ import re
 from pathlib import Path
 from typing import Any
 
+from gpcbench._files import replacing
 from gpcbench.sweep.gates import parse_condition
 from gpcbench.sweep.spec import SEED_FIELD
 
@@ -255,6 +256,7 @@ def write_sweep_figures(rows: list[dict[str, Any]], manifest: dict[str, Any], ou
         for field in varied:
             fig = sweep_figure(rows, metric, field, varied, gates, title=manifest.get("sweep", ""))
             path = out_dir / _SAFE.sub("-", f"{metric}-vs-{field}.png")
-            fig.savefig(path, bbox_inches="tight")
+            with replacing(path) as tmp:
+                fig.savefig(tmp, format="png", bbox_inches="tight")
             paths.append(path)
     return paths

@@ -26,7 +26,7 @@ OPERATORS: dict[str, Callable[[float, float], bool]] = {
 
 _NUMBER = r"[-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?"
 _CONDITION = re.compile(
-    rf"^\s*(?P<metric>[A-Za-z_][A-Za-z0-9_.]*)\s*(?P<op><=|>=|==|!=|<|>)\s*(?P<number>{_NUMBER})\s*$"
+    rf"\s*(?P<metric>[A-Za-z_][A-Za-z0-9_.]*)\s*(?P<op><=|>=|==|!=|<|>)\s*(?P<number>{_NUMBER})\s*"
 )
 
 
@@ -61,7 +61,7 @@ def parse_condition(text: str) -> Condition:
     """
     if not isinstance(text, str):
         raise ValueError(f"expected a string '<metric> <op> <number>', got {type(text).__name__}")
-    m = _CONDITION.match(text)
+    m = _CONDITION.fullmatch(text)
     if not m:
         raise ValueError(
             f"{text!r}: expected '<metric> <op> <number>' with op one of <, <=, >, >=, ==, != "

@@ -32,6 +32,7 @@ import copy
 import hashlib
 import itertools
 import json
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,6 +43,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationErr
 from gpcbench.config import ExperimentConfig
 from gpcbench.config.load import config_from_dict, format_validation_error, read_yaml_mapping, set_field
 from gpcbench.errors import ConfigError
+from gpcbench.log.rundir import check_run_name
 from gpcbench.sweep.gates import Condition, parse_condition
 
 #: Most variants one sweep may expand to.
@@ -50,8 +52,11 @@ MAX_VARIANTS = 10_000
 MAX_NAME_LENGTH = 120
 
 _FIELD = r"[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*"
-_FIELD_RE = re.compile(rf"^{_FIELD}$")
+_FIELD_RE = re.compile(_FIELD)
 _UNSAFE = re.compile(r"[^A-Za-z0-9._=+-]+")
+_RUN_UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
+#: A variant directory name as :func:`variant_name` makes it (merge checks names read from files).
+VARIANT_NAME = re.compile(r"[0-9][A-Za-z0-9._=+-]{0,119}")
 SEED_FIELD = "simulation.seed"
 
 Scalar = str | int | float | bool | None
@@ -63,7 +68,7 @@ class _Model(BaseModel):
 
 def _check_fields(mapping: dict[str, Any]) -> None:
     for key in mapping:
-        if not _FIELD_RE.match(key):
+        if not isinstance(key, str) or not _FIELD_RE.fullmatch(key):
             raise ValueError(f"{key!r} is not a dotted config field such as controller.prediction_horizon")
 
 
@@ -355,7 +360,7 @@ def sweep_from_dict(
         spec = SweepFile.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc, origin)) from None
-    name = spec.name or _UNSAFE.sub("-", default_name).strip(".-") or "sweep"
+    name = spec.name or _RUN_UNSAFE.sub("-", default_name).replace("..", ".").strip("._-")[:60] or "sweep"
 
     if isinstance(spec.base, str):
         base_path = Path(spec.base)
@@ -369,9 +374,18 @@ def sweep_from_dict(
     for key, value in spec.set.items():
         set_field(base, key, value, f"{origin}: set")
 
+    count = variant_count(spec)
+    if count > MAX_VARIANTS:
+        raise ConfigError(f"{origin}: the sweep expands to {count} variants; at most {MAX_VARIANTS}")
+    # every variant's run is named <sweep>-<index>: refuse a sweep name that makes those invalid now
+    try:
+        check_run_name(f"{name}-{max(count - 1, 0):03d}")
+    except ConfigError:
+        raise ConfigError(
+            f"{origin}: the sweep name {name!r} does not make valid run names ({name}-000): use 1-75 letters, "
+            "digits, '.', '_' or '-', not starting with '.' and without '..' (set 'name:' in the file)"
+        ) from None
     combos = _expand(spec)
-    if len(combos) > MAX_VARIANTS:
-        raise ConfigError(f"{origin}: the sweep expands to {len(combos)} variants; at most {MAX_VARIANTS}")
     variants = []
     for index, overrides in enumerate(combos):
         where = f"{origin}: variant {index} ({format_overrides(overrides)})"
@@ -402,6 +416,13 @@ def sweep_from_dict(
         gates=tuple(spec.gates),
         gate_variants=tuple(gate_variants),
     )
+
+
+def variant_count(spec: SweepFile) -> int:
+    """Count the variants ``spec`` expands to without expanding it (grid x zip x seeds)."""
+    n_zip = len(next(iter(spec.zip.values()))) if spec.zip else 1
+    n_seeds = len(spec.seeds) if spec.seeds is not None else 1
+    return math.prod(len(values) for values in spec.grid.values()) * n_zip * n_seeds
 
 
 def _expand(spec: SweepFile) -> list[dict[str, Any]]:

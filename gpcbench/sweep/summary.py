@@ -22,11 +22,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from gpcbench._files import MAX_JSON_BYTES, read_text_bounded, replacing
+from gpcbench._text import markdown_cell, printable
 from gpcbench.errors import ConfigError
 from gpcbench.log.rundir import write_json
 from gpcbench.metrics import METRIC_KEYS, TIMING_KEYS
-from gpcbench.sweep.gates import evaluate_gates
-from gpcbench.sweep.spec import format_value
+from gpcbench.sweep.gates import evaluate_gates, parse_condition
+from gpcbench.sweep.spec import VARIANT_NAME, format_value
 
 MANIFEST = "sweep.json"
 RUNS = "runs"
@@ -104,12 +106,29 @@ def comparable(row: dict[str, Any]) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- reading run dirs
-def read_variant(run_dir: Path, config_sha256: str) -> dict[str, Any] | None:
-    """Read the metrics of a variant directory written for this exact config, else None."""
+def read_json(path: Path, error: type[Exception] = ValueError) -> Any:
+    """Parse a JSON file read through the bounded reader (:mod:`gpcbench._files`)."""
+    text = read_text_bounded(path, MAX_JSON_BYTES, "JSON", error)
     try:
-        meta = json.loads((run_dir / "meta.json").read_text(encoding="utf-8"))
-        metrics = json.loads((run_dir / "metrics.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        return json.loads(text)
+    except (ValueError, RecursionError) as exc:
+        raise error(f"{path}: not valid JSON ({printable(str(exc)[:80])})") from None
+
+
+def read_variant(run_dir: Path, config_sha256: str) -> dict[str, Any] | None:
+    """Read the metrics of a variant directory written for this exact config, else None.
+
+    A symlink in place of the directory (or of its files) is not followed: a variant's files
+    must be the directory's own.
+    """
+    if run_dir.is_symlink() or not run_dir.is_dir():
+        return None
+    try:
+        if any((run_dir / name).is_symlink() for name in ("meta.json", "metrics.json")):
+            return None
+        meta = read_json(run_dir / "meta.json")
+        metrics = read_json(run_dir / "metrics.json")
+    except ValueError:
         return None
     if not isinstance(meta, dict) or not isinstance(metrics, dict):
         return None
@@ -123,15 +142,53 @@ def read_manifest(directory: Path) -> dict[str, Any]:
     path = Path(directory) / MANIFEST
     if not Path(directory).is_dir():
         raise ConfigError(f"{directory}: no such sweep directory")
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError:
-        raise ConfigError(f"{directory}: not a sweep directory (no {MANIFEST})") from None
-    except ValueError as exc:
-        raise ConfigError(f"{path}: not valid JSON ({exc})") from None
-    if not isinstance(data, dict) or "spec_sha256" not in data or "variants" not in data:
-        raise ConfigError(f"{path}: not a gpcbench sweep manifest")
+    if not path.exists() and not path.is_symlink():
+        raise ConfigError(f"{directory}: not a sweep directory (no {MANIFEST})")
+    data = read_json(path, ConfigError)
+    problem = _manifest_problem(data)
+    if problem:
+        raise ConfigError(f"{path}: not a gpcbench sweep manifest ({problem})")
     return data
+
+
+def _manifest_problem(data: Any) -> str | None:
+    """Say what makes ``data`` not a sweep.json this version writes (None if nothing).
+
+    Every name that becomes a path (a variant's directory) must be one :func:`variant_name`
+    makes: no separator, no ``..``, not hidden, so merge can never write outside ``--out``.
+    """
+    if not isinstance(data, dict):
+        return f"expected a JSON object, got {type(data).__name__}"
+    kinds = {"spec_sha256": str, "sweep": str, "fields": list, "gates": list, "variants": list}
+    for key, kind in kinds.items():
+        if not isinstance(data.get(key), kind):
+            return f"{key}: expected a {kind.__name__}"
+    if not all(isinstance(f, str) for f in data["fields"]):
+        return "fields: expected strings"
+    names, indices = set(), set()
+    for i, v in enumerate(data["variants"]):
+        if not isinstance(v, dict):
+            return f"variants.{i}: expected an object"
+        name, index = v.get("name"), v.get("index")
+        if not isinstance(index, int) or isinstance(index, bool) or index < 0 or index in indices:
+            return f"variants.{i}.index: expected a new integer >= 0"
+        if not isinstance(name, str) or not VARIANT_NAME.fullmatch(name) or ".." in name or name in names:
+            return f"variants.{i}.name: {printable(repr(name))[:80]} is not a variant directory name"
+        if not isinstance(v.get("overrides"), dict) or not isinstance(v.get("config_sha256"), str):
+            return f"variants.{i}: expected overrides (object) and config_sha256 (string)"
+        names.add(name)
+        indices.add(index)
+    for i, g in enumerate(data["gates"]):
+        if not isinstance(g, dict) or not isinstance(g.get("label"), str) or not isinstance(g.get("when"), dict):
+            return f"gates.{i}: expected label (string) and when (object)"
+        try:
+            parse_condition(g.get("check"))  # type: ignore[arg-type]  # checked: raises on a non-string
+        except ValueError as exc:
+            return f"gates.{i}.check: {printable(str(exc))[:120]}"
+        ix = g.get("variants")
+        if not isinstance(ix, list) or not all(isinstance(j, int) and j in indices for j in ix):
+            return f"gates.{i}.variants: expected indices of the variants"
+    return None
 
 
 # --------------------------------------------------------------------------- writing
@@ -153,7 +210,7 @@ def write_outputs(out: Path, manifest: dict[str, Any], rows: list[dict[str, Any]
     gates = evaluate_gates(manifest["gates"], rows)
     fields = list(manifest["fields"])
     columns = [*ROW_COLUMNS[:3], *fields, *ROW_COLUMNS[3:], *METRIC_KEYS]
-    with open(out / "summary.csv", "w", newline="", encoding="utf-8") as fh:
+    with replacing(out / "summary.csv") as tmp, open(tmp, "w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh)
         writer.writerow(columns)
         for row in rows:
@@ -175,7 +232,8 @@ def write_outputs(out: Path, manifest: dict[str, Any], rows: list[dict[str, Any]
         },
     )
     write_json(out / "gates.json", {"sweep": manifest["sweep"], "passed": gates_ok, "gates": gates})
-    (out / "gates.md").write_text(gates_markdown(manifest["sweep"], gates, rows), encoding="utf-8")
+    with replacing(out / "gates.md") as tmp:
+        tmp.write_text(gates_markdown(manifest["sweep"], gates, rows), encoding="utf-8")
     from gpcbench.sweep.figures import write_sweep_figures
 
     figures = write_sweep_figures(rows, manifest, out / "figures")
@@ -204,7 +262,8 @@ def condition_text(gate: dict[str, Any]) -> str:
 
 def gates_markdown(sweep: str, gates: list[dict[str, Any]], rows: list[dict[str, Any]]) -> str:
     """Write the gate report as Markdown."""
-    lines = [f"# Gates: {sweep}", ""]
+    cell = markdown_cell
+    lines = [f"# Gates: {cell(sweep)}", ""]
     if gates:
         lines += [
             "| gate | condition | checked | result | worst value | worst variant |",
@@ -213,8 +272,8 @@ def gates_markdown(sweep: str, gates: list[dict[str, Any]], rows: list[dict[str,
         for g in gates:
             result = g["status"].upper() + _detail(g)
             lines.append(
-                f"| {g['gate']} | `{condition_text(g)}` | {g['checked']} | {result} "
-                f"| {format_number(g['worst_value'])} | {g['worst_variant'] or '-'} |"
+                f"| {cell(g['gate'])} | {cell(condition_text(g), code=True)} | {g['checked']} | {result} "
+                f"| {format_number(g['worst_value'])} | {cell(g['worst_variant'] or '-')} |"
             )
     else:
         lines.append("No gates.")
@@ -222,11 +281,25 @@ def gates_markdown(sweep: str, gates: list[dict[str, Any]], rows: list[dict[str,
     lines += ["", f"{len(rows) - len(bad)} of {len(rows)} variants completed."]
     if bad:
         lines += ["", "| variant | status | reason |", "| --- | --- | --- |"]
-        lines += [f"| {r['name']} | {r['status']} | {r['stop_reason'] or ''} |" for r in bad]
+        lines += [f"| {cell(r['name'])} | {cell(r['status'])} | {cell(r['stop_reason'] or '')} |" for r in bad]
     return "\n".join(lines) + "\n"
 
 
 # --------------------------------------------------------------------------- merging shards
+def confined(root: Path, name: str, what: str) -> Path:
+    """``root / name`` resolved, after checking it stays a direct child of ``root`` (a resolved path).
+
+    Raises
+    ------
+    ConfigError
+        ``name`` would lead anywhere else (``..``, a separator, an absolute path, a symlink out).
+    """
+    target = (root / name).resolve()
+    if target.parent != root or target.name != name:
+        raise ConfigError(f"{what} {root}: the name {printable(repr(name))} leads outside {root}")
+    return target
+
+
 def merge_sweeps(dirs: list[Path] | list[str], out: Path | str) -> SweepResult:
     """Combine the outputs of sweep shards (or partial runs) into one sweep directory.
 
@@ -264,6 +337,7 @@ def merge_sweeps(dirs: list[Path] | list[str], out: Path | str) -> SweepResult:
     if (out / MANIFEST).exists() and read_manifest(out)["spec_sha256"] != first["spec_sha256"]:
         raise ConfigError(f"--out {out}: holds a different sweep; choose another --out")
     (out / RUNS).mkdir(parents=True, exist_ok=True)
+    out_runs = (out / RUNS).resolve()
     rows = []
     for variant in first["variants"]:
         found: tuple[Path, dict] | None = None
@@ -285,11 +359,14 @@ def merge_sweeps(dirs: list[Path] | list[str], out: Path | str) -> SweepResult:
             )
             continue
         source, metrics = found
-        target = out / RUNS / variant["name"]
-        if source.resolve() != target.resolve():
-            if target.exists():
+        target = confined(out_runs, variant["name"], "--out")
+        if source.resolve() != target:
+            if target.is_symlink() or target.is_file():
+                target.unlink()
+            elif target.exists():
                 shutil.rmtree(target)
-            shutil.copytree(source, target)
+            # symlinks inside a shard's run directory are copied as links, never followed
+            shutil.copytree(source, target, symlinks=True)
         rows.append(make_row(variant, first["fields"], metrics, run_dir=f"{RUNS}/{variant['name']}"))
     manifest = {**first, "shard": None, "merged_from": [str(d) for d in dirs]}
     write_json(out / MANIFEST, manifest)

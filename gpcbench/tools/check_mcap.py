@@ -34,11 +34,11 @@ import sys
 import zlib
 from collections import Counter
 from collections.abc import Iterable
-from pathlib import Path
 
 from mcap.opcode import Opcode
 from mcap.records import Channel, DataEnd, Footer, Schema, Statistics
 
+from gpcbench._files import MAX_MCAP_BYTES, read_bounded
 from gpcbench.log.reader import MCAP_MAGIC, describe_error
 from gpcbench.tools.mcap_data import (
     DATA_RECORDS,
@@ -232,10 +232,10 @@ class _Checker(DataSection):
 
 def _run(path, expect_topics: Iterable[str] | None) -> _Checker:
     try:
-        buf = Path(path).read_bytes()
-    except OSError as exc:
+        buf = read_bounded(path, MAX_MCAP_BYTES, "MCAP")
+    except ValueError as exc:
         checker = _Checker(b"")
-        checker.problem(f"cannot read file: {exc.strerror or exc}")
+        checker.problem(f"cannot read file: {exc}")
         return checker
     checker = _Checker(buf)
     if not buf:

@@ -11,12 +11,12 @@ from __future__ import annotations
 import csv
 from collections.abc import Mapping
 from os import PathLike
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from gpcbench._files import MAX_CSV_BYTES, read_text_bounded
 from gpcbench.errors import ConfigError, DimensionError
 from gpcbench.trajectory.base import Array, Trajectory
 
@@ -163,10 +163,7 @@ class FileTrajectory(Trajectory):
             2 rows, ``t`` not strictly increasing, incomplete velocity/acceleration set.
         """
         where = str(path)
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ConfigError(f"{where}: cannot read trajectory file ({exc.strerror})") from exc
+        text = read_text_bounded(path, MAX_CSV_BYTES, "trajectory CSV", ConfigError)
         numbered = [
             (no, line)
             for no, line in enumerate(text.splitlines(), start=1)
