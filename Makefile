@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 export OPENBLAS_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: install test test-fast lint demo bench golden clean js
+.PHONY: install test test-fast lint demo bench golden clean js fuzz
 
 install: $(STAMP)
 
@@ -27,6 +27,12 @@ test: install
 
 test-fast: install
 	$(PY) -m pytest -q -m "not slow"
+
+# The long hardening campaign (README "Hardening"): 4 x 2500 fuzzed configs, sweep files, YAML and CSV
+# mutations, and 200 seeded signal / full-disk trials of run, report, plan and sweep.
+fuzz: install
+	GPCBENCH_FUZZ_EXAMPLES=2500 $(PY) -m pytest -q -p no:cacheprovider tests/test_fuzz.py tests/test_hardening.py
+	GPCBENCH_FUZZ_TRIALS=200 $(PY) -m pytest -q -p no:cacheprovider tests/test_signals.py
 
 lint: install
 	$(VENV)/bin/ruff check gpcbench tests

@@ -12,6 +12,7 @@ happened.
 from __future__ import annotations
 
 import dataclasses
+import shutil
 import time
 import traceback
 from collections.abc import Callable, Sequence
@@ -208,61 +209,70 @@ def run_experiment(
     base_name = f"{rundir.utc_stamp()}_{run_name}_{sha[:8]}"
     config_yaml = cfg.to_yaml()
     temp = rundir.make_temp_dir(out)
-    meta = rundir.base_meta(seed=cfg.simulation.seed, argv=argv, config_sha256=sha, name=run_name,
-                            controller=controller)
-    meta["run_id"] = base_name
-    (temp / "config.yaml").write_text(config_yaml, encoding="utf-8")
-    rundir.write_json(temp / "meta.json", meta)
-
-    loop = ClosedLoop(cfg)
-    status, reason = "failed", None
-    failure_trace = None
     try:
-        exp = loop.build()
-        t_ref = np.arange(exp.n_steps) * exp.dt
-        ref_xz = np.atleast_2d(exp.reference.evaluate(t_ref)[0])[:, :2]
-        run_meta = {"run_id": base_name, "controller": controller, "seed": str(cfg.simulation.seed),
-                    "config_sha256": sha, "git_commit": str(meta["git"]["commit"]),
-                    "gpcbench_version": str(meta["gpcbench_version"]), "name": run_name}
-        with RunLogger(temp / "run.mcap", sample_time=exp.dt, metadata=run_meta,
-                       attachments={"config.yaml": ("application/yaml", config_yaml.encode())}) as logger:
-            geo = cfg.robot.geometry
-            recorder = McapRecorder(logger, ref_xz, guide_half_distance_x=geo.guide_half_distance_x,
-                                    guide_half_distance_z=geo.guide_half_distance_z, arm_length=geo.arm_length,
-                                    stroke=geo.stroke, max_drive_force=cfg.simulation.safety.max_drive_force)
-            callbacks: list[Callback] = [recorder]
-            if progress is not None:
-                callbacks.append(progress)
-            logger.log_event(0, 2, f"run started: {controller}, {exp.n_steps} samples of {exp.dt:g} s")
-            simulation = loop.run(callbacks, should_stop)
-            status, reason = simulation.status, simulation.stop_reason
-            level = 2 if status == "completed" else 4
-            logger.log_event(max(loop.steps - 1, 0), level, f"run ended: {status}" + (f" ({reason})" if reason else ""))
-    except Exception as exc:  # any unexpected failure still leaves metrics.json saying so
-        status, reason = "failed", f"{type(exc).__name__}: {exc}"
-        failure_trace = traceback.format_exc()
-        simulation = loop.result(status, reason)
-    metrics = simulation.metrics
-    report_error = None
-    if report and (temp / "run.mcap").exists() and status in ("completed", "safety_stop"):
-        try:
-            from gpcbench.report import write_report  # matplotlib: imported only when drawing
+        meta = rundir.base_meta(seed=cfg.simulation.seed, argv=argv, config_sha256=sha, name=run_name,
+                                controller=controller)
+        meta["run_id"] = base_name
+        (temp / "config.yaml").write_text(config_yaml, encoding="utf-8")
+        rundir.write_json(temp / "meta.json", meta)
 
-            write_report([temp], out=temp / "figures")
-        except KeyboardInterrupt:  # a second signal while drawing: the figures written so far are whole
-            status, reason = "interrupted", "interrupted by signal while drawing the figures"
-        except Exception as exc:  # a plotting problem (or a full disk) must not lose the run
-            report_error = meta["report_error"] = f"{type(exc).__name__}: {exc}"
-    if status != "interrupted" and should_stop is not None and should_stop():
-        # a signal after the loop (while drawing): the run did not end as asked
-        status, reason = "interrupted", "interrupted by signal after the loop, while drawing the figures"
-    if status != metrics.get("status"):
-        metrics = {**metrics, "status": status, "stop_reason": reason}
-        simulation = dataclasses.replace(simulation, metrics=metrics, status=status, stop_reason=reason)
-    rundir.write_json(temp / "metrics.json", metrics)
-    meta.update(status=status, stop_reason=reason, finished_utc=rundir.utc_iso(), steps=loop.steps)
-    if failure_trace:
-        meta["traceback"] = failure_trace
-    rundir.write_json(temp / "meta.json", meta)
-    final = rundir.finalize(temp, out, base_name)
-    return RunResult(run_dir=final, status=status, metrics=metrics, simulation=simulation, report_error=report_error)
+        loop = ClosedLoop(cfg)
+        status, reason = "failed", None
+        failure_trace = None
+        try:
+            exp = loop.build()
+            t_ref = np.arange(exp.n_steps) * exp.dt
+            ref_xz = np.atleast_2d(exp.reference.evaluate(t_ref)[0])[:, :2]
+            run_meta = {"run_id": base_name, "controller": controller, "seed": str(cfg.simulation.seed),
+                        "config_sha256": sha, "git_commit": str(meta["git"]["commit"]),
+                        "gpcbench_version": str(meta["gpcbench_version"]), "name": run_name}
+            with RunLogger(temp / "run.mcap", sample_time=exp.dt, metadata=run_meta,
+                           attachments={"config.yaml": ("application/yaml", config_yaml.encode())}) as logger:
+                geo = cfg.robot.geometry
+                recorder = McapRecorder(logger, ref_xz, guide_half_distance_x=geo.guide_half_distance_x,
+                                        guide_half_distance_z=geo.guide_half_distance_z, arm_length=geo.arm_length,
+                                        stroke=geo.stroke, max_drive_force=cfg.simulation.safety.max_drive_force)
+                callbacks: list[Callback] = [recorder]
+                if progress is not None:
+                    callbacks.append(progress)
+                logger.log_event(0, 2, f"run started: {controller}, {exp.n_steps} samples of {exp.dt:g} s")
+                simulation = loop.run(callbacks, should_stop)
+                status, reason = simulation.status, simulation.stop_reason
+                level = 2 if status == "completed" else 4
+                ended = f"run ended: {status}" + (f" ({reason})" if reason else "")
+                logger.log_event(max(loop.steps - 1, 0), level, ended)
+        except OSError:  # the disk is full or gone: the log cannot be whole, so no run directory appears
+            raise
+        except Exception as exc:  # any unexpected failure still leaves metrics.json saying so
+            status, reason = "failed", f"{type(exc).__name__}: {exc}"
+            failure_trace = traceback.format_exc()
+            simulation = loop.result(status, reason)
+        metrics = simulation.metrics
+        report_error = None
+        if report and (temp / "run.mcap").exists() and status in ("completed", "safety_stop"):
+            try:
+                from gpcbench.report import write_report  # matplotlib: imported only when drawing
+
+                write_report([temp], out=temp / "figures")
+            except KeyboardInterrupt:  # a second signal while drawing: the figures written so far are whole
+                status, reason = "interrupted", "interrupted by signal while drawing the figures"
+            except Exception as exc:  # a plotting problem (or a full disk) must not lose the run
+                report_error = meta["report_error"] = f"{type(exc).__name__}: {exc}"
+        if status != "interrupted" and should_stop is not None and should_stop():
+            # a signal after the loop (while drawing): the run did not end as asked
+            status, reason = "interrupted", "interrupted by signal after the loop, while drawing the figures"
+        if status != metrics.get("status"):
+            metrics = {**metrics, "status": status, "stop_reason": reason}
+            simulation = dataclasses.replace(simulation, metrics=metrics, status=status, stop_reason=reason)
+        rundir.write_json(temp / "metrics.json", metrics)
+        meta.update(status=status, stop_reason=reason, finished_utc=rundir.utc_iso(), steps=loop.steps)
+        if failure_trace:
+            meta["traceback"] = failure_trace
+        rundir.write_json(temp / "meta.json", meta)
+        final = rundir.finalize(temp, out, base_name)
+        return RunResult(run_dir=final, status=status, metrics=metrics, simulation=simulation,
+                         report_error=report_error)
+    except BaseException:
+        # a full disk, a second signal: nothing incomplete stays, under any name
+        shutil.rmtree(temp, ignore_errors=True)
+        raise

@@ -35,6 +35,11 @@ from gpcbench.safety import SafetyMonitor
 NUMERICAL_FAULTS = (np.linalg.LinAlgError, FloatingPointError, ZeroDivisionError, OverflowError, ValueError)
 
 
+def _first_line(exc: BaseException) -> str:
+    text = str(exc)
+    return text.splitlines()[0] if text else ""
+
+
 @dataclass(slots=True)
 class ControlAction:
     """What a policy returns for one sample."""
@@ -175,35 +180,39 @@ def simulate(
             break
         t = k * dt
         ref, ref_vel, ref_acc = (np.asarray(a, dtype=float).reshape(3) for a in grid.evaluate(t))
-        q_meas = plant.measure()
-        y_meas, fk_residual = robot.forward_kinematics(q_meas, y_guess=y_guess)
-        y_guess = y_meas
-        consistency = robot.consistency_residual(q_meas)
-
-        t0 = time.perf_counter()
-        if k == first:
-            observer.reset(y_meas)
-        x_hat = observer.step(y_meas)
-        t1 = time.perf_counter()
-        fault = None
         try:
-            action = policy.step(k, t, x_hat, q_meas)
-        except NUMERICAL_FAULTS as exc:
-            action = ControlAction(command=np.full(4, np.nan))
-            fault = f"controller failed: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
-        t2 = time.perf_counter()
+            q_meas = plant.measure()
+            y_meas, fk_residual = robot.forward_kinematics(q_meas, y_guess=y_guess)
+            y_guess = y_meas
+            consistency = robot.consistency_residual(q_meas)
 
-        applied, saturated, clip_reason = safety.limit_command(np.asarray(action.command, dtype=float))
-        y, ydot = plant.y, plant.ydot
-        q = robot_true_q = plant.true_drive_positions()
-        dq = plant.robot.jacobian(y) @ ydot
-        err = ref - y
-        position_error = float(np.hypot(err[0], err[1]))
-        finite = all(map(math.isfinite, y.tolist()))
-        cond_j = plant.robot.condition_number(y) if finite else float("nan")
-        state_reason = safety.check_state(y, robot_true_q, cond_j, position_error)
-        internal = float(plant.robot.internal_force(y, applied)) if finite else float("nan")
+            t0 = time.perf_counter()
+            if k == first:
+                observer.reset(y_meas)
+            x_hat = observer.step(y_meas)
+            t1 = time.perf_counter()
+            fault = None
+            try:
+                action = policy.step(k, t, x_hat, q_meas)
+            except NUMERICAL_FAULTS as exc:
+                action = ControlAction(command=np.full(4, np.nan))
+                fault = f"controller failed: {type(exc).__name__}: {_first_line(exc)}"
+            t2 = time.perf_counter()
 
+            applied, saturated, clip_reason = safety.limit_command(np.asarray(action.command, dtype=float))
+            y, ydot = plant.y, plant.ydot
+            q = robot_true_q = plant.true_drive_positions()
+            dq = plant.robot.jacobian(y) @ ydot
+            err = ref - y
+            position_error = float(np.hypot(err[0], err[1]))
+            finite = all(map(math.isfinite, y.tolist()))
+            cond_j = plant.robot.condition_number(y) if finite else float("nan")
+            state_reason = safety.check_state(y, robot_true_q, cond_j, position_error)
+            internal = float(plant.robot.internal_force(y, applied)) if finite else float("nan")
+        except NUMERICAL_FAULTS as exc:  # the model or the plant cannot be evaluated at this state
+            status = "safety_stop"
+            reason = f"numerical fault at t = {t:.3f} s: {type(exc).__name__}: {_first_line(exc)}"
+            break
         record = StepRecord(
             k=k, t=t, ref=ref, ref_vel=ref_vel, ref_acc=ref_acc, y=y, ydot=ydot, q=q, dq=dq,
             q_meas=q_meas, y_meas=y_meas, fk_residual=float(fk_residual),
@@ -224,5 +233,8 @@ def simulate(
             plant.step(applied)
         except SimulationError as exc:
             status, reason = "safety_stop", f"plant diverged: {exc}"
+            break
+        except NUMERICAL_FAULTS as exc:
+            status, reason = "safety_stop", f"plant diverged: {type(exc).__name__}: {_first_line(exc)}"
             break
     return LoopOutcome(status=status, stop_reason=reason, steps=steps, saturated_steps=safety.saturated_steps)

@@ -35,6 +35,7 @@ def run(
         result = run_experiment(cfg, out, name=name, argv=sys.argv, progress=progress, should_stop=stop,
                                 report=report)
     m = result.metrics
+    late_signal = stop.requested and result.status == "completed"
     if not quiet:
         from rich.console import Console
 
@@ -43,7 +44,9 @@ def run(
     typer.echo(printable(f"status: {result.status}" + (f" ({m['stop_reason']})" if m.get("stop_reason") else "")))
     if result.report_error:
         typer.echo(printable(f"gpcbench: error: the figures could not be drawn: {result.report_error}"), err=True)
-    if result.status != "completed" or result.report_error:
+    if late_signal:  # the signal came as the finished run directory was renamed into place
+        typer.echo("gpcbench: interrupted (after the run directory was complete)", err=True)
+    if result.status != "completed" or result.report_error or late_signal:
         raise typer.Exit(1)
 
 

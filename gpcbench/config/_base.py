@@ -56,8 +56,8 @@ NonNegFloat = Annotated[float, BeforeValidator(_not_bool), Field(ge=0, le=MAX_MA
 FiniteFloat = Annotated[
     float, BeforeValidator(_not_bool), Field(ge=-MAX_MAGNITUDE, le=MAX_MAGNITUDE, allow_inf_nan=False)
 ]
-#: A time span [s]: positive, at most :data:`MAX_TOTAL_TIME`.
-Seconds = Annotated[float, BeforeValidator(_not_bool), Field(gt=0, le=MAX_TOTAL_TIME, allow_inf_nan=False)]
+#: A time span [s]: at least 1 µs, at most :data:`MAX_TOTAL_TIME`.
+Seconds = Annotated[float, BeforeValidator(_not_bool), Field(ge=1e-6, le=MAX_TOTAL_TIME, allow_inf_nan=False)]
 #: A time span [s] that may be 0, at most :data:`MAX_TOTAL_TIME`.
 NonNegSeconds = Annotated[float, BeforeValidator(_not_bool), Field(ge=0, le=MAX_TOTAL_TIME, allow_inf_nan=False)]
 

@@ -10,6 +10,7 @@ re-exported there) or from here.
 from __future__ import annotations
 
 import copy
+import re
 from collections.abc import Mapping, Sequence
 from importlib import resources
 from pathlib import Path
@@ -234,8 +235,18 @@ def _loc_part(x: Any) -> str:
     return text if text.isidentifier() or text.isdigit() else repr(text)
 
 
+#: How pydantic names the members of a union in an error's location (``float``,
+#: ``list[function-after[...]]``, ``tuple[float, float, float]``): not a field, never shown.
+_UNION_MEMBER = re.compile(r"(?:bool|int|float|str|none|list|tuple|dict|function-\w+|[a-z-]+)\[.*|"
+                           r"bool|int|float|str|none|list|tuple|dict|.*\b0x[0-9a-f]+.*", re.DOTALL)
+
+
 def _is_union_tag(x: Any) -> bool:
-    return isinstance(x, str) and x in {"gpc", "psd", "s-curve", "line", "point", "circle", "file", "planned"}
+    """Tell whether a location part is a union member's label rather than a field or an index."""
+    if not isinstance(x, str):
+        return False
+    return x in {"gpc", "psd", "s-curve", "line", "point", "circle", "file", "planned"} or bool(
+        _UNION_MEMBER.fullmatch(x))
 
 
 def _short(value: Any) -> str:
@@ -287,7 +298,8 @@ def _resolve_paths(data: dict[str, Any], base_dir: str | Path | None) -> dict[st
 def _check_against_numerics(cfg: ExperimentConfig, origin: str) -> None:
     """Cross-field rules that need the robot or trajectory numerics (:mod:`gpcbench.config.validate`)."""
     try:
-        problem = check_experiment(cfg)
+        with np.errstate(all="ignore"):  # a non-finite reference is reported as such, not warned about
+            problem = check_experiment(cfg)
     except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
         problem = f"the robot model cannot be evaluated with these parameters ({type(exc).__name__}: {exc})"
     if problem:
