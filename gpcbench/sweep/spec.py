@@ -366,7 +366,10 @@ def sweep_from_dict(
         base_path = Path(spec.base)
         if not base_path.is_absolute():
             base_path = Path(base_dir) / base_path
-        base = read_yaml_mapping(base_path)
+        try:
+            base = read_yaml_mapping(base_path)
+        except ConfigError as exc:  # name the sweep file too: its 'base' is what is wrong
+            raise ConfigError(f"{origin}: base: {exc}") from None
         config_dir = base_path.parent
     else:
         base, config_dir = spec.base, Path(base_dir)
