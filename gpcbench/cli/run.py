@@ -32,6 +32,7 @@ def run(
     wait_for_client: WaitOption = False,
 ) -> None:
     """Run one closed-loop experiment and write its run directory."""
+    from gpcbench._text import printable
     from gpcbench.experiment import run_experiment
     from gpcbench.log.rundir import check_run_name
 
@@ -49,13 +50,18 @@ def run(
             typer.echo("live: run finished; serving until the viewer disconnects (Ctrl-C ends)", err=True)
             server.wait_for_clients_to_leave(stop)
     m = result.metrics
+    late_signal = stop.requested and result.status == "completed"
     if not quiet:
         from rich.console import Console
 
         Console().print(_metrics_table(m, f"{m['controller']}: {result.status}"))
     typer.echo(f"run directory: {result.run_dir}")
-    typer.echo(f"status: {result.status}" + (f" ({m['stop_reason']})" if m.get("stop_reason") else ""))
-    if result.status != "completed":
+    typer.echo(printable(f"status: {result.status}" + (f" ({m['stop_reason']})" if m.get("stop_reason") else "")))
+    if result.report_error:
+        typer.echo(printable(f"gpcbench: error: the figures could not be drawn: {result.report_error}"), err=True)
+    if late_signal:  # the signal came as the finished run directory was renamed into place
+        typer.echo("gpcbench: interrupted (after the run directory was complete)", err=True)
+    if result.status != "completed" or result.report_error or late_signal:
         raise typer.Exit(1)
 
 
