@@ -148,7 +148,7 @@ def test_replay_refuses_what_is_not_a_run(tmp_path: Path) -> None:
     fifo = tmp_path / "run.mcap"
     os.mkfifo(fifo)
     with LiveServer(port=0) as server:
-        with pytest.raises(RunLogError, match="not a regular file"):
+        with pytest.raises(RunLogError, match="is a FIFO"):
             replay(tmp_path, server)
         with pytest.raises(RunLogError, match="no such file"):
             replay(tmp_path / "missing", server)

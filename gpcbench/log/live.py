@@ -18,6 +18,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
+from gpcbench._files import MAX_MCAP_BYTES, open_regular
 from gpcbench.errors import ConfigError, RunLogError
 from gpcbench.log.topics import TOPICS
 
@@ -210,14 +211,13 @@ def replay(path: str | Path, server: LiveServer, speed: float = 1.0,
     if not speed >= 0:
         raise ValueError(f"speed must be >= 0, got {speed!r}")
     mcap_path = run_file(Path(path))
-    if not mcap_path.is_file():  # also refuses a FIFO or a device, which would block or never end
-        problem = "not a regular file" if mcap_path.exists() else "no such file"
-        raise RunLogError(f"{mcap_path}: {problem}")
+    # the one bounded reader: refuses a FIFO, a device or a directory in one line
+    handle, _ = open_regular(mcap_path, MAX_MCAP_BYTES, "MCAP", RunLogError)
     sent = 0
     start_wall = time.monotonic()
     first_ns: int | None = None
     try:
-        with open(mcap_path, "rb") as handle:
+        with handle:
             for _, channel, message in make_reader(handle).iter_messages(log_time_order=True):
                 if channel.topic not in TOPICS:
                     continue
