@@ -123,6 +123,7 @@ class SquareRootSolver:
         self.lower = np.asfortranarray(np.diag(qu))
         #: Free response F x of the last solve (the prediction reuses it).
         self.free = np.empty(rows)
+        self._qr = self.stack
         work, _ = lapack.dgeqrf_lwork(rows + cols, cols + 1)
         self.lwork = max(int(work), 1)
 
@@ -178,6 +179,7 @@ class SquareRootSolver:
         # Cheap sufficient test for a well-conditioned R1 (see _well_posed).
         well_posed = self._well_posed(G)
         qr, _, _, info = lapack.dgeqrf(a, lwork=self.lwork, overwrite_a=1)
+        self._qr = qr
         if info == 0 and not well_posed:
             # dtrcon's wrapper needs the square block (it ignores a leading dimension > n).
             rcond, _ = lapack.dtrcon(np.asfortranarray(qr[:M, :M]), norm="1", uplo="U", diag="N")
@@ -189,6 +191,11 @@ class SquareRootSolver:
                 c2 = float(qr[M, M])
                 return sol[:M, 0], c2 * c2, False
         return *self._min_norm(F, G, x, w), True
+
+    def factor(self) -> Array:
+        """R1 of the last :meth:`solve`, (M, M) in Fortran order (a copy; the strict lower
+        triangle holds Householder data, which triangular solves ignore)."""
+        return np.asfortranarray(self._qr[: self.M, : self.M])
 
     def _min_norm(self, F: Array, G: Array, x: Array, w: Array) -> tuple[Array, float]:
         """Minimum-norm least-squares solution for a numerically singular R1."""
