@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, TypeAlias
 import numpy as np
 
 from gpcbench import trajectory as T
+from gpcbench.control.constrained import DriveConstraints
 from gpcbench.control.gpc import GPCController
 from gpcbench.control.model import RobotModel
 from gpcbench.control.observer import KalmanObserver
@@ -45,9 +46,10 @@ if TYPE_CHECKING:  # the models are only types here (see the module docstring)
     )
 
 __all__ = [
-    "CONTROLLER_BUILDERS", "PLAN_SUBSTEPS", "TRAJECTORY_BUILDERS", "Experiment", "Policy", "build_experiment",
-    "build_model", "build_observer", "build_plan", "build_plant", "build_plant_robot", "build_policy",
-    "build_robot", "build_safety", "build_trajectory", "controller_label", "robot_parameters",
+    "CONTROLLER_BUILDERS", "PLAN_SUBSTEPS", "TRAJECTORY_BUILDERS", "Experiment", "Policy", "build_constraints",
+    "build_experiment", "build_model", "build_observer", "build_plan", "build_plant", "build_plant_robot",
+    "build_policy", "build_robot", "build_safety", "build_trajectory", "constraint_bounds", "controller_label",
+    "robot_parameters",
 ]
 
 #: What the loop's ``step`` sees: GPC or PSD behind one signature (:mod:`gpcbench.policy`).
@@ -266,8 +268,58 @@ def _gpc_policy(ctrl: GPCConfig, cfg: ExperimentConfig, robot: SlidingStar, refe
         discretization=ctrl.discretization.method,
         series_order=ctrl.discretization.order,
         kappa=ctrl.kappa,
+        constraints=build_constraints(ctrl, cfg, robot, reference),
     )
     return GPCPolicy(gpc, reference, dt)
+
+
+def constraint_bounds(ctrl: GPCConfig, robot: SlidingStar, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-drive force bounds [N] (4,), (4,) of ``controller.constraints`` with the preload folded in.
+
+    The preload s_i F_i >= m raises the lower bound to m (s_i = +1) or lowers the upper bound
+    to -m (s_i = -1); the default signs are those of the nominal gravity drive forces at the
+    pose `start` (3,) [m, m, rad].
+
+    Raises
+    ------
+    ConfigError
+        When a default sign is undefined (a gravity force of zero) or a bound pair becomes empty.
+    """
+    c = ctrl.constraints
+    assert c is not None
+    lo, hi = (np.array(b, dtype=float) for b in c.bounds())
+    if c.preload is not None:
+        m = c.preload.min_force
+        if c.preload.signs is not None:
+            signs = np.array(c.preload.signs, dtype=float)
+        else:
+            f_g = robot.gravity_drive_forces(start)
+            if np.any(np.abs(f_g) < 1e-9):
+                raise ConfigError("controller.constraints.preload.signs: the gravity drive forces at the start "
+                                  "pose have a zero entry (horizontal robot?); give the signs explicitly")
+            signs = np.sign(f_g)
+        lo = np.where(signs > 0, np.maximum(lo, m), lo)
+        hi = np.where(signs < 0, np.minimum(hi, -m), hi)
+        if np.any(lo >= hi):
+            i = int(np.argmax(lo >= hi))
+            raise ConfigError(f"controller.constraints.preload: drive {i + 1}: min_force {m:g} N leaves no room "
+                              f"within drive_force_max ({lo[i]:g} N >= {hi[i]:g} N)")
+    return lo, hi
+
+
+def build_constraints(ctrl: GPCConfig, cfg: ExperimentConfig, robot: SlidingStar,
+                      reference: T.Trajectory) -> DriveConstraints | None:
+    """The GPC's :class:`~gpcbench.control.DriveConstraints` from ``controller.constraints`` (or None)."""
+    c = ctrl.constraints
+    if c is None:
+        return None
+    start = np.asarray(reference.evaluate(0.0)[0], dtype=float).reshape(3)
+    lo, hi = constraint_bounds(ctrl, robot, start)
+    return DriveConstraints(
+        n_act=4, nu=4 if ctrl.inputs == "drives" else 3, control_horizon=ctrl.nu,
+        incremental=ctrl.variant == "incremental", dt=cfg.simulation.sample_time, lower=lo, upper=hi,
+        rate=c.drive_force_rate_max, horizon=c.constraint_horizon,
+        soft_weight=c.slack_weight if c.soft else None)
 
 
 def _psd_policy(ctrl: PSDConfig, cfg: ExperimentConfig, robot: SlidingStar, reference: T.Trajectory) -> PSDPolicy:

@@ -71,6 +71,12 @@ class ClosedLoop:
         """Build the numeric objects (once) and return them."""
         if self.experiment is None:
             self.experiment = build_experiment(self.cfg)
+            limits = getattr(getattr(self.experiment.policy, "controller", None), "constraints", None)
+            if limits is not None:  # the constrained GPC: its metrics section measures against these
+                rate = None if limits.rate_dt is None else limits.rate_dt / limits.dt
+                sim = self.cfg.simulation
+                self.metrics = MetricsAccumulator(sim.sample_time, sim.steady_state_window,
+                                                  (limits.lo, limits.hi, rate))
         return self.experiment
 
     def run(self, callbacks: Sequence[Callback] = (), should_stop: Callable[[], bool] | None = None

@@ -27,11 +27,19 @@ class MetricsAccumulator:
         Sample time [s].
     steady_state_window : float
         Steady-state metrics average the last this many seconds [s].
+    constraints : (lower (4,), upper (4,), rate (4,) or None), optional
+        Force bounds [N] and rate limit [N/s] of a constrained GPC; the ``constraints``
+        section measures the commanded forces against them (None: that section is null).
     """
 
-    def __init__(self, dt: float, steady_state_window: float) -> None:
+    def __init__(self, dt: float, steady_state_window: float,
+                 constraints: tuple[np.ndarray, np.ndarray, np.ndarray | None] | None = None) -> None:
         self.dt = float(dt)
         self.window = float(steady_state_window)
+        self._limits = constraints
+        self._commanded: list[np.ndarray] = []
+        self._active_steps = 0
+        self._iterations_max = 0
         self._pos: list[float] = []
         self._rot: list[float] = []
         self._force: list[np.ndarray] = []
@@ -49,6 +57,12 @@ class MetricsAccumulator:
         self._step.append(rec.step_time)
         if rec.saturated.any():
             self._saturated += 1
+        if self._limits is not None:
+            self._commanded.append(rec.commanded)
+            if rec.active_set:
+                self._active_steps += 1
+            if rec.qp_iterations is not None:
+                self._iterations_max = max(self._iterations_max, rec.qp_iterations)
 
     @property
     def steps(self) -> int:
@@ -105,6 +119,7 @@ class MetricsAccumulator:
                 "internal_force_rms_N": stat(rms, internal),
                 "saturated_steps": int(self._saturated),
             },
+            "constraints": self._constraint_metrics(),
             "timing": {
                 "controller_step_median_us": stat(np.median, step_us),
                 "controller_step_p95_us": stat(lambda a: np.percentile(a, 95), step_us),
@@ -114,6 +129,24 @@ class MetricsAccumulator:
                 "realtime_factor": _finite_or_none(n * self.dt / wall_time_s) if wall_time_s > 0 else None,
             },
         }
+
+
+    def _constraint_metrics(self) -> dict:
+        """The ``constraints`` section: commanded forces against the constrained GPC's limits."""
+        keys = ("active_steps", "max_violation_N", "max_rate_violation_N_per_s", "solver_iterations_max")
+        if self._limits is None:
+            return dict.fromkeys(keys)
+        lower, upper, rate = self._limits
+        cmd = np.asarray(self._commanded).reshape(-1, 4)
+        over = np.maximum(cmd - upper, lower - cmd) if cmd.size else np.zeros((0, 4))
+        viol = float(max(0.0, over.max())) if over.size else 0.0
+        rate_viol: float | None = None
+        if rate is not None:
+            steps = np.abs(np.diff(cmd, axis=0)) / self.dt
+            rate_viol = float(max(0.0, (steps - rate).max())) if steps.size else 0.0
+        values = (self._active_steps, _finite_or_none(viol),
+                  None if rate_viol is None else _finite_or_none(rate_viol), self._iterations_max)
+        return dict(zip(keys, values, strict=True))
 
 
 #: Metric keys a sweep gate may name (dotted, as in metrics.json).
@@ -129,6 +162,10 @@ METRIC_KEYS = (
     "effort.drive_force_max_N",
     "effort.internal_force_rms_N",
     "effort.saturated_steps",
+    "constraints.active_steps",
+    "constraints.max_violation_N",
+    "constraints.max_rate_violation_N_per_s",
+    "constraints.solver_iterations_max",
     "timing.controller_step_median_us",
     "timing.controller_step_p95_us",
     "timing.controller_step_max_us",

@@ -41,7 +41,16 @@ class GPCPolicy:
         """Drive forces for sample k from the estimated state x_hat (9,)."""
         preview = self._grid.preview(t, self.dt, self.horizon)
         out = self.controller.step(x_hat, preview)
-        return ControlAction(command=out.actuator, cost=float(out.cost), stage_times=out.stage_times)
+        qp = out.qp
+        if qp is None:
+            return ControlAction(command=out.actuator, cost=float(out.cost), stage_times=out.stage_times)
+        reason = None
+        if qp.status != "optimal":
+            constraints = self.controller.constraints
+            what = constraints.describe(qp.violated) if constraints and qp.violated is not None else "?"
+            reason = f"constraint infeasible ({qp.status}): {what} cannot be met (controller.constraints.soft: false)"
+        return ControlAction(command=out.actuator, cost=float(out.cost), stage_times=out.stage_times,
+                             active_set=int(qp.active.size), qp_iterations=qp.iterations, stop_reason=reason)
 
 
 class PSDPolicy:

@@ -45,6 +45,12 @@ class ControlAction:
     """Criterion value (GPC) or None."""
     stage_times: dict[str, float] = field(default_factory=dict)
     """Seconds per stage of the controller step."""
+    active_set: int | None = None
+    """Constrained GPC: size of the active set of the solve; None without constraints."""
+    qp_iterations: int | None = None
+    """Constrained GPC: active-set changes of the solve; None without constraints."""
+    stop_reason: str | None = None
+    """Set when the controller cannot meet its constraints (hard): the run stops with it."""
 
 
 class Policy(Protocol):
@@ -100,6 +106,8 @@ class StepRecord:
     step_time: float
     stage_times: dict[str, float]
     observer_time: float
+    active_set: int | None = None
+    qp_iterations: int | None = None
 
 
 @dataclass
@@ -210,11 +218,12 @@ def simulate(
             consistency_residual=float(consistency), x_hat=x_hat, commanded=np.asarray(action.command, dtype=float),
             applied=applied, saturated=saturated, internal_force=internal, cost=action.cost,
             step_time=t2 - t0, stage_times=action.stage_times, observer_time=t1 - t0,
+            active_set=action.active_set, qp_iterations=action.qp_iterations,
         )
         if callback is not None and k >= 0:
             callback(record)
         steps = max(k + 1, 0)
-        reason = fault or state_reason or clip_reason
+        reason = fault or action.stop_reason or state_reason or clip_reason
         if reason is not None:
             status = "safety_stop"
             if k < 0:

@@ -24,12 +24,14 @@ JS = ROOT / "tests" / "js"
 runner = CliRunner()
 
 METRICS_SCHEMA = {
-    "status", "stop_reason", "controller", "steps", "sample_time_s", "tracking", "effort", "timing",
+    "status", "stop_reason", "controller", "steps", "sample_time_s", "tracking", "effort", "constraints",
+    "timing",
 }
 GROUPS = {
     "tracking": {"position_rms_mm", "position_max_mm", "rotation_rms_mrad", "rotation_max_mrad",
                  "steady_state_position_mm", "steady_state_rotation_mrad"},
     "effort": {"drive_force_rms_N", "drive_force_max_N", "internal_force_rms_N", "saturated_steps"},
+    "constraints": {"active_steps", "max_violation_N", "max_rate_violation_N_per_s", "solver_iterations_max"},
     "timing": {"controller_step_median_us", "controller_step_p95_us", "controller_step_max_us",
                "deadline_misses", "wall_time_s", "realtime_factor"},
 }

@@ -8,7 +8,14 @@ from pydantic import Field, model_validator
 
 from gpcbench.config._base import _NB, MAX_PREDICTION_HORIZON, NonNegFloat, _Model
 
-__all__ = ["ControllerConfig", "DiscretizationConfig", "GPCConfig", "KalmanObserverConfig", "PSDConfig"]
+__all__ = [
+    "ConstraintsConfig", "ControllerConfig", "DiscretizationConfig", "GPCConfig", "KalmanObserverConfig",
+    "PSDConfig", "PreloadConfig",
+]
+
+_Force = Annotated[float, _NB, Field(gt=0, le=1e7, allow_inf_nan=False)]
+_Bound = Annotated[float, _NB, Field(ge=-1e7, le=1e7, allow_inf_nan=False)]
+_Sign = Literal[-1, 1]
 
 
 # --------------------------------------------------------------------------- controller
@@ -34,6 +41,53 @@ class DiscretizationConfig(_Model):
     """series: truncated exponential series (the paper's); zoh: exact matrix exponential."""
     order: Annotated[int, Field(strict=True, ge=1, le=30)] = 12
     """K: highest power kept in the truncated series (method series only); 12 matches exact ZOH to ~1e-15 at 20 ms."""
+
+
+class PreloadConfig(_Model):
+    """Keep every drive force away from zero in a fixed sign (through the null space of J^T)."""
+
+    min_force: _Force
+    """m [N]: s_i F_i >= m for every drive i at every sample."""
+    signs: tuple[_Sign, _Sign, _Sign, _Sign] | None = None
+    """s_i = +1 or -1 per drive; default: the signs of the nominal gravity drive forces at the start pose."""
+
+
+class ConstraintsConfig(_Model):
+    """Hard (or soft) limits of the constrained GPC on the absolute drive forces F = to_actuator(u, y)."""
+
+    drive_force_max: _Force | tuple[tuple[_Bound, _Bound], tuple[_Bound, _Bound], tuple[_Bound, _Bound],
+                                    tuple[_Bound, _Bound]] | None = None
+    """|F_i| <= this [N], or one [min, max] pair per drive [N]; null: no force limit."""
+    drive_force_rate_max: _Force | None = None
+    """|F_i(k) - F_i(k-1)| / t_s <= this [N/s]; null: no rate limit."""
+    preload: PreloadConfig | None = None
+    """s_i F_i >= min_force for every drive (drive inputs only); null: none."""
+    soft: bool = False
+    """true: one shared slack with an exact penalty, so an infeasible step degrades (metrics report the
+    violation); false: an infeasible step ends the run with a safety stop naming the constraint."""
+    slack_weight: Annotated[float, _NB, Field(gt=0, le=1e12, allow_inf_nan=False)] = 1.0e3
+    """Penalty weight of the slack eps [N] (soft only): weight * (eps + eps^2) is added to the criterion."""
+    constraint_horizon: Annotated[int, Field(strict=True, ge=1)] | None = None
+    """N_c [samples]: moves constrained, <= control horizon; default the whole control horizon."""
+
+    @model_validator(mode="after")
+    def _ranges(self) -> ConstraintsConfig:
+        if isinstance(self.drive_force_max, tuple):
+            for i, (lo, hi) in enumerate(self.drive_force_max):
+                if not lo < hi:
+                    raise ValueError(f"drive_force_max: drive {i + 1}: min ({lo:g} N) must be less than max ({hi:g} N)")
+        if self.drive_force_max is None and self.drive_force_rate_max is None and self.preload is None:
+            raise ValueError("constraints: set drive_force_max, drive_force_rate_max or preload (or omit the section)")
+        return self
+
+    def bounds(self) -> tuple[list[float], list[float]]:
+        """Lower and upper force bounds per drive [N] before the preload (inf when unlimited)."""
+        f = self.drive_force_max
+        if f is None:
+            return [-float("inf")] * 4, [float("inf")] * 4
+        if isinstance(f, tuple):
+            return [p[0] for p in f], [p[1] for p in f]
+        return [-f] * 4, [f] * 4
 
 
 class GPCConfig(_Model):
@@ -66,6 +120,8 @@ class GPCConfig(_Model):
     """Model discretization."""
     observer: KalmanObserverConfig = KalmanObserverConfig()
     """State observer supplying [y, y', y'']."""
+    constraints: ConstraintsConfig | None = None
+    """Drive-force, force-rate and preload limits as constraints of the GPC solve; null: unconstrained."""
 
     @model_validator(mode="after")
     def _horizons(self) -> GPCConfig:
@@ -91,6 +147,18 @@ class GPCConfig(_Model):
                     f"input_weight has {len(self.input_weight)} values; expected 1 or {expected} "
                     f"for inputs={self.inputs}"
                 )
+        c = self.constraints
+        if c is not None:
+            if c.constraint_horizon is not None and c.constraint_horizon > self.nu:
+                raise ValueError(
+                    f"constraints.constraint_horizon ({c.constraint_horizon}) must not exceed the control "
+                    f"horizon ({self.nu})")
+            if c.preload is not None and self.inputs != "drives":
+                raise ValueError("constraints.preload needs inputs: drives (the generalized-force distribution "
+                                 "is minimum-norm and has no internal force to set)")
+            weights = self.input_weight if isinstance(self.input_weight, list) else [self.input_weight]
+            if min(weights) <= 0:
+                raise ValueError("constraints need input_weight > 0 on every input (a strictly convex problem)")
         return self
 
     @property

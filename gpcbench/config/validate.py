@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from gpcbench.build import build_robot, build_trajectory
-from gpcbench.config.models import ExperimentConfig, PlannedTrajectoryConfig
+from gpcbench.build import build_plant_robot, build_robot, build_trajectory, constraint_bounds
+from gpcbench.config.models import ExperimentConfig, GPCConfig, PlannedTrajectoryConfig
+from gpcbench.errors import ConfigError
 from gpcbench.robot import SlidingStar
 
 __all__ = ["check_experiment"]
@@ -95,7 +96,64 @@ def check_experiment(cfg: ExperimentConfig) -> str | None:
         cond = robot.condition_number(pos[i])
         if cond > cfg.simulation.safety.max_condition_number:
             return f"trajectory: near-singular pose at t = {t[i]:.2f} s (cond J = {cond:.3g})"
+    if isinstance(cfg.controller, GPCConfig) and cfg.controller.constraints is not None:
+        return _check_static_load(cfg, cfg.controller, t[::5], pos[::5])
     return None
+
+
+def _pose_text(pose: np.ndarray) -> str:
+    return ", ".join(f"{n} = {v * s:.1f} {u}" for n, v, (s, u) in zip(_NAMES, pose, _UNITS, strict=True))
+
+
+def _check_static_load(cfg: ExperimentConfig, ctrl: GPCConfig, t: np.ndarray, pos: np.ndarray) -> str | None:
+    """Can the force bounds hold the true static gravity load at every sampled reference pose.
+
+    Drive inputs: F = F_g + α n over the null-space direction n (one scalar α, an interval
+    test); generalized inputs: the minimum-norm distribution F_g itself (no internal force).
+    """
+    c = ctrl.constraints
+    assert c is not None
+    robot = build_plant_robot(cfg)
+    try:
+        lo, hi = constraint_bounds(ctrl, robot, pos[0])
+    except ConfigError as exc:
+        return str(exc)
+    n = robot.null_space(pos[0])
+    free = ctrl.inputs == "drives"
+    for tk, pose in zip(t, pos, strict=True):
+        f_g = robot.gravity_drive_forces(pose)
+        if free:  # lo <= f_g + α n <= hi, n has no zero entry
+            a, b = (lo - f_g) / n, (hi - f_g) / n
+            ok = float(np.max(np.minimum(a, b))) <= float(np.min(np.maximum(a, b)))
+        else:
+            ok = bool(np.all(f_g >= lo) and np.all(f_g <= hi))
+        if ok:
+            continue
+        where = f"the static gravity load at the reference pose ({_pose_text(pose)}), t = {tk:.2f} s"
+        if isinstance(c.drive_force_max, float) and c.preload is None:
+            # Smallest max |F_i| that holds the pose (α = 0 without a null space).
+            alphas = np.concatenate([(s * c.drive_force_max - f_g) / n for s in (-1, 1)]) if free else [0.0]
+            alphas = np.concatenate([alphas, _minmax_breaks(f_g, n)]) if free else alphas
+            need = min(float(np.max(np.abs(f_g + al * n))) for al in alphas)
+            return (f"controller.constraints.drive_force_max: {c.drive_force_max:g} N is below {where}: "
+                    f"holding it needs {need:.2f} N on some drive")
+        return (f"controller.constraints: the drive-force bounds {np.round(lo, 2).tolist()} .. "
+                f"{np.round(hi, 2).tolist()} N (preload included) cannot hold {where} "
+                f"(minimum-norm gravity forces {np.round(f_g, 2).tolist()} N"
+                f"{'' if free else '; generalized inputs have no internal force'})")
+    return None
+
+
+def _minmax_breaks(f: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Candidate α of min_α max_i |f_i + α n_i|: where two entries meet in magnitude."""
+    out = [0.0]
+    for i in range(4):
+        for j in range(i + 1, 4):
+            for s in (1.0, -1.0):  # f_i + α n_i = ±(f_j + α n_j)
+                den = n[i] - s * n[j]
+                if abs(den) > 1e-12:
+                    out.append((s * f[j] - f[i]) / den)
+    return np.asarray(out)
 
 
 def _check_start(cfg: ExperimentConfig, reference_start: np.ndarray) -> str | None:

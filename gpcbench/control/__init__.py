@@ -14,6 +14,9 @@ The modules, in pipeline order (one GPC step runs them all, paper §2-3):
 - :mod:`~gpcbench.control.predict`: ŷ = F X(k) + G U (:func:`prediction_matrices`, eqs. 23-24);
 - :mod:`~gpcbench.control.solve`: the square-root QR solve of the criterion
   (:func:`solve_square_root`, eqs. 25-30);
+- :mod:`~gpcbench.control.qp`, :mod:`~gpcbench.control.constrained`: the same criterion under
+  linear inequalities (:func:`solve_constrained`, a dual active-set method on R1) and the
+  drive-force limits of a GPC as such inequalities (:class:`DriveConstraints`);
 - :mod:`~gpcbench.control.gpc`: :class:`GPCController`, the pipeline every sample;
 - :mod:`~gpcbench.control.model`: :class:`RobotModel`, the controller's view of the robot;
 - :mod:`~gpcbench.control.observer`, :mod:`~gpcbench.control.psd`: the Kalman observer of
@@ -31,6 +34,7 @@ Examples
 """
 
 from gpcbench.control.compose import continuous_model
+from gpcbench.control.constrained import DriveConstraints
 from gpcbench.control.discretize import discretize
 from gpcbench.control.gpc import STAGES, VARIANTS, ControllerModel, GPCController, GPCSolution, GPCStep
 from gpcbench.control.linearize import difference_decomposition, tangent_linearization
@@ -38,22 +42,26 @@ from gpcbench.control.model import RobotModel
 from gpcbench.control.observer import KalmanObserver
 from gpcbench.control.predict import prediction_matrices
 from gpcbench.control.psd import PSDController
+from gpcbench.control.qp import QPInfo, solve_constrained
 from gpcbench.control.solve import solve_square_root
 
 __all__ = [
     "STAGES",
     "VARIANTS",
     "ControllerModel",
+    "DriveConstraints",
     "GPCController",
     "GPCSolution",
     "GPCStep",
     "KalmanObserver",
     "PSDController",
+    "QPInfo",
     "RobotModel",
     "continuous_model",
     "difference_decomposition",
     "discretize",
     "prediction_matrices",
+    "solve_constrained",
     "solve_square_root",
     "tangent_linearization",
 ]

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
 from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
@@ -21,10 +20,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from gpcbench._validate import check_array, check_choice, check_int, check_real, format_shape
 from gpcbench.control.compose import StateSpace
+from gpcbench.control.constrained import DriveConstraints
 from gpcbench.control.discretize import DEFAULT_SERIES_ORDER, METHODS, SeriesEvaluator
 from gpcbench.control.linearize import batch_of, difference_coefficients, evaluator, tangent_linearization
 from gpcbench.control.predict import Predictor, check_horizons
 from gpcbench.control.solve import SquareRootSolver, expand_weight
+from gpcbench.control.steps import GPCSolution, GPCStep, _stage_times
 from gpcbench.errors import DimensionError, SimulationError
 
 __all__ = [
@@ -81,69 +82,6 @@ class ControllerModel(Protocol):
         ...
 
 
-@dataclass
-class GPCStep:
-    """Result of one :meth:`GPCController.step`.
-
-    Attributes
-    ----------
-    actuator : (n_act,) ndarray
-        Command to the drives, ``model.to_actuator(u, y)`` [N].
-    u : (nu,) ndarray
-        GPC input applied this sample (absolute value; for the incremental
-        variant the integrated ``u(k-1) + dt·ũ(k)``).
-    du : (nu,) ndarray or None
-        Increment rate ũ(k) = u̇ [N/s] for the incremental variant, else None.
-    cost : float
-        Criterion (17) at the optimum (input term on ũ for the incremental variant).
-    stage_times : dict of str to float
-        Seconds spent in each of :data:`STAGES`.
-    predicted : (N-No, ny) ndarray
-        Predicted outputs ŷ(k+No+1), ..., ŷ(k+N) under the optimal sequence [m, rad].
-    """
-
-    actuator: Array
-    u: Array
-    du: Array | None
-    cost: float
-    stage_times: dict[str, float]
-    predicted: Array
-
-
-@dataclass
-class GPCSolution:
-    """Result of one :meth:`GPCController.solve`: the whole optimal sequence of a window.
-
-    Attributes
-    ----------
-    sequence : (Nu, nu) ndarray
-        Optimal inputs u(k), ..., u(k+Nu-1) [N] (the rates ũ [N/s] for the incremental
-        variant); Nu is the window's N when a window is given.
-    cost : float
-        Criterion at the optimum.
-    stage_times : dict of str to float
-        Seconds spent in each of :data:`STAGES`.
-    predicted : (last-No, ny) ndarray
-        Predicted outputs ŷ(k+No+1), ..., ŷ(k+last) under `sequence` [m, rad].
-    """
-
-    sequence: Array
-    cost: float
-    stage_times: dict[str, float]
-    predicted: Array
-
-
-def _stage_times(t: tuple[float, float, float, float, float, float]) -> dict[str, float]:
-    """Convert the clock readings of :meth:`GPCController._run` to seconds per stage."""
-    return {
-        "composition": t[2] - t[1],
-        "linearization": t[1] - t[0],
-        "discretization": t[3] - t[2],
-        "prediction": t[4] - t[3],
-        "solve": t[5] - t[4],
-    }
-
-
 class _Window(NamedTuple):
     """Prediction and solver buffers of one solve window (criterion rows No+1..last)."""
 
@@ -187,6 +125,9 @@ class GPCController:
         Series order K (default :data:`~gpcbench.control.discretize.DEFAULT_SERIES_ORDER`).
     kappa : float > 0, optional
         κ of the difference linearization (default 1e-8).
+    constraints : DriveConstraints, optional
+        Drive-force limits imposed by :meth:`step` (:mod:`~gpcbench.control.constrained`);
+        default None: unconstrained. :meth:`solve` (the planner's windows) ignores them.
 
     Raises
     ------
@@ -240,6 +181,7 @@ class GPCController:
         discretization: str = "series",
         series_order: int = DEFAULT_SERIES_ORDER,
         kappa: float = 1e-8,
+        constraints: DriveConstraints | None = None,
     ) -> None:
         for attr in ("drift", "input_matrix", "to_actuator"):
             if not callable(getattr(model, attr, None)):
@@ -279,6 +221,10 @@ class GPCController:
         self._solver = self._default.solver
         self._windows: dict[tuple[int, int, int], _Window] = {}
         self._u_prev = np.zeros(nu)
+        self.constraints = constraints
+        if constraints is not None and (constraints.nu, constraints.control_horizon) != (nu, Nu):
+            raise ValueError(f"constraints: expected nu = {nu}, control_horizon = {Nu}")
+        self._f_prev: Array | None = None
         #: Number of samples solved with the minimum-norm fallback (singular R1).
         self.fallback_count = 0
 
@@ -316,6 +262,9 @@ class GPCController:
         """
         self._u_prev = np.zeros(self.nu) if u0 is None else check_array("u0", u0, (self.nu,)).copy()
         self.fallback_count = 0
+        self._f_prev = None
+        if self.constraints is not None:
+            self.constraints.reset()
 
     @property
     def u_prev(self) -> Array:
@@ -413,6 +362,12 @@ class GPCController:
         U, cost, G, t = self._run(self._default, xa, w_all[self.No :].reshape(-1))
         if not math.isfinite(cost):
             raise SimulationError("GPC solve produced a non-finite cost; check the model")
+        qp, stage_times = None, _stage_times(t)
+        if self.constraints is not None:
+            t5 = time.perf_counter()
+            U, cost, qp = self.constraints.solve(self._solver, U, cost, self.model, xa[:ny], self._u_prev,
+                                                 self._f_prev)
+            stage_times["solve"] += time.perf_counter() - t5
 
         if self.incremental:
             du = U[:nu].copy()
@@ -425,14 +380,9 @@ class GPCController:
         predicted = G.dot(U)
         predicted += self._solver.free
         actuator = np.asarray(self.model.to_actuator(u.copy(), xa[:ny].copy()), dtype=float)
-        return GPCStep(
-            actuator=actuator,
-            u=u.copy(),
-            du=du,
-            cost=cost,
-            stage_times=_stage_times(t),
-            predicted=predicted.reshape(self.N - self.No, ny),
-        )
+        self._f_prev = actuator.copy()
+        return GPCStep(actuator=actuator, u=u.copy(), du=du, cost=cost, stage_times=stage_times,
+                       predicted=predicted.reshape(self.N - self.No, ny), qp=qp)
 
     def solve(
         self, x_hat: ArrayLike, w: ArrayLike, window: tuple[int, int, int] | None = None

@@ -90,6 +90,18 @@ class RobotModel:
         forces: Array = self.gravity_scale * self.robot.gravity_drive_forces(y)
         return forces
 
+    def actuator_map(self, y: Any) -> tuple[Array | None, Array]:
+        """Affine map of :meth:`to_actuator`: F = P u + f0 [N]; P = None means the identity.
+
+        Drives: P = I, f0 = (1 + e) F_g(y) (or 0 without feed-forward); generalized:
+        P = J (JᵀJ)⁻¹ (4, 3). The constrained GPC writes its force limits with it.
+        """
+        zero = self.gravity_forces(y) if self.gravity_feedforward else np.zeros(4)
+        if self.inputs == "drives":
+            return None, zero
+        jac = self.robot.jacobian(y)
+        return np.asarray(jac @ np.linalg.inv(jac.T @ jac), dtype=np.float64), zero
+
     def to_actuator(self, u: Any, y: Any) -> Array:
         """Drive forces [N] (4,) from the GPC input ``u`` at pose ``y`` (paper eq. 3)."""
         if self.inputs == "drives":

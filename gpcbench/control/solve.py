@@ -193,8 +193,11 @@ class SquareRootSolver:
         return *self._min_norm(F, G, x, w), True
 
     def factor(self) -> Array:
-        """R1 of the last :meth:`solve`, (M, M) in Fortran order (a copy; the strict lower
-        triangle holds Householder data, which triangular solves ignore)."""
+        """Return R1 of the last :meth:`solve`, (M, M) in Fortran order.
+
+        A copy; its strict lower triangle holds Householder data, which triangular solves
+        ignore.
+        """
         return np.asfortranarray(self._qr[: self.M, : self.M])
 
     def _min_norm(self, F: Array, G: Array, x: Array, w: Array) -> tuple[Array, float]:

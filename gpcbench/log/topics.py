@@ -155,10 +155,14 @@ _FIELDS = {
     "step_time_us": "whole controller step [us]",
     "deadline_miss": "the step took longer than the sample time",
     "stages": "time per stage of the controller step [us]",
+    "active_set": "constrained GPC: constraints active at the solution (null without constraints) [-]",
+    "qp_iterations": "constrained GPC: active-set changes of the solve (null without constraints) [-]",
 }
 _PER_DRIVE = {"q", "dq", "applied", "commanded", "saturated"}  # one value per drive
 _BOOLEAN = {"saturated", "deadline_miss"}
 _NUMBER = {"type": ["number", "null"]}
+_INTEGER = {"type": ["integer", "null"]}
+_COUNTS = {"active_set", "qp_iterations"}
 
 
 def _field_schema(name: str) -> dict:
@@ -166,7 +170,7 @@ def _field_schema(name: str) -> dict:
         stages = {stage: {**_NUMBER, "description": f"{stage} [us]"} for stage in STATS_STAGES}
         return {"type": "object", "description": _FIELDS[name], "properties": stages,
                 "required": list(STATS_STAGES)}
-    value = {"type": "boolean"} if name in _BOOLEAN else _NUMBER
+    value = {"type": "boolean"} if name in _BOOLEAN else _INTEGER if name in _COUNTS else _NUMBER
     if name in _PER_DRIVE:
         return {"type": "array", "items": value, "minItems": 4, "maxItems": 4,
                 "description": _FIELDS[name]}
@@ -246,18 +250,20 @@ def tracking_error(t: float, reference_pose: Sequence[float], pose: Sequence[flo
 
 
 @_gpcbench_topic("/controller/stats", "gpcbench.ControllerStats", "Controller cost and timing",
-                 ("cost", "step_time_us", "deadline_miss", "stages"))
+                 ("cost", "step_time_us", "deadline_miss", "stages", "active_set", "qp_iterations"))
 def controller_stats(t: float, cost: float | None, step_time: float, sample_time: float,
-                     stage_times: Mapping[str, float], observer_time: float | None) -> tuple:
+                     stage_times: Mapping[str, float], observer_time: float | None,
+                     active_set: int | None = None, qp_iterations: int | None = None) -> tuple:
     """Build ``/controller/stats``; times in [s] (written in [µs]), a stage not timed is null.
 
     ``stage_times`` maps names of :data:`gpcbench.control.gpc.STAGES` to seconds; the step is a
-    deadline miss when ``step_time > sample_time``.
+    deadline miss when ``step_time > sample_time``. ``active_set`` and ``qp_iterations`` (the
+    constrained GPC's active-set size and iterations) are null without constraints.
     """
     stages: dict[str, float | None] = {
         name: (stage_times[name] * 1e6 if name in stage_times else None) for name in STAGES}
     stages["observer"] = None if observer_time is None else observer_time * 1e6
-    return (t, cost, step_time * 1e6, step_time > sample_time, stages)
+    return (t, cost, step_time * 1e6, step_time > sample_time, stages, active_set, qp_iterations)
 
 
 # --- The Foxglove topics -------------------------------------------------------------------

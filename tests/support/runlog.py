@@ -82,6 +82,8 @@ def step_messages(k: int, rng: np.random.Generator) -> dict[str, dict]:
                 "solve": None if k % 2 else v[33],
                 "observer": np.nan,
             },
+            "active_set": None if k % 3 else k % 5,
+            "qp_iterations": None if k % 3 else k % 7,
         },
     }
 
