@@ -255,6 +255,12 @@ def _gpc_policy(ctrl: GPCConfig, cfg: ExperimentConfig, robot: SlidingStar, refe
     weights = ctrl.input_weight
     if isinstance(weights, list) and len(weights) == 1:
         weights = weights[0]
+    input_weight = np.array(weights, dtype=float)
+    preload = ctrl.constraints.preload if ctrl.constraints is not None else None
+    if preload is not None:  # W = diag(λu) (I − (1 − ε) n nᵀ): the internal force n is nearly free
+        n = robot.null_space(np.zeros(3))
+        scale = 1.0 - preload.internal_force_weight
+        input_weight = np.broadcast_to(input_weight, (4,))[:, None] * (np.eye(4) - scale * np.outer(n, n))
     gpc = GPCController(
         build_model(cfg, robot),
         dt,
@@ -262,7 +268,7 @@ def _gpc_policy(ctrl: GPCConfig, cfg: ExperimentConfig, robot: SlidingStar, refe
         control_horizon=ctrl.nu,
         insensitivity_horizon=ctrl.insensitivity_horizon,
         output_weight=np.array(ctrl.output_weight, dtype=float),
-        input_weight=np.array(weights, dtype=float),
+        input_weight=input_weight,
         variant=ctrl.variant,
         linearization=ctrl.linearization,
         discretization=ctrl.discretization.method,
@@ -309,7 +315,7 @@ def constraint_bounds(ctrl: GPCConfig, robot: SlidingStar, start: np.ndarray) ->
 
 def build_constraints(ctrl: GPCConfig, cfg: ExperimentConfig, robot: SlidingStar,
                       reference: T.Trajectory) -> DriveConstraints | None:
-    """The GPC's :class:`~gpcbench.control.DriveConstraints` from ``controller.constraints`` (or None)."""
+    """Build the GPC's :class:`~gpcbench.control.DriveConstraints` from ``controller.constraints`` (or None)."""
     c = ctrl.constraints
     if c is None:
         return None

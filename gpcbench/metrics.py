@@ -132,7 +132,7 @@ class MetricsAccumulator:
 
 
     def _constraint_metrics(self) -> dict:
-        """The ``constraints`` section: commanded forces against the constrained GPC's limits."""
+        """Measure the commanded forces against the constrained GPC's limits (``constraints``)."""
         keys = ("active_steps", "max_violation_N", "max_rate_violation_N_per_s", "solver_iterations_max")
         if self._limits is None:
             return dict.fromkeys(keys)

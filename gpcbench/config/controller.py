@@ -50,6 +50,9 @@ class PreloadConfig(_Model):
     """m [N]: s_i F_i >= m for every drive i at every sample."""
     signs: tuple[_Sign, _Sign, _Sign, _Sign] | None = None
     """s_i = +1 or -1 per drive; default: the signs of the nominal gravity drive forces at the start pose."""
+    internal_force_weight: Annotated[float, _NB, Field(gt=0, le=1.0, allow_inf_nan=False)] = 1.0e-4
+    """Input weight on the internal (null-space) force relative to lambda_u [-]: the internal force moves
+    nothing, so it is nearly free and the preload does not disturb tracking; 1 = the plain lambda_u."""
 
 
 class ConstraintsConfig(_Model):

@@ -110,9 +110,11 @@ class GPCController:
         No (default 0): the first No predicted outputs are not penalized.
     output_weight : float or (ny,) array_like, >= 0, optional
         Square-root output weight λy, diagonal of Qy (default 1.0) [1/m].
-    input_weight : float or (nu,) array_like, >= 0, optional
+    input_weight : float or (nu,) or (nu, nu) array_like, >= 0, optional
         Square-root input weight λu, diagonal of Qu (default 3e-5) [1/N]; for
-        the incremental variant it weights ũ = u̇ [s/N] (the paper's Δλu).
+        the incremental variant it weights ũ = u̇ [s/N] (the paper's Δλu). A (nu, nu)
+        matrix W is the square-root weight ‖W u‖² of one move (e.g. the internal force
+        weighted less, for a preload).
     variant : {"absolute", "incremental"}, optional
         Absolute (eq. 14, state [y, ẏ]) or incremental (eqs. 18-22, state
         [y, ẏ, ÿ], input ũ, offset-free with an observer-estimated ÿ).
@@ -202,7 +204,10 @@ class GPCController:
         self.incremental = variant == "incremental"
         # One weight per output / input, tiled over the blocks of each window.
         self._qy_unit = expand_weight("output_weight", output_weight, ny, "ny", ny)
-        self._qu_unit = expand_weight("input_weight", input_weight, nu, "nu", nu)
+        if np.ndim(input_weight) == 2:  # a full square-root weight matrix of one move
+            self._qu_unit = check_array("input_weight", input_weight, (nu, nu)).copy()
+        else:
+            self._qu_unit = expand_weight("input_weight", input_weight, nu, "nu", nu)
 
         # State layout: absolute [y, ẏ] (+ constant 1 for the tangent remainder),
         # incremental [y, ẏ, ÿ]; Ac, Bc are views into the augmented [[Ac, Bc], [0, 0]]
@@ -231,7 +236,8 @@ class GPCController:
     def _make_window(self, N: int, No: int, Nu: int, last: int) -> _Window:
         """Allocate the buffers for rows No+1..last of an N-step prediction with Nu moves."""
         qy = np.tile(self._qy_unit, last - No)
-        qu = np.tile(self._qu_unit, Nu)
+        W = self._qu_unit
+        qu: Array = np.kron(np.eye(Nu), W) if W.ndim == 2 else np.tile(W, Nu)
         rows = (last - No) * self.ny
         predictor = Predictor(N, No, Nu, self.incremental, self.nx, self.ny, self.nu)
         return _Window(predictor, SquareRootSolver(rows, Nu * self.nu, qy, qu), rows)

@@ -105,22 +105,26 @@ class SquareRootSolver:
         M, columns of G (unknowns).
     qy : (R,) ndarray
         Diagonal of Qy (see :func:`expand_weight`).
-    qu : (M,) ndarray
-        Diagonal of Qu.
+    qu : (M,) or (M, M) ndarray
+        Diagonal of Qu, or a full square-root weight matrix Qu (the penalty is ‖Qu U‖²;
+        e.g. one that weights the internal force of a redundant robot less).
     """
 
     def __init__(self, rows: int, cols: int, qy: Array, qu: Array):
         self.R, self.M = rows, cols
         self.qy = qy
-        self.qu = qu
         self.qy_col = qy[:, None]
         self.unit_qy = bool(np.all(qy == 1.0))  # λy = 1 (the default): skip the products
-        self.qu_min = float(qu.min())
-        self.qu_norm2 = float(qu @ qu)
+        if qu.ndim == 2:  # σmin(Qu) and ‖Qu‖_F bound cond(R1) as for a diagonal
+            self.lower = np.asfortranarray(qu)
+            self.qu_min = float(np.linalg.svd(qu, compute_uv=False).min())
+        else:
+            self.lower = np.asfortranarray(np.diag(qu))
+            self.qu_min = float(qu.min())
+        self.qu_norm2 = float(np.sum(self.lower * self.lower))
         self.qy_max2 = float(qy.max()) ** 2
         # [[Qy G, Qy (w - F x)], [Qu, 0]] in Fortran order so dgeqrf works in place.
         self.stack = np.zeros((rows + cols, cols + 1), order="F")
-        self.lower = np.asfortranarray(np.diag(qu))
         #: Free response F x of the last solve (the prediction reuses it).
         self.free = np.empty(rows)
         self._qr = self.stack
@@ -202,7 +206,7 @@ class SquareRootSolver:
 
     def _min_norm(self, F: Array, G: Array, x: Array, w: Array) -> tuple[Array, float]:
         """Minimum-norm least-squares solution for a numerically singular R1."""
-        a = np.vstack([self.qy_col * G, np.diag(self.qu)])
+        a = np.vstack([self.qy_col * G, self.lower])
         b = np.concatenate([self.qy * (w - F @ x), np.zeros(self.M)])
         u, _, _, _ = scipy.linalg.lstsq(a, b, cond=RCOND_TOL, lapack_driver="gelsy")
         res = a @ u - b
