@@ -237,7 +237,7 @@ class GPCController:
         """Allocate the buffers for rows No+1..last of an N-step prediction with Nu moves."""
         qy = np.tile(self._qy_unit, last - No)
         W = self._qu_unit
-        qu: Array = np.kron(np.eye(Nu), W) if W.ndim == 2 else np.tile(W, Nu)
+        qu = np.asarray(np.kron(np.eye(Nu), W) if W.ndim == 2 else np.tile(W, Nu), dtype=np.float64)
         rows = (last - No) * self.ny
         predictor = Predictor(N, No, Nu, self.incremental, self.nx, self.ny, self.nu)
         return _Window(predictor, SquareRootSolver(rows, Nu * self.nu, qy, qu), rows)
