@@ -151,13 +151,14 @@ class ActiveSetQP:
             return a
 
         active, lam, iterations = self._warm_start(warm_idx, normal, e)
-        z = self._primal(active, normal, e, M)
-        U = u_star + _trsolve(R1, z)
+        z, U, res = self._resolve(active, normal, e, R1, u_star, C, d)
         status, violated = "optimal", None
         while True:
             viol = C.dot(U) - d
-            over = viol > scale
-            over[active] = False  # equalities by construction (up to rounding)
+            # Violations no larger than the equality residual of the active rows are rounding
+            # (e.g. a duplicate of an active row); the active rows themselves are equalities.
+            over = viol > np.maximum(scale, 2.0 * res)
+            over[active] = False
             if not over.any():
                 break
             p = int(np.argmax(np.where(over, viol / norms, -np.inf)))
@@ -205,11 +206,28 @@ class ActiveSetQP:
                 U = u_star + _trsolve(R1, z)
                 break
             # Re-solve exactly on the active set (removes the drift of the updates).
-            z = self._primal(active, normal, e, M)
-            U = u_star + _trsolve(R1, z)
+            z, U, res = self._resolve(active, normal, e, R1, u_star, C, d)
         mult = self._multipliers(active, normal, z)
         info = QPInfo(np.asarray(active, dtype=np.intp), 2.0 * mult, iterations, status, violated)
         return U, z, info
+
+    def _resolve(self, active: list[int], normal: Any, e: Array, R1: Array, u_star: Array, C: Array,
+                 d: Array) -> tuple[Array, Array, float]:
+        """Solve the equality problem on the active rows, with one step of iterative refinement.
+
+        Returns z, U and the largest remaining residual |c_jᵀ U − d_j| over the active rows.
+        """
+        M = u_star.shape[0]
+        z = self._primal(active, normal, e, M)
+        U = u_star + _trsolve(R1, z)
+        if not active:
+            return z, U, 0.0
+        res = np.zeros_like(e)
+        res[active] = d[active] - C[active].dot(U)
+        dz = self._primal(active, normal, res, M)
+        z = z + dz
+        U = U + _trsolve(R1, dz)
+        return z, U, float(np.abs(C[active].dot(U) - d[active]).max())
 
     @staticmethod
     def _primal(active: list[int], normal: Any, e: Array, M: int) -> Array:
