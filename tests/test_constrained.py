@@ -8,8 +8,6 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-import gpcbench
-from gpcbench.config import ExperimentConfig
 from gpcbench.control import DriveConstraints, discretize, prediction_matrices, solve_constrained, solve_square_root
 from gpcbench.control.qp import ActiveSetQP
 from gpcbench.errors import DimensionError
@@ -173,7 +171,7 @@ def test_warm_start_gives_the_cold_solution():
 
 
 def test_soft_constraints_equal_hard_when_feasible_and_degrade_when_not():
-    F = np.zeros((2, 1)); G = np.eye(2)
+    F, G = np.zeros((2, 1)), np.eye(2)
     A = np.array([[0.0, 1.0], [0.0, -1.0]])
     # Feasible: same as hard (exact penalty).
     hard = solve_constrained(F, G, [0.0], [1.0, 2.0], 1.0, 0.1, A, [0.5, 0.0])
@@ -189,7 +187,7 @@ def test_soft_constraints_equal_hard_when_feasible_and_degrade_when_not():
 
 
 def test_solve_constrained_checks_its_arguments():
-    F = np.zeros((2, 1)); G = np.eye(2)
+    F, G = np.zeros((2, 1)), np.eye(2)
     with pytest.raises(DimensionError, match="A_ineq"):
         solve_constrained(F, G, [0.0], [1.0, 2.0], 1.0, 1.0, np.ones((1, 3)), [1.0])
     with pytest.raises(ValueError, match="NaN or -inf"):
@@ -221,7 +219,7 @@ def test_drive_constraint_rows_are_the_forces_of_the_sequence(incremental):
     steps = np.diff(forces, axis=0, prepend=f_prev[None])
     want = np.stack([forces - hi, lo - forces, steps - rate * DT, -steps - rate * DT], axis=1).reshape(-1)
     np.testing.assert_allclose(C @ U - d, want + 1e-9, atol=1e-12)  # MARGIN = 1e-9 N
-    assert dc.describe(5) == "drive 2 lower force limit %g N at move 0" % lo[1]
+    assert dc.describe(5) == f"drive 2 lower force limit {lo[1]:g} N at move 0"
 
 
 def test_drive_constraints_refuse_bad_bounds():
