@@ -178,3 +178,21 @@ def test_preload_needs_drive_inputs():
         gpcbench.replace(PAPER["incremental"], **{"controller.inputs": "generalized",
                                                    "controller.input_weight": 5e-6,
                                                    "controller.constraints": {"preload": {"min_force": 5}}})
+
+
+def test_shipped_examples_and_the_limit_sweep(tmp_path):
+    """configs/examples/constrained-fast-s.yaml, preload.yaml and the sweep's gates, as a user runs them."""
+    from pathlib import Path
+
+    from typer.testing import CliRunner
+
+    from gpcbench.cli import app
+
+    root = Path(__file__).resolve().parents[1]
+    fast = gpcbench.simulate_experiment(gpcbench.load_config(root / "configs/examples/constrained-fast-s.yaml"))
+    assert fast.status == "completed" and fast.metrics["tracking"]["position_max_mm"] < 18.0
+    assert fast.metrics["constraints"]["max_rate_violation_N_per_s"] == 0.0
+    res = CliRunner().invoke(app, ["sweep", str(root / "configs/sweeps/constrained-limit.yaml"),
+                                   "--out", str(tmp_path / "sweep")])
+    assert res.exit_code == 0, res.output
+    assert "gates passed" in res.output
