@@ -22,7 +22,7 @@ from gpcbench.errors import RunLogError
 from gpcbench.log import topics
 from gpcbench.log.reader import describe_error, read_run, run_file
 
-__all__ = ["REPORT_TOPICS", "STAGES", "RunRecord", "load_run", "load_runs", "run_label",
+__all__ = ["REPORT_TOPICS", "STAGES", "RunRecord", "constraint_bounds", "load_run", "load_runs", "run_label",
            "format_number"]
 
 _REF, _STATE, _ERR, _FORCE, _STATS = (topics.reference, topics.state, topics.tracking_error,
@@ -254,6 +254,33 @@ def _optional_float(value) -> float | None:
     except (TypeError, ValueError):
         return None
     return out if math.isfinite(out) else None
+
+
+def constraint_bounds(run: RunRecord) -> tuple[np.ndarray, np.ndarray, str | None] | None:
+    """Force bounds [N] (4,), (4,) of a constrained GPC run and a description of its preload.
+
+    From ``controller.constraints`` of the run's config; default preload signs are read off the
+    first commanded forces (the preload holds every drive in its sign). None without constraints.
+    """
+    c = _get(run.config, "controller.constraints")
+    if not isinstance(c, dict):
+        return None
+    fmax = c.get("drive_force_max")
+    lo, hi = np.full(4, -np.inf), np.full(4, np.inf)
+    if isinstance(fmax, list | tuple):
+        lo, hi = np.array([p[0] for p in fmax], dtype=float), np.array([p[1] for p in fmax], dtype=float)
+    elif fmax is not None:
+        lo, hi = np.full(4, -float(fmax)), np.full(4, float(fmax))
+    text = None
+    pre = c.get("preload")
+    if isinstance(pre, dict) and pre.get("min_force") is not None:
+        m = float(pre["min_force"])
+        signs = pre.get("signs")
+        s = np.sign(run.commanded[0]) if signs is None and len(run.commanded) else np.array(signs or [1] * 4)
+        lo = np.where(s > 0, np.maximum(lo, m), lo)
+        hi = np.where(s < 0, np.minimum(hi, -m), hi)
+        text = f"preload s·F ≥ {m:g} N, s = [{' '.join('+' if v > 0 else '−' for v in s)}]"
+    return lo, hi, text
 
 
 def load_run(path: str | Path) -> RunRecord:

@@ -13,7 +13,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from gpcbench.report.data import RunRecord
+from gpcbench.report.data import RunRecord, constraint_bounds
 from gpcbench.report.style import (
     _REF_STYLE,
     DRIVE_COLORS,
@@ -189,14 +189,24 @@ def _draw_drive_forces(axes: Sequence[Axes], runs: Sequence[RunRecord]) -> None:
                 ax.fill_between(run.t, 0, 1, where=sat, step="mid", color="#d62728",
                                 alpha=0.15, lw=0, transform=ax.get_xaxis_transform(),
                                 label="saturated")
+        bounds = [b for b in (constraint_bounds(r) for r in runs) if b is not None]
+        drawn = False
+        for lo, hi, _ in bounds[:1]:  # the constraint of the (first) constrained run
+            for value in (lo[d], hi[d]):
+                if np.isfinite(value) and (limit is None or abs(abs(value) - limit) > 1e-9):
+                    ax.axhline(value, color="#9467bd", ls="--", lw=1.0,
+                               label="GPC constraint" if not drawn else None)
+                    drawn = True
         # A limit line only on the side a force comes near: a distant one flattens the curve.
         if limit is not None:
             hi = max(float(np.nanmax(r.applied[:, d])) for r in runs)
             lo = min(float(np.nanmin(r.applied[:, d])) for r in runs)
             sides = [s for s, near in ((1, hi > 0.5 * limit), (-1, lo < -0.5 * limit)) if near]
             for k, sign in enumerate(sides):
+                constrained = any(np.isfinite(b[1][d]) and abs(b[1][d] - limit) < 1e-9 for b in bounds)
                 ax.axhline(sign * limit, color="#d62728", ls=":", lw=1.1,
-                           label=f"limit ±{limit:g} N" if k == 0 else None)
+                           label=(f"limit ±{limit:g} N" + (" (= GPC constraint)" if constrained else ""))
+                           if k == 0 else None)
         _min_span(ax, 1.0)
         _clip_transient(ax, peak, late, 1.0, "force")
         ax.set_ylabel(f"drive {d + 1} [N]")
@@ -232,7 +242,11 @@ def _draw_internal_force(ax: Axes, runs: Sequence[RunRecord]) -> None:
         _min_span(ax, 2.0)
         _clip_transient(ax, peak, late, 1.0, "force")
     ax.set_ylabel("F$_{int}$ [N]")
-    _title(ax, "internal force (null space of J$^T$: preload, moves nothing)")
+    preloads = [b[2] for b in (constraint_bounds(r) for r in runs) if b is not None and b[2]]
+    if preloads:
+        _title(ax, f"internal force (null space of J$^T$); {preloads[0]}")
+    else:
+        _title(ax, "internal force (null space of J$^T$: preload, moves nothing)")
 
 
 # --- controller: step time against the deadline, stage times, GPC cost -------------------------
