@@ -207,6 +207,75 @@ def bench_controller(variant: str, N: int, steps: int, warmup: int) -> dict:
     return bench_controllers([(variant, N)], steps, warmup, rounds=1)[0]
 
 
+# --------------------------------------------------------------------------- constrained GPC
+
+
+def bench_constrained(N: int, steps: int, warmup: int, rounds: int = 8, limit: float = 32.0) -> list:
+    """Constrained GPCController.step against the unconstrained one on the same states, same run.
+
+    States along the fast S (1 s, which needs 39.5 N), the controller of each variant three ways:
+    unconstrained, with a 160 N box (never active) and with a `limit` box (active on part of the
+    S). Interleaved in rounds like :func:`bench_controllers`. Ratios: the median step of the
+    active case over the samples where the active set is not empty, and of the inactive case,
+    to the unconstrained median.
+    """
+    from gpcbench.control import DriveConstraints
+
+    traj = SCurve(duration=1.0, hold=1.0)
+    grid = SampledReference(traj, DT)
+    period = int(round(traj.total_time / DT))
+    rng = np.random.default_rng(0)
+    states = []
+    for k in range(steps + warmup):
+        pos, vel, acc = grid.evaluate((k % period) * DT)
+        states.append(((k % period) * DT, np.concatenate([pos, vel, acc]) + rng.normal(scale=1e-5, size=9)))
+    out = []
+    for variant in ("absolute", "incremental"):
+        cases = {}
+        for name, bound in (("unconstrained", None), ("inactive", 160.0), ("active", limit)):
+            ctrl = make_controller(variant, N)
+            if bound is not None:
+                ctrl.constraints = DriveConstraints(
+                    n_act=4, nu=4, control_horizon=ctrl.Nu, incremental=variant == "incremental", dt=DT,
+                    lower=[-bound] * 4, upper=[bound] * 4)
+            cases[name] = {"ctrl": ctrl, "t": [], "active": [], "iterations": []}
+        per_round = -(-steps // rounds)
+        order = [(0, warmup)] + [(warmup + i * per_round, min(warmup + (i + 1) * per_round, steps + warmup))
+                                 for i in range(rounds)]
+        for r, (a, b) in enumerate(order):
+            for case in cases.values():
+                ctrl, clock = case["ctrl"], time.perf_counter
+                for t, x_hat in states[a:b]:
+                    w = grid.preview(t, DT, N)
+                    t0 = clock()
+                    res = ctrl.step(x_hat, w)
+                    t1 = clock()
+                    if r == 0:
+                        continue
+                    case["t"].append(t1 - t0)
+                    case["active"].append(0 if res.qp is None else res.qp.active.size)
+                    case["iterations"].append(0 if res.qp is None else res.qp.iterations)
+        base = float(np.median(cases["unconstrained"]["t"]))
+        act = cases["active"]
+        on = np.asarray(act["active"]) > 0
+        t_act = np.asarray(act["t"])
+        its = np.asarray(act["iterations"])
+        out.append({
+            "variant": variant, "N": N, "limit_N": limit,
+            "unconstrained": summary(cases["unconstrained"]["t"]),
+            "inactive": summary(cases["inactive"]["t"]),
+            "active_steps": summary(t_act[on]) if on.any() else None,
+            "active_fraction": float(on.mean()),
+            "iterations_median_active": float(np.median(its[on])) if on.any() else None,
+            "iterations_max": int(its.max()),
+            "active_set_max": int(np.max(act["active"])),
+            "ratio_inactive": float(np.median(cases["inactive"]["t"])) / base,
+            "ratio_active": float(np.median(t_act[on])) / base if on.any() else None,
+            "ratio_all_samples_of_active_case": float(np.median(t_act)) / base,
+        })
+    return out
+
+
 # --------------------------------------------------------------------------- loop and run
 
 
@@ -551,6 +620,12 @@ def targets(res: dict) -> list[dict]:
             add(f"GPC step N=10 {variant}: p99 (all samples)", c["step"]["p99_us"], "<=", 300, "us")
             add(f"GPC step + observer N=10 {variant}: median (best round)",
                 min(c["step_with_observer_round_medians_us"]), "<=", 100, "us")
+    for c in res.get("constrained", []):
+        add(f"constrained GPC step N=10 {c['variant']}, none active: ratio to unconstrained",
+            c["ratio_inactive"], "<=", 1.1, "x")
+        if c["ratio_active"] is not None:
+            add(f"constrained GPC step N=10 {c['variant']}, active: ratio to unconstrained",
+                c["ratio_active"], "<=", 1.5, "x")
     for p in res.get("peers", {}).get("solve_ocp", []):
         add(f"vs solve_ocp warm, N={p['N']} {p['variant']}: ratio", p["ratio_median"], ">=", 100, "x")
     if "loop" in res:
@@ -588,6 +663,14 @@ def print_table(res: dict) -> None:
           f" {min(c['step_with_observer_round_medians_us']):6.1f}\n")
     w("(stages: medians over all samples; step, +obs (observer + preview + step): median/p99 over all\n"
       " samples, and the median of the least disturbed of the rounds of consecutive steps)\n")
+    for c in res.get("constrained", []):
+        act = c["active_steps"]
+        w(f"constrained GPC {c['variant']} N={c['N']} (fast S, box {c['limit_N']:g} N, active on "
+          f"{100 * c['active_fraction']:.0f} % of samples): unconstrained {c['unconstrained']['median_us']:.0f} µs, "
+          f"none active {c['inactive']['median_us']:.0f} µs (x{c['ratio_inactive']:.2f}), active "
+          f"{act['median_us'] if act else float('nan'):.0f} µs (x{c['ratio_active'] or float('nan'):.2f}); "
+          f"iterations median {c['iterations_median_active']} max {c['iterations_max']}, "
+          f"active set <= {c['active_set_max']}\n")
     if "loop" in res:
         lp, ex = res["loop"], res.get("run_experiment", {})
         cs = lp["controller_step_in_loop"]
@@ -671,6 +754,7 @@ def main(argv: list[str] | None = None) -> int:
     with threadpool_limits(limits=1, user_api="blas"), np.errstate(all="ignore"):
         res["controller"] = bench_controllers(
             [(v, n) for v in ("absolute", "incremental") for n in args.horizons], steps, warmup)
+        res["constrained"] = bench_constrained(10, steps, warmup)
         if "peers" not in skip:
             n_ocp = 20 if args.quick else 100
             n_osqp = steps

@@ -116,6 +116,16 @@ class DriveConstraints:
         self.kinds = ("upper", "lower") + (("rate up", "rate down") if self.rate_dt is not None else ())
         self.rows_per_move = len(self.kinds) * n
         self._C_identity: Array | None = None
+        # Per row of d: its constant part, the sign of f0 in it and the drive (see build).
+        kinds = len(self.kinds)
+        const = np.zeros((nc, kinds, n))
+        const[:, 0], const[:, 1] = hi - MARGIN, -lo - MARGIN
+        sign = np.zeros((nc, kinds, n))
+        sign[:, 0], sign[:, 1] = 1.0, -1.0
+        if self.rate_dt is not None:
+            const[:, 2] = const[:, 3] = self.rate_dt - MARGIN
+        self._d_const, self._d_sign = const.reshape(-1), sign.reshape(-1)
+        self._d_drive = np.tile(np.arange(n), nc * kinds)
         self._qp = ActiveSetQP()
         self.reset()
 
@@ -168,18 +178,17 @@ class DriveConstraints:
         f0 = np.asarray(offset, dtype=float)
         if self.incremental:
             f0 = f0 + (u_prev if P is None else P.dot(u_prev))
-        nc, n = self.nc, self.n_act
-        d = np.empty((nc, len(self.kinds), n))
-        d[:, 0] = self.hi - f0 - MARGIN
-        d[:, 1] = f0 - self.lo - MARGIN
+        # d = template − sign · f0[drive] (box rows); rate rows: template, move 0 against f_prev.
+        d = self._d_const - self._d_sign * f0[self._d_drive]
         if self.rate_dt is not None:
-            d[:, 2] = d[:, 3] = self.rate_dt - MARGIN
+            n, k = self.n_act, 2 * self.n_act
             if f_prev is None:
-                d[0, 2:] = np.inf
+                d[k : k + 2 * n] = np.inf
             else:
-                d[0, 2] -= f0 - f_prev
-                d[0, 3] += f0 - f_prev
-        return C, d.reshape(-1)
+                step = f0 - f_prev
+                d[k : k + n] -= step
+                d[k + n : k + 2 * n] += step
+        return C, d
 
     def describe(self, row: int) -> str:
         """Name a constraint row: ``"drive 2 upper force limit 32 N at move 0"``."""
@@ -197,7 +206,7 @@ class DriveConstraints:
     def solve(
         self, solver: SquareRootSolver, u_star: Array, cost: float, model: Any, y: Array,
         u_prev: Array, f_prev: Array | None,
-    ) -> tuple[Array, float, QPInfo]:
+    ) -> tuple[Array, float, QPInfo, tuple[Array | None, Array]]:
         """Constrained solve of one sample from the factor in `solver`, warm-started.
 
         Parameters
@@ -222,6 +231,8 @@ class DriveConstraints:
         U, cost, info
             As :func:`~gpcbench.control.qp.solve_factored`; the previous sample's active set,
             shifted one move earlier, is the initial guess.
+        (P, f0)
+            The map of :func:`actuator_map` at `y` (the command is ``P u + f0``).
 
         Raises
         ------
@@ -236,7 +247,7 @@ class DriveConstraints:
         U, cost, info = solve_factored(self._qp, solver, u_star, cost, C, d, warm[warm >= 0],
                                        self.soft_weight)
         self.active = info.active
-        return U, cost, info
+        return U, cost, info, (P, offset)
 
 
 def actuator_map(model: Any, y: Array, nu: int) -> tuple[Array | None, Array]:

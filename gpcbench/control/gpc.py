@@ -368,11 +368,11 @@ class GPCController:
         U, cost, G, t = self._run(self._default, xa, w_all[self.No :].reshape(-1))
         if not math.isfinite(cost):
             raise SimulationError("GPC solve produced a non-finite cost; check the model")
-        qp, stage_times = None, _stage_times(t)
+        qp, amap, stage_times = None, None, _stage_times(t)
         if self.constraints is not None:
             t5 = time.perf_counter()
-            U, cost, qp = self.constraints.solve(self._solver, U, cost, self.model, xa[:ny], self._u_prev,
-                                                 self._f_prev)
+            U, cost, qp, amap = self.constraints.solve(self._solver, U, cost, self.model, xa[:ny], self._u_prev,
+                                                       self._f_prev)
             stage_times["solve"] += time.perf_counter() - t5
 
         if self.incremental:
@@ -385,7 +385,10 @@ class GPCController:
         # ŷ = F x + G U; F x is the solver's free response of this sample.
         predicted = G.dot(U)
         predicted += self._solver.free
-        actuator = np.asarray(self.model.to_actuator(u.copy(), xa[:ny].copy()), dtype=float)
+        if amap is None:
+            actuator = np.asarray(self.model.to_actuator(u.copy(), xa[:ny].copy()), dtype=float)
+        else:  # the affine map the constraints were written with: the same forces, computed once
+            actuator = amap[1] + (u if amap[0] is None else amap[0].dot(u))
         self._f_prev = actuator.copy()
         return GPCStep(actuator=actuator, u=u.copy(), du=du, cost=cost, stage_times=stage_times,
                        predicted=predicted.reshape(self.N - self.No, ny), qp=qp)

@@ -69,6 +69,12 @@ class QPInfo:
     slack: float = 0.0
 
 
+_NO_ROWS: IntArray = np.zeros(0, np.intp)
+_NO_VALUES: Array = np.zeros(0)
+_NO_ROWS.setflags(write=False)
+_NO_VALUES.setflags(write=False)
+
+
 def _trsolve(R: Array, b: Array, trans: int = 0) -> Array:
     """R⁻¹ b (trans=0) or R⁻ᵀ b (trans=1) with the upper triangle of the square F-order R."""
     x, info = lapack.dtrtrs(R, b, lower=0, trans=trans)
@@ -332,9 +338,8 @@ def solve_factored(
         The minimized criterion (with the slack penalty for soft constraints).
     info : QPInfo
     """
-    viol = C.dot(u_star) - d
-    if not (viol > np.maximum(1.0, np.abs(d)) * FEAS_TOL).any():
-        return u_star, cost, QPInfo(np.zeros(0, np.intp), np.zeros(0), 0, "optimal")
+    if not (C.dot(u_star) > d).any():  # the unconstrained optimum is feasible: it is the solution
+        return u_star, cost, QPInfo(_NO_ROWS, _NO_VALUES, 0, "optimal")
     R1 = solver.factor()
     M = u_star.shape[0]
     if soft_weight is None:
