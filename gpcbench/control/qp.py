@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -50,7 +49,8 @@ class QPInfo:
         Lagrange multipliers μ >= 0 of the active rows for the criterion J (so that
         ``∇J + C_activeᵀ μ = 0``).
     iterations : int
-        Active-set changes (adds and drops, the warm start's included); 0 when the
+        Active-set changes: the adds and drops of the dual method and the rows the warm start
+        drops (a warm-start set taken as it is costs one QR and counts 0); 0 when the
         unconstrained optimum is feasible.
     status : str
         ``"optimal"``, or ``"infeasible"`` (the constraints have no common point; the returned
@@ -81,6 +81,35 @@ def _trsolve(R: Array, b: Array, trans: int = 0) -> Array:
     if info != 0:
         raise np.linalg.LinAlgError("constrained solve: the triangular factor R1 is singular")
     return np.asarray(x, dtype=np.float64)
+
+
+class _Normals:
+    """The normals aᵢ = R1⁻ᵀ cᵢ of one solve (computed once per row) and the QR of a set of them."""
+
+    def __init__(self, R1: Array, C: Array) -> None:
+        self.R1, self.C = R1, C
+        self.cache: dict[int, Array] = {}
+        self.last: tuple[tuple[int, ...], Array, Array] | None = None
+
+    def __call__(self, i: int) -> Array:
+        a = self.cache.get(i)
+        if a is None:
+            a = self.cache[i] = _trsolve(self.R1, self.C[i], trans=1)
+        return a
+
+    def qr(self, rows: list[int]) -> tuple[Array, Array]:
+        """Q (M, q) and R_N (q, q, Fortran order; below the diagonal unused) of [a_rows]."""
+        key = tuple(rows)
+        if self.last is not None and self.last[0] == key:
+            return self.last[1], self.last[2]
+        N = np.empty((self.R1.shape[0], len(rows)), order="F")
+        for j, i in enumerate(rows):
+            N[:, j] = self(i)
+        qr, tau, _, _ = lapack.dgeqrf(N, overwrite_a=1)
+        Rn = qr[: len(rows)].copy(order="F")  # before dorgqr overwrites qr
+        Q, _, _ = lapack.dorgqr(qr, tau, overwrite_a=1)
+        self.last = (key, Q, Rn)
+        return Q, Rn
 
 
 class ActiveSetQP:
@@ -148,13 +177,7 @@ class ActiveSetQP:
             return u_star, zeros, QPInfo(np.zeros(0, np.intp), np.zeros(0), 0, "optimal")
         e = d - C.dot(u_star)
         max_iter = self.max_iter or 5 * (M + len(d))
-        cache: dict[int, Array] = {}
-
-        def normal(i: int) -> Array:
-            a = cache.get(i)
-            if a is None:
-                a = cache[i] = _trsolve(R1, C[i], trans=1)
-            return a
+        normal = _Normals(R1, C)
 
         active, lam, iterations = self._warm_start(warm_idx, normal, e)
         z, U, res = self._resolve(active, normal, e, R1, u_star, C, d)
@@ -177,9 +200,9 @@ class ActiveSetQP:
                     status, violated = "infeasible", p
                     break
                 if active:
-                    Q, Rn = np.linalg.qr(np.column_stack([normal(j) for j in active]))
+                    Q, Rn = normal.qr(active)
                     qa = Q.T.dot(ap)
-                    r = _trsolve(np.asfortranarray(Rn), qa)
+                    r = _trsolve(Rn, qa)
                     dz = Q.dot(qa) - ap
                 else:
                     r = np.zeros(0)
@@ -189,11 +212,12 @@ class ActiveSetQP:
                 if nd2 > DEP_TOL * DEP_TOL * float(ap.dot(ap)):
                     t2 = max(float(ap.dot(z)) - e[p], 0.0) / nd2
                 t1, k_drop = math.inf, -1
-                for k in range(len(active)):
-                    if r[k] > DEP_TOL * max(1.0, float(np.abs(r).max())):
-                        ratio = lam[k] / r[k]
-                        if ratio < t1:
-                            t1, k_drop = ratio, k
+                if active:
+                    r_list = r.tolist()
+                    r_tol = DEP_TOL * max(1.0, max(map(abs, r_list)))
+                    for k, rk in enumerate(r_list):
+                        if rk > r_tol and lam[k] / rk < t1:
+                            t1, k_drop = lam[k] / rk, k
                 if not (math.isfinite(t1) or math.isfinite(t2)):
                     status, violated = "infeasible", p
                     break
@@ -217,62 +241,52 @@ class ActiveSetQP:
         info = QPInfo(np.asarray(active, dtype=np.intp), 2.0 * mult, iterations, status, violated)
         return U, z, info
 
-    def _resolve(self, active: list[int], normal: Any, e: Array, R1: Array, u_star: Array, C: Array,
+    def _resolve(self, active: list[int], normal: _Normals, e: Array, R1: Array, u_star: Array, C: Array,
                  d: Array) -> tuple[Array, Array, float]:
         """Solve the equality problem on the active rows, with one step of iterative refinement.
 
-        Returns z, U and the largest remaining residual |c_jᵀ U − d_j| over the active rows.
+        ``z = Q R_N⁻ᵀ e_A`` (the minimum-norm z with aⱼᵀ z = eⱼ); returns z, U and the largest
+        remaining residual |c_jᵀ U − d_j| over the active rows.
         """
-        M = u_star.shape[0]
-        z = self._primal(active, normal, e, M)
-        U = u_star + _trsolve(R1, z)
         if not active:
-            return z, U, 0.0
-        res = np.zeros_like(e)
-        res[active] = d[active] - C[active].dot(U)
-        dz = self._primal(active, normal, res, M)
+            return np.zeros(u_star.shape[0]), u_star, 0.0
+        Q, Rn = normal.qr(active)
+        z = Q.dot(_trsolve(Rn, e[active], trans=1))
+        U = u_star + _trsolve(R1, z)
+        dz = Q.dot(_trsolve(Rn, d[active] - C[active].dot(U), trans=1))
         z = z + dz
         U = U + _trsolve(R1, dz)
         return z, U, float(np.abs(C[active].dot(U) - d[active]).max())
 
     @staticmethod
-    def _primal(active: list[int], normal: Any, e: Array, M: int) -> Array:
-        """Minimum-norm z with aⱼᵀ z = eⱼ on the active rows (z = Q R_N⁻ᵀ e_A)."""
-        if not active:
-            return np.zeros(M)
-        Q, Rn = np.linalg.qr(np.column_stack([normal(j) for j in active]))
-        y = _trsolve(np.asfortranarray(Rn), e[active], trans=1)
-        return np.asarray(Q.dot(y), dtype=np.float64)
-
-    @staticmethod
-    def _multipliers(active: list[int], normal: Any, z: Array) -> Array:
+    def _multipliers(active: list[int], normal: _Normals, z: Array) -> Array:
         """λ of ½‖z‖² from z + N λ = 0 (λ = −N⁺ z)."""
         if not active:
             return np.zeros(0)
-        Q, Rn = np.linalg.qr(np.column_stack([normal(j) for j in active]))
-        return -_trsolve(np.asfortranarray(Rn), Q.T.dot(z))
+        Q, Rn = normal.qr(active)
+        return -_trsolve(Rn, Q.T.dot(z))
 
     @staticmethod
-    def _warm_start(warm: list[int], normal: Any, e: Array) -> tuple[list[int], list[float], int]:
+    def _warm_start(warm: list[int], normal: _Normals, e: Array) -> tuple[list[int], list[float], int]:
         """Largest usable part of a guessed active set: independent rows, multipliers >= 0."""
-        active: list[int] = []
+        active = list(warm)
         iterations = 0
-        for i in warm:  # keep the rows that are independent of those already kept
-            a = normal(i)
-            if active:
-                Q, _ = np.linalg.qr(np.column_stack([normal(j) for j in active]))
-                res = a - Q.dot(Q.T.dot(a))
-            else:
-                res = a
-            if float(np.linalg.norm(res)) > DEP_TOL * float(np.linalg.norm(a)):
-                active.append(i)
+        while active:  # drop rows that depend on earlier ones (a tiny pivot of R_N)
+            _, Rn = normal.qr(active)
+            pivots = np.zeros(len(active))  # more rows than unknowns: the last ones depend
+            diag = np.abs(np.diag(Rn))
+            pivots[: diag.size] = diag
+            sizes = np.array([float(np.linalg.norm(normal(i))) for i in active])
+            dep = np.flatnonzero(pivots <= DEP_TOL * sizes)
+            if not dep.size:
+                break
+            del active[int(dep[0])]
         while active:
-            Q, Rn = np.linalg.qr(np.column_stack([normal(j) for j in active]))
-            Rf = np.asfortranarray(Rn)
+            _, Rf = normal.qr(active)
             lam = -_trsolve(Rf, _trsolve(Rf, e[active], trans=1))
             worst = int(np.argmin(lam))
             if lam[worst] >= 0.0:
-                return active, lam.tolist(), iterations + len(active)
+                return active, lam.tolist(), iterations
             del active[worst]
             iterations += 1
         return active, [], iterations
