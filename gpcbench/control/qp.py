@@ -97,6 +97,14 @@ class _Normals:
             a = self.cache[i] = _trsolve(self.R1, self.C[i], trans=1)
         return a
 
+    def prefetch(self, rows: list[int]) -> None:
+        """Compute the missing normals of `rows` with one triangular solve."""
+        todo = [i for i in rows if i not in self.cache]
+        if todo:
+            A = _trsolve(self.R1, np.asfortranarray(self.C[todo].T), trans=1)
+            for j, i in enumerate(todo):
+                self.cache[i] = A[:, j]
+
     def qr(self, rows: list[int]) -> tuple[Array, Array]:
         """Q (M, q) and R_N (q, q, Fortran order; below the diagonal unused) of [a_rows]."""
         key = tuple(rows)
@@ -271,6 +279,7 @@ class ActiveSetQP:
         """Largest usable part of a guessed active set: independent rows, multipliers >= 0."""
         active = list(warm)
         iterations = 0
+        normal.prefetch(active)
         while active:  # drop rows that depend on earlier ones (a tiny pivot of R_N)
             _, Rn = normal.qr(active)
             pivots = np.zeros(len(active))  # more rows than unknowns: the last ones depend
