@@ -167,7 +167,10 @@ def test_warm_start_gives_the_cold_solution():
         for warm in (info.active, np.r_[info.active, rng.integers(0, len(b_in), 5)], rng.integers(0, len(b_in), 8)):
             u_w, cost_w, info_w = solve_constrained(F, G, x, w, 1.0, qu, A_in, b_in, warm=warm)
             assert cost_w == pytest.approx(cost, rel=1e-9)
-            np.testing.assert_allclose(u_w, u, rtol=1e-6, atol=1e-9 * np.abs(u).max())
+            # The same point, measured where the criterion determines it (A = [G; λu I]): along
+            # its weakly penalised directions u itself moves with cond(A)·eps.
+            A = np.vstack([G, qu * np.eye(G.shape[1])])
+            assert np.linalg.norm(A @ (u_w - u)) <= 1e-6 * np.linalg.norm(A @ u)
         u_w, _, info_w = solve_constrained(F, G, x, w, 1.0, qu, A_in, b_in, warm=info.active)
         assert info_w.iterations <= info.active.size  # the exact guess needs no more than the set size
         checked += 1
