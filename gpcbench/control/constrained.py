@@ -71,8 +71,8 @@ class DriveConstraints:
     >>> dc = DriveConstraints(n_act=1, nu=1, control_horizon=2, incremental=True, dt=0.1,
     ...                       lower=[-1.0], upper=[1.0])
     >>> C, d = dc.build(None, np.zeros(1), np.array([0.5]), None)
-    >>> C.tolist(), d.tolist()     # u0 = 0.5 + 0.1 ũ0, u1 = u0 + 0.1 ũ1
-    ([[0.1, 0.0], [-0.1, -0.0], [0.1, 0.1], [-0.1, -0.1]], [0.499999999, 1.499999999, 0.499999999, 1.499999999])
+    >>> C.tolist(), (d + 1e-9).round(12).tolist()   # u0 = 0.5 + 0.1 ũ0, u1 = u0 + 0.1 ũ1; MARGIN
+    ([[0.1, 0.0], [-0.1, -0.0], [0.1, 0.1], [-0.1, -0.1]], [0.5, 1.5, 0.5, 1.5])
     """
 
     n_act: int

@@ -191,8 +191,8 @@ def _draw_drive_forces(axes: Sequence[Axes], runs: Sequence[RunRecord]) -> None:
                                 label="saturated")
         bounds = [b for b in (constraint_bounds(r) for r in runs) if b is not None]
         drawn = False
-        for lo, hi, _ in bounds[:1]:  # the constraint of the (first) constrained run
-            for value in (lo[d], hi[d]):
+        for b_lo, b_hi, _ in bounds[:1]:  # the constraint of the (first) constrained run
+            for value in (b_lo[d], b_hi[d]):
                 if np.isfinite(value) and (limit is None or abs(abs(value) - limit) > 1e-9):
                     ax.axhline(value, color="#9467bd", ls="--", lw=1.0,
                                label="GPC constraint" if not drawn else None)
