@@ -43,3 +43,13 @@ def test_targets_and_table(bench, capsys):
     assert "GPC step N=10 incremental: median (best round)" in {t["target"] for t in res["targets"]}
     bench.print_table(res)
     assert "targets" in capsys.readouterr().out
+
+
+def test_constrained_benchmark_reports_ratios_and_iterations(bench):
+    res = bench.bench_constrained(10, steps=40, warmup=5, rounds=2)
+    assert [c["variant"] for c in res] == ["absolute", "incremental"]
+    for c in res:
+        assert c["ratio_inactive"] > 0 and c["iterations_max"] >= 0
+        assert 0.0 <= c["active_fraction"] <= 1.0
+    targets = bench.targets({"controller": [], "constrained": res})
+    assert any("none active" in t["target"] for t in targets)

@@ -105,6 +105,11 @@ class _Normals:
             for j, i in enumerate(todo):
                 self.cache[i] = A[:, j]
 
+    def sizes(self, rows: list[int]) -> Array:
+        """‖aᵢ‖ of `rows`."""
+        N = np.column_stack([self(i) for i in rows])
+        return np.asarray(np.sqrt(np.einsum("ij,ij->j", N, N)), dtype=np.float64)
+
     def qr(self, rows: list[int]) -> tuple[Array, Array]:
         """Q (M, q) and R_N (q, q, Fortran order; below the diagonal unused) of [a_rows]."""
         key = tuple(rows)
@@ -259,12 +264,13 @@ class ActiveSetQP:
         if not active:
             return np.zeros(u_star.shape[0]), u_star, 0.0
         Q, Rn = normal.qr(active)
+        CA, dA = C[active], d[active]
         z = Q.dot(_trsolve(Rn, e[active], trans=1))
         U = u_star + _trsolve(R1, z)
-        dz = Q.dot(_trsolve(Rn, d[active] - C[active].dot(U), trans=1))
-        z = z + dz
-        U = U + _trsolve(R1, dz)
-        return z, U, float(np.abs(C[active].dot(U) - d[active]).max())
+        dz = Q.dot(_trsolve(Rn, dA - CA.dot(U), trans=1))
+        z += dz
+        U += _trsolve(R1, dz)
+        return z, U, float(np.abs(CA.dot(U) - dA).max())
 
     @staticmethod
     def _multipliers(active: list[int], normal: _Normals, z: Array) -> Array:
@@ -285,8 +291,7 @@ class ActiveSetQP:
             pivots = np.zeros(len(active))  # more rows than unknowns: the last ones depend
             diag = np.abs(np.diag(Rn))
             pivots[: diag.size] = diag
-            sizes = np.array([float(np.linalg.norm(normal(i))) for i in active])
-            dep = np.flatnonzero(pivots <= DEP_TOL * sizes)
+            dep = np.flatnonzero(pivots <= DEP_TOL * normal.sizes(active))
             if not dep.size:
                 break
             del active[int(dep[0])]
