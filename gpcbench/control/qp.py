@@ -139,9 +139,18 @@ class ActiveSetQP:
     Each iteration: the most violated row p (violation scaled by ‖cₚ‖), the step
     ``dz = −(I − Q Qᵀ) aₚ`` in the null space of the active normals N = Q R_N, the
     multiplier change ``r = R_N⁻¹ Qᵀ aₚ``; a full step adds p, a partial step drops the
-    active row whose multiplier reaches zero first. The QR of N is recomputed at each change
-    (N has at most M columns and the working sets are small). The final U is re-solved
-    from the final active set (``z = Q R_N⁻ᵀ e_A``), which removes the drift of the updates.
+    active row whose multiplier reaches zero first. One LAPACK QR of N per working set (kept
+    while the set does not change; N has at most M columns and the sets are small). After
+    every add, U is re-solved on the working set (``z = Q R_N⁻ᵀ e_A``, one refinement step),
+    which removes the drift of the updates.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> R1 = np.asfortranarray(np.eye(2)); u_star = np.array([1.0, 2.0])
+    >>> U, z, info = ActiveSetQP().solve(R1, u_star, np.array([[1.0, 1.0]]), np.array([1.0]))
+    >>> U.round(12).tolist(), round(float(z @ z), 12), info.active.tolist(), info.multipliers.round(12).tolist()
+    ([0.0, 1.0], 2.0, [0], [2.0])
     """
 
     def __init__(self, max_iter: int | None = None) -> None:
