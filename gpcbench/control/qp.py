@@ -88,26 +88,27 @@ class _Normals:
 
     def __init__(self, R1: Array, C: Array) -> None:
         self.R1, self.C = R1, C
-        self.cache: dict[int, Array] = {}
+        self.A = np.empty((R1.shape[0], C.shape[0]), order="F")  # column i: a_i once computed
+        self.have = np.zeros(C.shape[0], dtype=bool)
         self.last: tuple[tuple[int, ...], Array, Array] | None = None
 
     def __call__(self, i: int) -> Array:
-        a = self.cache.get(i)
-        if a is None:
-            a = self.cache[i] = _trsolve(self.R1, self.C[i], trans=1)
-        return a
+        if not self.have[i]:
+            self.A[:, i] = _trsolve(self.R1, self.C[i], trans=1)
+            self.have[i] = True
+        return self.A[:, i]
 
     def prefetch(self, rows: list[int]) -> None:
         """Compute the missing normals of `rows` with one triangular solve."""
-        todo = [i for i in rows if i not in self.cache]
+        todo = [i for i in rows if not self.have[i]]
         if todo:
-            A = _trsolve(self.R1, np.asfortranarray(self.C[todo].T), trans=1)
-            for j, i in enumerate(todo):
-                self.cache[i] = A[:, j]
+            self.A[:, todo] = _trsolve(self.R1, np.asfortranarray(self.C[todo].T), trans=1)
+            self.have[todo] = True
 
     def sizes(self, rows: list[int]) -> Array:
         """‖aᵢ‖ of `rows`."""
-        N = np.column_stack([self(i) for i in rows])
+        self.prefetch(rows)
+        N = self.A[:, rows]
         return np.asarray(np.sqrt(np.einsum("ij,ij->j", N, N)), dtype=np.float64)
 
     def qr(self, rows: list[int]) -> tuple[Array, Array]:
@@ -115,10 +116,8 @@ class _Normals:
         key = tuple(rows)
         if self.last is not None and self.last[0] == key:
             return self.last[1], self.last[2]
-        N = np.empty((self.R1.shape[0], len(rows)), order="F")
-        for j, i in enumerate(rows):
-            N[:, j] = self(i)
-        qr, tau, _, _ = lapack.dgeqrf(N, overwrite_a=1)
+        self.prefetch(rows)
+        qr, tau, _, _ = lapack.dgeqrf(np.asfortranarray(self.A[:, rows]), overwrite_a=1)
         Rn = qr[: len(rows)].copy(order="F")  # before dorgqr overwrites qr
         Q, _, _ = lapack.dorgqr(qr, tau, overwrite_a=1)
         self.last = (key, Q, Rn)
