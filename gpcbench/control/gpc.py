@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
 from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
@@ -21,10 +20,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from gpcbench._validate import check_array, check_choice, check_int, check_real, format_shape
 from gpcbench.control.compose import StateSpace
+from gpcbench.control.constrained import DriveConstraints
 from gpcbench.control.discretize import DEFAULT_SERIES_ORDER, METHODS, SeriesEvaluator
 from gpcbench.control.linearize import batch_of, difference_coefficients, evaluator, tangent_linearization
 from gpcbench.control.predict import Predictor, check_horizons
 from gpcbench.control.solve import SquareRootSolver, expand_weight
+from gpcbench.control.steps import GPCSolution, GPCStep, _stage_times
 from gpcbench.errors import DimensionError, SimulationError
 
 __all__ = [
@@ -81,69 +82,6 @@ class ControllerModel(Protocol):
         ...
 
 
-@dataclass
-class GPCStep:
-    """Result of one :meth:`GPCController.step`.
-
-    Attributes
-    ----------
-    actuator : (n_act,) ndarray
-        Command to the drives, ``model.to_actuator(u, y)`` [N].
-    u : (nu,) ndarray
-        GPC input applied this sample (absolute value; for the incremental
-        variant the integrated ``u(k-1) + dt·ũ(k)``).
-    du : (nu,) ndarray or None
-        Increment rate ũ(k) = u̇ [N/s] for the incremental variant, else None.
-    cost : float
-        Criterion (17) at the optimum (input term on ũ for the incremental variant).
-    stage_times : dict of str to float
-        Seconds spent in each of :data:`STAGES`.
-    predicted : (N-No, ny) ndarray
-        Predicted outputs ŷ(k+No+1), ..., ŷ(k+N) under the optimal sequence [m, rad].
-    """
-
-    actuator: Array
-    u: Array
-    du: Array | None
-    cost: float
-    stage_times: dict[str, float]
-    predicted: Array
-
-
-@dataclass
-class GPCSolution:
-    """Result of one :meth:`GPCController.solve`: the whole optimal sequence of a window.
-
-    Attributes
-    ----------
-    sequence : (Nu, nu) ndarray
-        Optimal inputs u(k), ..., u(k+Nu-1) [N] (the rates ũ [N/s] for the incremental
-        variant); Nu is the window's N when a window is given.
-    cost : float
-        Criterion at the optimum.
-    stage_times : dict of str to float
-        Seconds spent in each of :data:`STAGES`.
-    predicted : (last-No, ny) ndarray
-        Predicted outputs ŷ(k+No+1), ..., ŷ(k+last) under `sequence` [m, rad].
-    """
-
-    sequence: Array
-    cost: float
-    stage_times: dict[str, float]
-    predicted: Array
-
-
-def _stage_times(t: tuple[float, float, float, float, float, float]) -> dict[str, float]:
-    """Convert the clock readings of :meth:`GPCController._run` to seconds per stage."""
-    return {
-        "composition": t[2] - t[1],
-        "linearization": t[1] - t[0],
-        "discretization": t[3] - t[2],
-        "prediction": t[4] - t[3],
-        "solve": t[5] - t[4],
-    }
-
-
 class _Window(NamedTuple):
     """Prediction and solver buffers of one solve window (criterion rows No+1..last)."""
 
@@ -172,9 +110,11 @@ class GPCController:
         No (default 0): the first No predicted outputs are not penalized.
     output_weight : float or (ny,) array_like, >= 0, optional
         Square-root output weight λy, diagonal of Qy (default 1.0) [1/m].
-    input_weight : float or (nu,) array_like, >= 0, optional
+    input_weight : float or (nu,) or (nu, nu) array_like, >= 0, optional
         Square-root input weight λu, diagonal of Qu (default 3e-5) [1/N]; for
-        the incremental variant it weights ũ = u̇ [s/N] (the paper's Δλu).
+        the incremental variant it weights ũ = u̇ [s/N] (the paper's Δλu). A (nu, nu)
+        matrix W is the square-root weight ‖W u‖² of one move (e.g. the internal force
+        weighted less, for a preload).
     variant : {"absolute", "incremental"}, optional
         Absolute (eq. 14, state [y, ẏ]) or incremental (eqs. 18-22, state
         [y, ẏ, ÿ], input ũ, offset-free with an observer-estimated ÿ).
@@ -187,6 +127,9 @@ class GPCController:
         Series order K (default :data:`~gpcbench.control.discretize.DEFAULT_SERIES_ORDER`).
     kappa : float > 0, optional
         κ of the difference linearization (default 1e-8).
+    constraints : DriveConstraints, optional
+        Drive-force limits imposed by :meth:`step` (:mod:`~gpcbench.control.constrained`);
+        default None: unconstrained. :meth:`solve` (the planner's windows) ignores them.
 
     Raises
     ------
@@ -240,6 +183,7 @@ class GPCController:
         discretization: str = "series",
         series_order: int = DEFAULT_SERIES_ORDER,
         kappa: float = 1e-8,
+        constraints: DriveConstraints | None = None,
     ) -> None:
         for attr in ("drift", "input_matrix", "to_actuator"):
             if not callable(getattr(model, attr, None)):
@@ -260,7 +204,10 @@ class GPCController:
         self.incremental = variant == "incremental"
         # One weight per output / input, tiled over the blocks of each window.
         self._qy_unit = expand_weight("output_weight", output_weight, ny, "ny", ny)
-        self._qu_unit = expand_weight("input_weight", input_weight, nu, "nu", nu)
+        if np.ndim(input_weight) == 2:  # a full square-root weight matrix of one move
+            self._qu_unit = check_array("input_weight", input_weight, (nu, nu)).copy()
+        else:
+            self._qu_unit = expand_weight("input_weight", input_weight, nu, "nu", nu)
 
         # State layout: absolute [y, ẏ] (+ constant 1 for the tangent remainder),
         # incremental [y, ẏ, ÿ]; Ac, Bc are views into the augmented [[Ac, Bc], [0, 0]]
@@ -279,13 +226,18 @@ class GPCController:
         self._solver = self._default.solver
         self._windows: dict[tuple[int, int, int], _Window] = {}
         self._u_prev = np.zeros(nu)
+        self.constraints = constraints
+        if constraints is not None and (constraints.nu, constraints.control_horizon) != (nu, Nu):
+            raise ValueError(f"constraints: expected nu = {nu}, control_horizon = {Nu}")
+        self._f_prev: Array | None = None
         #: Number of samples solved with the minimum-norm fallback (singular R1).
         self.fallback_count = 0
 
     def _make_window(self, N: int, No: int, Nu: int, last: int) -> _Window:
         """Allocate the buffers for rows No+1..last of an N-step prediction with Nu moves."""
         qy = np.tile(self._qy_unit, last - No)
-        qu = np.tile(self._qu_unit, Nu)
+        W = self._qu_unit
+        qu = np.asarray(np.kron(np.eye(Nu), W) if W.ndim == 2 else np.tile(W, Nu), dtype=np.float64)
         rows = (last - No) * self.ny
         predictor = Predictor(N, No, Nu, self.incremental, self.nx, self.ny, self.nu)
         return _Window(predictor, SquareRootSolver(rows, Nu * self.nu, qy, qu), rows)
@@ -316,6 +268,9 @@ class GPCController:
         """
         self._u_prev = np.zeros(self.nu) if u0 is None else check_array("u0", u0, (self.nu,)).copy()
         self.fallback_count = 0
+        self._f_prev = None
+        if self.constraints is not None:
+            self.constraints.reset()
 
     @property
     def u_prev(self) -> Array:
@@ -413,6 +368,12 @@ class GPCController:
         U, cost, G, t = self._run(self._default, xa, w_all[self.No :].reshape(-1))
         if not math.isfinite(cost):
             raise SimulationError("GPC solve produced a non-finite cost; check the model")
+        qp, amap, stage_times = None, None, _stage_times(t)
+        if self.constraints is not None:
+            t5 = time.perf_counter()
+            U, cost, qp, amap = self.constraints.solve(self._solver, U, cost, self.model, xa[:ny], self._u_prev,
+                                                       self._f_prev)
+            stage_times["solve"] += time.perf_counter() - t5
 
         if self.incremental:
             du = U[:nu].copy()
@@ -424,15 +385,13 @@ class GPCController:
         # ŷ = F x + G U; F x is the solver's free response of this sample.
         predicted = G.dot(U)
         predicted += self._solver.free
-        actuator = np.asarray(self.model.to_actuator(u.copy(), xa[:ny].copy()), dtype=float)
-        return GPCStep(
-            actuator=actuator,
-            u=u.copy(),
-            du=du,
-            cost=cost,
-            stage_times=_stage_times(t),
-            predicted=predicted.reshape(self.N - self.No, ny),
-        )
+        if amap is None:
+            actuator = np.asarray(self.model.to_actuator(u.copy(), xa[:ny].copy()), dtype=float)
+        else:  # the affine map the constraints were written with: the same forces, computed once
+            actuator = amap[1] + (u if amap[0] is None else amap[0].dot(u))
+        self._f_prev = actuator.copy()
+        return GPCStep(actuator=actuator, u=u.copy(), du=du, cost=cost, stage_times=stage_times,
+                       predicted=predicted.reshape(self.N - self.No, ny), qp=qp)
 
     def solve(
         self, x_hat: ArrayLike, w: ArrayLike, window: tuple[int, int, int] | None = None

@@ -1,0 +1,269 @@
+"""Drive-force limits of a GPC as linear inequalities on its stacked input sequence.
+
+:class:`DriveConstraints` writes the drive-force box, preload and force-rate limits of a
+GPC as ``C U ≤ d`` for either variant (absolute: U holds the inputs; incremental: the rates
+ũ, integrated by its cumulative-sum matrix) and solves each sample with the dual active-set
+method of :mod:`~gpcbench.control.qp`, warm-started from the previous sample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from gpcbench._validate import check_array, check_int, check_real
+from gpcbench.control.qp import ActiveSetQP, QPInfo, solve_factored
+from gpcbench.control.solve import SquareRootSolver
+from gpcbench.errors import DimensionError
+
+__all__ = ["DriveConstraints", "actuator_map"]
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+#: Every bound is tightened by this [N] (rate rows: [N] per sample) so that the rounding of the
+#: solve and of ``u + F_g`` never takes a command past the limit; far below any force resolution.
+MARGIN = 1e-9
+
+
+@dataclass
+class DriveConstraints:
+    """Drive-force box, preload and rate limits of a GPC, written as ``C U ≤ d``.
+
+    The absolute drive forces of move j are ``F_j = P u_j + f0`` with the affine map
+    ``(P, f0)`` of the model's ``to_actuator`` at the current pose (drives: P = I,
+    f0 = F_g(y); generalized: P = J (JᵀJ)⁻¹), held over the horizon. Absolute variant:
+    u_j is block j of U; incremental: ``u_j = u(k−1) + δ Σ_{i<=j} ũ_i`` (the cumulative-sum
+    matrix). Rows, per move j = 0..Nc−1 and drive i: ``F_ij <= upper_i``,
+    ``−F_ij <= −lower_i`` and, with a rate limit, ``±(F_ij − F_i,j−1) <= δ·rate_i`` (j = 0
+    against the previous command). Moves beyond Nu repeat move Nu−1 (absolute: held;
+    incremental: zero increments), so Nc = Nu constrains the whole horizon. Every bound is
+    tightened by :data:`MARGIN` = 1e-9 N against rounding.
+
+    Parameters
+    ----------
+    n_act : int
+        Number of drives.
+    nu : int
+        GPC inputs per move.
+    control_horizon : int
+        Nu, moves in U.
+    incremental : bool
+        U holds the rates ũ [N/s].
+    dt : float > 0
+        Sample time δ [s].
+    lower, upper : (n_act,) array_like
+        Force bounds [N] (±inf for none); preload already folded in (s_i F_i >= m gives
+        ``lower_i = m`` for s_i = +1, ``upper_i = −m`` for s_i = −1).
+    rate : float or (n_act,) array_like, optional
+        |ΔF_i|/δ limit [N/s]; None for none.
+    horizon : int in 1..Nu, optional
+        Nc, constrained moves (default Nu).
+    soft_weight : float > 0, optional
+        Soft constraints with this slack penalty (see :func:`solve_constrained`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> dc = DriveConstraints(n_act=1, nu=1, control_horizon=2, incremental=True, dt=0.1,
+    ...                       lower=[-1.0], upper=[1.0])
+    >>> C, d = dc.build(None, np.zeros(1), np.array([0.5]), None)
+    >>> C.tolist(), (d + 1e-9).round(12).tolist()   # u0 = 0.5 + 0.1 ũ0, u1 = u0 + 0.1 ũ1; MARGIN
+    ([[0.1, 0.0], [-0.1, -0.0], [0.1, 0.1], [-0.1, -0.1]], [0.5, 1.5, 0.5, 1.5])
+    """
+
+    n_act: int
+    nu: int
+    control_horizon: int
+    incremental: bool
+    dt: float
+    lower: ArrayLike
+    upper: ArrayLike
+    rate: ArrayLike | None = None
+    horizon: int | None = None
+    soft_weight: float | None = None
+    _S: Array = field(init=False, repr=False)
+    _qp: ActiveSetQP = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        n, nu, Nu = (check_int(k, v, 1) for k, v in (("n_act", self.n_act), ("nu", self.nu),
+                                                     ("control_horizon", self.control_horizon)))
+        self.dt = check_real("dt", self.dt, lo=0.0, lo_open=True, unit="s")
+        self.nc = Nu if self.horizon is None else check_int("horizon", self.horizon, 1, Nu, f"in 1..Nu (Nu = {Nu})")
+        lo = check_array("lower", self.lower, (n,), finite=False)
+        hi = check_array("upper", self.upper, (n,), finite=False)
+        if np.isnan(lo).any() or np.isnan(hi).any() or not (lo < hi).all():
+            raise ValueError(f"lower < upper expected for every drive, got {lo.tolist()} and {hi.tolist()}")
+        self.lo, self.hi = lo, hi
+        self.rate_dt = None
+        if self.rate is not None:
+            rate = np.broadcast_to(np.asarray(self.rate, dtype=float), (n,)).copy()
+            if not (np.isfinite(rate).all() and (rate > 0).all()):
+                raise ValueError(f"rate: expected finite values > 0 [N/s], got {rate.tolist()}")
+            self.rate_dt = rate * self.dt
+        if self.soft_weight is not None:
+            self.soft_weight = check_real("soft_weight", self.soft_weight, lo=0.0, lo_open=True)
+        nc, M = self.nc, Nu * nu
+        S = np.zeros((nc, nu, M))
+        for j in range(nc):
+            for i in range(j + 1 if self.incremental else 1):
+                col = j - i if self.incremental else j
+                S[j, :, col * nu : (col + 1) * nu] = np.eye(nu) * (self.dt if self.incremental else 1.0)
+        self._S = S
+        self.kinds = ("upper", "lower") + (("rate up", "rate down") if self.rate_dt is not None else ())
+        self.rows_per_move = len(self.kinds) * n
+        self._C_identity: Array | None = None
+        # Per row of d: its constant part, the sign of f0 in it and the drive (see build).
+        kinds = len(self.kinds)
+        const = np.zeros((nc, kinds, n))
+        const[:, 0], const[:, 1] = hi - MARGIN, -lo - MARGIN
+        sign = np.zeros((nc, kinds, n))
+        sign[:, 0], sign[:, 1] = 1.0, -1.0
+        if self.rate_dt is not None:
+            const[:, 2] = const[:, 3] = self.rate_dt - MARGIN
+        self._d_const, self._d_sign = const.reshape(-1), sign.reshape(-1)
+        self._d_drive = np.tile(np.arange(n), nc * kinds)
+        self._qp = ActiveSetQP()
+        self.reset()
+
+    @property
+    def n_rows(self) -> int:
+        """Number of constraint rows m = Nc · kinds · n_act."""
+        return self.nc * self.rows_per_move
+
+    def reset(self) -> None:
+        """Forget the warm-start active set."""
+        self.active: IntArray = np.zeros(0, np.intp)
+
+    def _matrix(self, P: Array | None) -> Array:
+        """C for the map P (None = identity, cached)."""
+        if P is None and self._C_identity is not None:
+            return self._C_identity
+        K = self._S if P is None else np.einsum("ab,jbm->jam", P, self._S)
+        if K.shape[1] != self.n_act:
+            raise DimensionError(f"P: expected ({self.n_act}, {self.nu}), got shape giving {K.shape[1]} drives")
+        blocks = [K, -K]
+        if self.rate_dt is not None:
+            dK = K.copy()
+            dK[1:] -= K[:-1]
+            blocks += [dK, -dK]
+        C = np.ascontiguousarray(np.stack(blocks, axis=1).reshape(self.n_rows, -1))
+        if P is None:
+            self._C_identity = C
+        return C
+
+    def build(self, P: Array | None, offset: Array, u_prev: Array, f_prev: Array | None) -> tuple[Array, Array]:
+        """Constraint rows for one sample.
+
+        Parameters
+        ----------
+        P : (n_act, nu) ndarray or None
+            Linear part of the input-to-force map (None: identity).
+        offset : (n_act,) ndarray
+            Forces at u = 0 [N] (e.g. F_g(y)).
+        u_prev : (nu,) ndarray
+            GPC input of the previous sample (incremental variant) [N].
+        f_prev : (n_act,) ndarray or None
+            Previous drive-force command [N]; None switches the first rate row off.
+
+        Returns
+        -------
+        C : (m, Nu·nu) ndarray
+        d : (m,) ndarray
+        """
+        C = self._matrix(P)
+        f0 = np.asarray(offset, dtype=float)
+        if self.incremental:
+            f0 = f0 + (u_prev if P is None else P.dot(u_prev))
+        # d = template − sign · f0[drive] (box rows); rate rows: template, move 0 against f_prev.
+        d = self._d_const - self._d_sign * f0[self._d_drive]
+        if self.rate_dt is not None:
+            n, k = self.n_act, 2 * self.n_act
+            if f_prev is None:
+                d[k : k + 2 * n] = np.inf
+            else:
+                step = f0 - f_prev
+                d[k : k + n] -= step
+                d[k + n : k + 2 * n] += step
+        return C, d
+
+    def describe(self, row: int) -> str:
+        """Name a constraint row: ``"drive 2 upper force limit 32 N at move 0"``."""
+        move, rest = divmod(int(row), self.rows_per_move)
+        kind, drive = divmod(rest, self.n_act)
+        name = self.kinds[kind]
+        if name.startswith("rate"):
+            assert self.rate_dt is not None
+            what = f"force-rate limit {self.rate_dt[drive] / self.dt:g} N/s ({name.split()[1]})"
+        else:
+            bound = self.hi[drive] if name == "upper" else self.lo[drive]
+            what = f"{name} force limit {bound:g} N"
+        return f"drive {drive + 1} {what} at move {move}"
+
+    def solve(
+        self, solver: SquareRootSolver, u_star: Array, cost: float, model: Any, y: Array,
+        u_prev: Array, f_prev: Array | None,
+    ) -> tuple[Array, float, QPInfo, tuple[Array | None, Array]]:
+        """Constrained solve of one sample from the factor in `solver`, warm-started.
+
+        Parameters
+        ----------
+        solver : SquareRootSolver
+            After its solve of this sample (holds R1).
+        u_star : (M,) ndarray
+            That solve's unconstrained U.
+        cost : float
+            Its cost.
+        model : ControllerModel
+            For the input-to-force map at pose `y` (:func:`actuator_map`).
+        y : (ny,) ndarray
+            Current pose estimate.
+        u_prev : (nu,) ndarray
+            GPC input of the previous sample.
+        f_prev : (n_act,) ndarray or None
+            Previous force command (None: no rate row for move 0).
+
+        Returns
+        -------
+        U, cost, info
+            As :func:`~gpcbench.control.qp.solve_factored`; the previous sample's active set,
+            shifted one move earlier, is the initial guess.
+        (P, f0)
+            The map of :func:`actuator_map` at `y` (the command is ``P u + f0``).
+
+        Raises
+        ------
+        ValueError
+            When an input has zero weight (R1 may be singular; Qu > 0 is needed).
+        """
+        if solver.qu_min <= 0.0:
+            raise ValueError("constrained GPC needs input_weight > 0 on every input")
+        P, offset = actuator_map(model, np.array(y, dtype=float), self.nu)
+        C, d = self.build(P, offset, u_prev, f_prev)
+        warm = self.active - self.rows_per_move
+        U, cost, info = solve_factored(self._qp, solver, u_star, cost, C, d, warm[warm >= 0],
+                                       self.soft_weight)
+        self.active = info.active
+        return U, cost, info, (P, offset)
+
+
+def actuator_map(model: Any, y: Array, nu: int) -> tuple[Array | None, Array]:
+    """Affine input-to-force map ``F = P u + f0`` of ``model.to_actuator`` at pose y.
+
+    Uses ``model.actuator_map(y)`` when the model has it (``RobotModel``: no probing);
+    otherwise probes ``to_actuator`` at u = 0 and the unit vectors (it must be affine in u).
+    Returns ``(P, f0)`` with P = None meaning the identity.
+    """
+    direct = getattr(model, "actuator_map", None)
+    if callable(direct):
+        P, f0 = direct(y)
+        return P, np.asarray(f0, dtype=float)
+    f0 = np.asarray(model.to_actuator(np.zeros(nu), y.copy()), dtype=float)
+    cols = [np.asarray(model.to_actuator(e, y.copy()), dtype=float) - f0 for e in np.eye(nu)]
+    P = np.column_stack(cols)
+    if P.shape == (nu, nu) and np.array_equal(P, np.eye(nu)):
+        return None, f0
+    return P, f0
