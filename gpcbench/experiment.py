@@ -288,6 +288,9 @@ def run_experiment(
             failure_trace = traceback.format_exc()
             simulation = loop.result(status, reason)
         metrics = simulation.metrics
+        # The report reads the run's metrics.json (status, numbers): write it before drawing, and
+        # again below if a signal while drawing changes the status.
+        rundir.write_json(temp / "metrics.json", metrics)
         report_error = None
         if report and (temp / "run.mcap").exists() and status in ("completed", "safety_stop"):
             try:

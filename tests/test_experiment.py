@@ -203,3 +203,17 @@ def test_set_and_name_on_the_command_line(tmp_path: Path) -> None:
     run_dir = next(tmp_path.iterdir())
     assert "_my-run_" in run_dir.name
     assert "prediction_horizon: 15" in (run_dir / "config.yaml").read_text()
+
+
+def test_the_report_drawn_at_the_end_of_a_run_knows_how_the_run_ended(tmp_path: Path) -> None:
+    # The figures are drawn from the run directory before it is renamed; they must see its
+    # metrics.json (a report drawn without it titles the run "UNKNOWN").
+    import gpcbench
+
+    cfg = gpcbench.load_config({"trajectory": {"type": "point", "duration": 0.4, "hold": 0.2},
+                                "simulation": {"steady_state_window": 0.1, "settle_time": 0.1}})
+    res = run_experiment(cfg, tmp_path, report=True)
+    report_md = (res.run_dir / "figures" / "report.md").read_text(encoding="utf-8")
+    assert res.status == "completed"
+    assert "status **completed**" in report_md and "unknown" not in report_md.lower()
+    assert (res.run_dir / "figures" / "overview.png").stat().st_size > 10_000
