@@ -23,11 +23,12 @@ from threadpoolctl import threadpool_limits
 
 from gpcbench.build import Experiment, build_experiment, controller_label
 from gpcbench.config import ExperimentConfig
+from gpcbench.errors import GpcbenchError
 from gpcbench.log import RunLogger, rundir
 from gpcbench.log.recorder import McapRecorder
 from gpcbench.metrics import MetricsAccumulator
 from gpcbench.results import RunResult, SimulationResult, TraceRecorder
-from gpcbench.simulate import StepRecord, simulate
+from gpcbench.simulate import NUMERICAL_FAULTS, StepRecord, simulate
 
 __all__ = ["ClosedLoop", "McapRecorder", "RunResult", "SimulationResult", "run_experiment", "simulate_experiment"]
 
@@ -60,26 +61,44 @@ class ClosedLoop:
     'completed'
     """
 
-    def __init__(self, cfg: ExperimentConfig) -> None:
+    def __init__(self, cfg: ExperimentConfig, *, analyze: bool = False) -> None:
         self.cfg = cfg
         self.controller = controller_label(cfg)
+        self.analyze = bool(analyze)
         self.experiment: Experiment | None = None
         self.metrics = MetricsAccumulator(cfg.simulation.sample_time, cfg.simulation.steady_state_window)
         self.trace = TraceRecorder(int(round(cfg.total_time / cfg.simulation.sample_time)))
         self.wall_time = 0.0
         """Wall-clock time of the loop [s]."""
+        self.stability: dict[str, float | None] | None = None
+        """The ``stability`` section once :meth:`run` has analysed the loop (None: not analysed)."""
+        self.stability_error: str | None = None
+        """Why the loop could not be analysed, or None."""
 
     def build(self) -> Experiment:
         """Build the numeric objects (once) and return them."""
         if self.experiment is None:
             self.experiment = build_experiment(self.cfg)
             limits = getattr(getattr(self.experiment.policy, "controller", None), "constraints", None)
+            bounds = None
             if limits is not None:  # the constrained GPC: its metrics section measures against these
                 rate = None if limits.rate_dt is None else limits.rate_dt / limits.dt
-                sim = self.cfg.simulation
-                self.metrics = MetricsAccumulator(sim.sample_time, sim.steady_state_window,
-                                                  (limits.lo, limits.hi, rate))
+                bounds = (limits.lo, limits.hi, rate)
+            sim = self.cfg.simulation
+            self.metrics = MetricsAccumulator(sim.sample_time, sim.steady_state_window, bounds,
+                                              count_size=self.experiment.plant.resolution)
         return self.experiment
+
+    def _analyze(self) -> None:
+        """Compute the stability section (GPC only; a PSD loop stays unanalysed, without a warning)."""
+        if not self.analyze or self.cfg.controller.type != "gpc":
+            return
+        from gpcbench.analysis import analyze_loop  # python-control: imported only when analysing
+
+        try:
+            self.stability = dict(analyze_loop(self.cfg).metrics())
+        except (GpcbenchError, *NUMERICAL_FAULTS) as exc:
+            self.stability_error = f"{type(exc).__name__}: {exc}".splitlines()[0]
 
     def run(self, callbacks: Sequence[Callback] = (), should_stop: Callable[[], bool] | None = None
             ) -> SimulationResult:
@@ -117,6 +136,8 @@ class ClosedLoop:
                 status, reason = "interrupted", "interrupted by signal"
             finally:
                 self.wall_time = time.perf_counter() - t0
+            if status != "interrupted":
+                self._analyze()
         return self.result(status, reason)
 
     @property
@@ -127,12 +148,15 @@ class ClosedLoop:
     def result(self, status: str, stop_reason: str | None) -> SimulationResult:
         """Return the samples recorded so far, their metrics and the given status."""
         metrics = self.metrics.result(status=status, stop_reason=stop_reason, controller=self.controller,
-                                      wall_time_s=self.wall_time)
+                                      wall_time_s=self.wall_time, stability=self.stability)
+        if self.stability_error is not None:
+            metrics["warnings"].append(f"stability: the loop could not be analysed ({self.stability_error})")
+            metrics["health"]["warning_count"] = len(metrics["warnings"])
         return self.trace.result(metrics, status, stop_reason)
 
 
 def simulate_experiment(cfg: ExperimentConfig, *, callbacks: Sequence[Callback] = (),
-                        should_stop: Callable[[], bool] | None = None) -> SimulationResult:
+                        should_stop: Callable[[], bool] | None = None, analyze: bool = False) -> SimulationResult:
     """Run one closed-loop experiment in memory (no files) and return its arrays and metrics.
 
     Parameters
@@ -143,6 +167,9 @@ def simulate_experiment(cfg: ExperimentConfig, *, callbacks: Sequence[Callback] 
         Extra per-sample callbacks, each called with a :class:`~gpcbench.simulate.StepRecord`.
     should_stop : callable, optional
         Polled every sample; True ends the run as ``interrupted``.
+    analyze : bool, optional
+        Also linearize the loop and fill the ``stability`` metrics (GPC only; about 0.3 s, two to
+        three times the simulation of the paper case; default off).
 
     Returns
     -------
@@ -163,7 +190,7 @@ def simulate_experiment(cfg: ExperimentConfig, *, callbacks: Sequence[Callback] 
     >>> bool(error_mm == sim.metrics["tracking"]["position_max_mm"] or error_mm < 10.0)
     True
     """
-    return ClosedLoop(cfg).run(callbacks, should_stop)
+    return ClosedLoop(cfg, analyze=analyze).run(callbacks, should_stop)
 
 
 class Pacer:
@@ -202,6 +229,7 @@ def run_experiment(
     report: bool = True,
     sink: Callable[[str, int, bytes], None] | None = None,
     pace: float = 0.0,
+    analyze: bool = True,
 ) -> RunResult:
     """Run one closed-loop experiment and write its run directory.
 
@@ -226,6 +254,10 @@ def run_experiment(
         :meth:`gpcbench.log.live.LiveServer.publish` (``gpcbench run --live``).
     pace : float >= 0, optional
         Hold the loop to wall-clock time × `pace` (1: real time; default 0: as fast as possible).
+    analyze : bool, optional
+        Linearize the loop after the run and fill the ``stability`` metrics and their warnings
+        (GPC only; the default, as ``gpcbench run``; sweeps turn it on only for a gate on a
+        ``stability.*`` key).
 
     Returns
     -------
@@ -254,7 +286,7 @@ def run_experiment(
         (temp / "config.yaml").write_text(config_yaml, encoding="utf-8")
         rundir.write_json(temp / "meta.json", meta)
 
-        loop = ClosedLoop(cfg)
+        loop = ClosedLoop(cfg, analyze=analyze)
         status, reason = "failed", None
         failure_trace = None
         try:

@@ -2,8 +2,9 @@
 
 One function, :func:`simulate`, runs the loop at the sample time and hands every
 sample to a callback as a :class:`StepRecord`. It does no file I/O; logging,
-metrics and progress bars are callbacks. The controller's whole step (observer
-included) is timed with ``time.perf_counter``.
+metrics and progress bars are callbacks. The controller's whole step (forward
+kinematics from the encoder counts, observer, policy) is timed with
+``time.perf_counter`` (``StepRecord.step_time``).
 
 Sample k, at t_k = k dt:
 
@@ -111,6 +112,7 @@ class StepRecord:
     step_time: float
     stage_times: dict[str, float]
     observer_time: float
+    forward_kinematics_time: float = 0.0
     active_set: int | None = None
     qp_iterations: int | None = None
 
@@ -190,10 +192,11 @@ def simulate(
         ref, ref_vel, ref_acc = (np.asarray(a, dtype=float).reshape(3) for a in grid.evaluate(t))
         try:
             q_meas = plant.measure()
+            # The controller's step, as a real one does it each sample: encoders -> forward
+            # kinematics -> observer -> policy (reading the encoders is the plant's, not timed).
+            t_fk = time.perf_counter()
             y_meas, fk_residual = robot.forward_kinematics(q_meas, y_guess=y_guess)
             y_guess = y_meas
-            consistency = robot.consistency_residual(q_meas)
-
             t0 = time.perf_counter()
             if k == first:
                 observer.reset(y_meas)
@@ -206,6 +209,7 @@ def simulate(
                 action = ControlAction(command=np.full(4, np.nan))
                 fault = f"controller failed: {type(exc).__name__}: {_first_line(exc)}"
             t2 = time.perf_counter()
+            consistency = robot.consistency_residual(q_meas)  # a diagnostic of the log, not the controller's
 
             applied, saturated, clip_reason = safety.limit_command(np.asarray(action.command, dtype=float))
             y, ydot = plant.y, plant.ydot
@@ -226,7 +230,8 @@ def simulate(
             q_meas=q_meas, y_meas=y_meas, fk_residual=float(fk_residual),
             consistency_residual=float(consistency), x_hat=x_hat, commanded=np.asarray(action.command, dtype=float),
             applied=applied, saturated=saturated, internal_force=internal, cost=action.cost,
-            step_time=t2 - t0, stage_times=action.stage_times, observer_time=t1 - t0,
+            step_time=t2 - t_fk, stage_times=action.stage_times, observer_time=t1 - t0,
+            forward_kinematics_time=t0 - t_fk,
             active_set=action.active_set, qp_iterations=action.qp_iterations,
         )
         if callback is not None and k >= 0:

@@ -30,6 +30,9 @@ def run(
         float, typer.Option("--speed", min=0.0, help="With --live: simulated s per wall-clock s (0: fastest).")
     ] = 1.0,
     wait_for_client: WaitOption = False,
+    strict: Annotated[
+        bool, typer.Option("--strict", help="Exit 1 if the run has any warning (metrics.json 'warnings').")
+    ] = False,
 ) -> None:
     """Run one closed-loop experiment and write its run directory."""
     from gpcbench._text import printable
@@ -57,11 +60,17 @@ def run(
         Console().print(_metrics_table(m, f"{m['controller']}: {result.status}"))
     typer.echo(f"run directory: {result.run_dir}")
     typer.echo(printable(f"status: {result.status}" + (f" ({m['stop_reason']})" if m.get("stop_reason") else "")))
+    warnings = [str(w) for w in m.get("warnings") or []]
+    for warning in warnings:  # one line each: saturation, oscillation, estimate, stability
+        typer.echo(printable(f"gpcbench: warning: {warning}"), err=True)
     if result.report_error:
         typer.echo(printable(f"gpcbench: error: the figures could not be drawn: {result.report_error}"), err=True)
     if late_signal:  # the signal came as the finished run directory was renamed into place
         typer.echo("gpcbench: interrupted (after the run directory was complete)", err=True)
     if result.status != "completed" or result.report_error or late_signal:
+        raise typer.Exit(1)
+    if strict and warnings:
+        typer.echo(f"gpcbench: --strict: {len(warnings)} warning(s)", err=True)
         raise typer.Exit(1)
 
 

@@ -71,6 +71,8 @@ class VariantTask:
     runs_dir: str
     run_name: str
     argv: tuple[str, ...]
+    analyze: bool = False
+    """Fill the ``stability`` metrics (a gate names one; it costs about 0.3 s per variant)."""
 
 
 def run_variant(task: VariantTask) -> dict[str, Any]:
@@ -84,7 +86,8 @@ def run_variant(task: VariantTask) -> dict[str, Any]:
     """
     try:
         runs = Path(task.runs_dir)
-        res = run_experiment(task.config, out=runs / STAGING, name=task.run_name, argv=list(task.argv), report=False)
+        res = run_experiment(task.config, out=runs / STAGING, name=task.run_name, argv=list(task.argv), report=False,
+                             analyze=task.analyze)
         target = runs / task.name
         if target.exists():  # a stale failed or outdated run of this variant (--resume)
             shutil.rmtree(target)
@@ -381,8 +384,13 @@ def run_sweep(
         todo = [v for v in selected if v.index not in rows]
         runs_dir = str((out / RUNS).resolve())
         recorded_argv = tuple(argv if argv is not None else sys.argv)
+        # The loop analysis costs more than a short variant's simulation: only when a gate reads
+        # it (a stability.* key, or health.warning_count, which counts the margin warnings too).
+        analyze = any(g.condition.metric.startswith("stability.") or g.condition.metric == "health.warning_count"
+                      for g in plan.gates)
         tasks = [
-            VariantTask(v.index, v.name, v.config, runs_dir, f"{plan.name}-{v.index:03d}", recorded_argv) for v in todo
+            VariantTask(v.index, v.name, v.config, runs_dir, f"{plan.name}-{v.index:03d}", recorded_argv, analyze)
+            for v in todo
         ]
         if on_start is not None:
             on_start(len(tasks), len(skipped))
