@@ -25,7 +25,7 @@ runner = CliRunner()
 
 METRICS_SCHEMA = {
     "status", "stop_reason", "controller", "steps", "sample_time_s", "tracking", "effort", "constraints",
-    "timing",
+    "timing", "stability", "health", "warnings",
 }
 GROUPS = {
     "tracking": {"position_rms_mm", "position_max_mm", "rotation_rms_mrad", "rotation_max_mrad",
@@ -34,6 +34,9 @@ GROUPS = {
     "constraints": {"active_steps", "max_violation_N", "max_rate_violation_N_per_s", "solver_iterations_max"},
     "timing": {"controller_step_median_us", "controller_step_p95_us", "controller_step_max_us",
                "deadline_misses", "wall_time_s", "realtime_factor"},
+    "stability": {"spectral_radius", "gain_margin_dB", "phase_margin_deg", "disk_margin", "delay_margin_ms"},
+    "health": {"saturated_fraction", "limit_cycle_amplitude_mm", "oscillation_frequency_Hz",
+               "estimate_error_rms_mm", "warning_count"},
 }
 TOPICS = ["/reference", "/state", "/measurement", "/estimate", "/control/drive_force", "/tracking/error",
           "/controller/stats", "/log", "/tf", "/robot/scene"]
@@ -73,6 +76,9 @@ def test_metrics_json_has_exactly_the_design_schema(default_run: Path) -> None:
     assert m["controller"] == "gpc-incremental"
     assert m["steps"] == 300 and m["sample_time_s"] == 0.02
     assert m["tracking"]["steady_state_position_mm"] < 0.01
+    # gpcbench run analyses the loop: the paper incremental case is stable, with margins and no warning
+    assert m["stability"]["spectral_radius"] < 1 and m["stability"]["delay_margin_ms"] > 1
+    assert m["warnings"] == [] and m["health"]["warning_count"] == 0
 
 
 def test_meta_json_records_provenance(default_run: Path) -> None:
