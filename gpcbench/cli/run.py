@@ -33,6 +33,9 @@ def run(
     strict: Annotated[
         bool, typer.Option("--strict", help="Exit 1 if the run has any warning (metrics.json 'warnings').")
     ] = False,
+    analyze: Annotated[
+        bool, typer.Option("--analyze/--no-analyze", help="Compute the loop's stability margins (GPC; ~0.3 s).")
+    ] = True,
 ) -> None:
     """Run one closed-loop experiment and write its run directory."""
     from gpcbench._text import printable
@@ -48,7 +51,7 @@ def run(
         with _progress(cfg.name, n_steps, quiet) as progress:
             result = run_experiment(cfg, out, name=name, argv=sys.argv, progress=progress, should_stop=stop,
                                     report=report, sink=server.publish if server is not None else None,
-                                    pace=speed if server is not None else 0.0)
+                                    pace=speed if server is not None else 0.0, analyze=analyze)
         if server is not None and not stop():
             typer.echo("live: run finished; serving until the viewer disconnects (Ctrl-C ends)", err=True)
             server.wait_for_clients_to_leave(stop)
