@@ -64,6 +64,13 @@ def test_cli_entry_points() -> None:
         assert f"  {command} " in res.stdout
 
 
+def test_version_option_prints_the_package_version() -> None:
+    res = subprocess.run([sys.executable, "-m", "gpcbench.cli", "--version"], capture_output=True, text=True,
+                         cwd=ROOT, check=True)
+    assert res.stdout == f"gpcbench {gpcbench.__version__}\n"
+    assert gpcbench.__version__.count(".") >= 1
+
+
 def test_the_help_does_not_import_the_numerics() -> None:
     heavy = "('numpy', 'pydantic', 'gpcbench.config')"
     code = f"import sys, gpcbench.cli; print(sorted(m for m in {heavy} if m in sys.modules))"

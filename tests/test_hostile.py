@@ -7,16 +7,18 @@ ConfigError, nothing else.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from pydantic import ValidationError
 from typer.testing import CliRunner
 
 from gpcbench.cli import app
-from gpcbench.config import ExperimentConfig, config_from_dict
+from gpcbench.config import ExperimentConfig, config_from_dict, json_schema
 from gpcbench.errors import ConfigError
 
 CORPUS = Path(__file__).parent / "data" / "hostile"
@@ -127,3 +129,88 @@ def test_hostile_sweep_file_exits_2_with_one_line(tmp_path: Path, path: Path) ->
 
 def test_corpus_of_configs_and_sweeps_is_large_enough() -> None:
     assert len(FILES) + len(SWEEPS) >= 30 and len(SWEEPS) >= 10
+
+
+# ------------------------------------------------------------------ the JSON Schema against the corpus
+#: pydantic's error types for a value outside a field's bounds.
+RANGE_ERRORS = {"greater_than", "greater_than_equal", "less_than", "less_than_equal"}
+#: The corpus files `validate` rejects for an out-of-range value of one field. Every other file is
+#: not a range case: unreadable or not a mapping (binary, directory, empty, non-utf8, only-comment,
+#: top-level-*, yaml-*, alias-bomb, python-tag), a wrong type, literal, pattern or unknown key
+#: (bad-configuration, controller-*, external-force-string, gpc-field-on-psd, horizon-bool/-float/
+#: -string, name-*, offsets-three, trajectory-unknown-type, unknown-*), a rule across fields
+#: (nu-above-n, no-equals-n, plan-nmin-*, stiction-below-coulomb, weight-list-wrong-length,
+#: window-too-long, too-many-steps, tiny-substep, planned-without-plan) or one that needs the robot
+#: numerics or the file system (pose-/rotation-outside-workspace, trajectory-file-missing).
+#: nan-sample-time is a range error for pydantic but is left out: NaN is no JSON number (RFC 8259)
+#: and compares false with every bound, so no Draft 2020-12 keyword can refuse it.
+RANGE_CASES = {
+    "efficiency-above-one.yaml", "horizon-huge.yaml", "horizon-zero.yaml", "inf-duration.yaml",
+    "negative-input-weight.yaml", "negative-mass.yaml", "negative-sample-time.yaml", "psd-negative-gain.yaml",
+    "zero-lead.yaml",
+}
+
+
+def _range_case(path: Path) -> bool:
+    """Tell whether the config models reject ``path`` only for values outside their bounds."""
+    if path.is_dir():
+        return False
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, yaml.YAMLError):
+        return False
+    if not isinstance(data, dict):
+        return False
+    try:
+        ExperimentConfig.model_validate(data)
+    except ValidationError as exc:
+        errors = exc.errors(include_url=False)
+        bounds = [e for e in errors if e["type"] in RANGE_ERRORS or "exceeds the supported maximum" in e["msg"]]
+        # a union member's other arms (a list where a float fails) add type errors; one bound suffices
+        return bool(bounds) and not any(isinstance(e.get("input"), float) and math.isnan(e["input"])
+                                        for e in bounds)
+    return False
+
+
+def test_range_cases_are_the_corpus_files_rejected_for_a_bound() -> None:
+    assert {p.name for p in FILES if _range_case(p)} == RANGE_CASES
+
+
+@pytest.mark.parametrize("name", sorted(RANGE_CASES))
+def test_json_schema_rejects_what_validate_rejects_for_range(name: str) -> None:
+    jsonschema = pytest.importorskip("jsonschema")
+    path = CORPUS / name
+    res = runner.invoke(app, ["validate", str(path)])
+    assert res.exit_code == 2
+    validator = jsonschema.Draft202012Validator(json_schema())
+    errors = list(validator.iter_errors(yaml.safe_load(path.read_text(encoding="utf-8"))))
+    assert errors, f"the JSON Schema accepts {name}, which validate rejects"
+    assert any(e.validator in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum", "oneOf", "anyOf")
+               for e in errors), [e.message for e in errors]
+
+
+def test_json_schema_is_draft_2020_12_with_no_pydantic_keywords() -> None:
+    jsonschema = pytest.importorskip("jsonschema")
+    schema = json_schema()
+    jsonschema.Draft202012Validator.check_schema(schema)
+    leaked: list[str] = []
+
+    def walk(node: object, where: str) -> None:
+        if isinstance(node, list):
+            for i, item in enumerate(node):
+                walk(item, f"{where}/{i}")
+        elif isinstance(node, dict):
+            for key, value in node.items():
+                if key in ("properties", "$defs"):
+                    for name, sub in value.items():
+                        walk(sub, f"{where}/{key}/{name}")
+                elif key not in ("default", "const", "enum", "discriminator", "required"):
+                    if key in ("ge", "le", "gt", "lt", "allow_inf_nan", "strict"):
+                        leaked.append(f"{where}/{key}")
+                    walk(value, f"{where}/{key}")
+
+    walk(schema, "#")
+    assert not leaked, leaked[:5]
+    # the bounds are there, under their JSON Schema names
+    sim = schema["$defs"]["SimulationConfig"]["properties"]["sample_time"]
+    assert (sim["minimum"], sim["maximum"]) == (1e-5, 10.0)

@@ -100,7 +100,8 @@ class GPCConfig(_Model):
     """Controller type."""
     variant: Literal["absolute", "incremental"] = "incremental"
     """absolute: inputs u (eqs. 13-16); incremental: integrator added, input u' (eqs. 18-22)."""
-    prediction_horizon: Annotated[int, Field(strict=True, ge=1)] = 10
+    prediction_horizon: Annotated[int, Field(strict=True, ge=1, json_schema_extra={
+        "maximum": MAX_PREDICTION_HORIZON})] = 10
     """N [samples]: horizon of optimization."""
     control_horizon: Annotated[int, Field(strict=True, ge=1)] | None = None
     """Nu [samples]: control horizon, <= N; default N."""

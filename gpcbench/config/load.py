@@ -440,7 +440,36 @@ def json_schema() -> dict[str, Any]:
     >>> json_schema()["title"]
     'gpcbench experiment'
     """
-    schema = ExperimentConfig.model_json_schema()
+    schema = _standard_bounds(ExperimentConfig.model_json_schema())
     schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
     schema["title"] = "gpcbench experiment"
     return schema
+
+
+#: pydantic's names of numeric bounds and their JSON Schema keywords. pydantic (2.14) writes a
+#: bound that follows a ``BeforeValidator`` in ``Annotated[...]`` (every float field here) under its
+#: own name, which no JSON Schema validator knows; :func:`json_schema` renames them.
+_BOUND_KEYWORDS = {"ge": "minimum", "le": "maximum", "gt": "exclusiveMinimum", "lt": "exclusiveMaximum"}
+#: Keywords whose value maps names to subschemas (the names are data, never renamed).
+_SCHEMA_MAPS = ("properties", "$defs", "patternProperties", "dependentSchemas")
+#: Keywords whose value is data, not a subschema.
+_DATA_KEYWORDS = ("default", "const", "enum", "examples", "discriminator", "required")
+
+
+def _standard_bounds(node: Any) -> Any:
+    """Return ``node`` (a JSON Schema) with pydantic's ``ge``/``le``/``gt``/``lt`` as JSON Schema keywords."""
+    if isinstance(node, list):
+        return [_standard_bounds(item) for item in node]
+    if not isinstance(node, dict):
+        return node
+    out: dict[str, Any] = {}
+    for key, value in node.items():
+        if key in _SCHEMA_MAPS and isinstance(value, dict):
+            out[key] = {name: _standard_bounds(sub) for name, sub in value.items()}
+        elif key in _DATA_KEYWORDS:
+            out[key] = value
+        elif key in _BOUND_KEYWORDS and isinstance(value, int | float):
+            out[_BOUND_KEYWORDS[key]] = value
+        else:
+            out[key] = _standard_bounds(value)
+    return out
