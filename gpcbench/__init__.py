@@ -27,7 +27,7 @@ validated config, and every bad value is a :class:`ConfigError` at once.
 >>> gpcbench.replace(cfg, **{"controller.prediction_horizon": -1})
 Traceback (most recent call last):
 ...
-gpcbench.errors.ConfigError: replace: controller.prediction_horizon: Input should be greater than or equal to 1 (got -1)
+gpcbench.errors.ConfigError: replace: controller.prediction_horizon: must be >= 1 (got -1)
 
 In memory (:func:`simulate_experiment` returns a :class:`SimulationResult`), or to a run
 directory (:func:`run_experiment` returns a :class:`RunResult`) that :func:`read_run` reads:

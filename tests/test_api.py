@@ -102,7 +102,7 @@ def test_replace_returns_a_new_validated_config() -> None:
 
 
 @pytest.mark.parametrize(("overrides", "match"), [
-    ({"controller.prediction_horizon": 0}, r"replace: controller\.prediction_horizon: .*greater than or equal to 1"),
+    ({"controller.prediction_horizon": 0}, r"replace: controller\.prediction_horizon: must be >= 1"),
     ({"controller.control_horizon": 11}, r"control_horizon \(11\) must not exceed prediction_horizon \(10\)"),
     ({"controller.horizon": 3}, r"controller\.horizon: unknown key"),
     ({"trajectory.end": [0.5, 0, 0]}, r"trajectory: pose outside the workspace"),

@@ -195,3 +195,67 @@ def test_trajectory_paths_resolve_against_file_or_cwd(tmp_path: Path, monkeypatc
     assert load_config(cfg_path).trajectory.path == str(tmp_path / "cfgdir" / "near.csv")
     cfg = load_config(cfg_path, ["trajectory.path=cwd.csv"])
     assert cfg.trajectory.path == str(tmp_path / "cwd.csv")
+
+
+# ------------------------------------------------------------------ messages that help
+@pytest.mark.parametrize(("overrides", "expected"), [
+    (["controller.prediction_horizn=20"],
+     "controller.prediction_horizn: unknown key; did you mean 'prediction_horizon'?"),
+    (["plant.frction.coulomb=1"], "plant.frction: unknown key; did you mean 'friction'?"),
+    (["simulaton.duration=1"], "simulaton: unknown key; did you mean 'simulation'?"),
+    (["robot.platform.mas=1"], "robot.platform.mas: unknown key; did you mean 'mass'?"),
+    (["controller.observer.jerk=1"], "controller.observer.jerk: unknown key; did you mean 'jerk_std'?"),
+])
+def test_a_misspelt_key_gets_a_suggestion_from_its_own_level(overrides: list[str], expected: str) -> None:
+    with pytest.raises(ConfigError) as info:
+        load_config(ROOT / "configs/paper/incremental.yaml", overrides)
+    assert str(info.value).endswith(expected)
+
+
+def test_a_key_far_from_every_field_gets_no_suggestion() -> None:
+    with pytest.raises(ConfigError) as info:
+        load_config(ROOT / "configs/paper/incremental.yaml", ["controller.zzzzqqq=1"])
+    assert str(info.value).endswith("controller.zzzzqqq: unknown key")
+
+
+def test_switching_the_controller_type_says_to_replace_the_mapping() -> None:
+    path = ROOT / "configs/paper/incremental.yaml"
+    with pytest.raises(ConfigError) as info:
+        load_config(path, ["controller.type=psd"])
+    text = str(info.value)
+    assert "type psd does not take the gpc settings" in text and "replace the whole controller mapping" in text
+    assert "unknown key" not in text
+    assert load_config(path, ["controller={type: psd}"]).controller.type == "psd"  # the advice works
+    with pytest.raises(ConfigError, match="type gpc does not take the psd settings"):
+        load_config(ROOT / "configs/paper/psd.yaml", ["controller.type=gpc"])
+
+
+@pytest.mark.parametrize(("override", "expected"), [
+    ("controller.input_weight=.inf", "controller.input_weight: must be a finite number (got inf)"),
+    ("controller.input_weight=-1", "controller.input_weight: must be >= 0 (got -1)"),
+    ("controller.output_weight=.nan", "controller.output_weight: must be a finite number (got nan)"),
+    ("simulation.sample_time=100", "simulation.sample_time: must be <= 10 (got 100)"),
+    ("controller.type=lqr", "controller: unknown type 'lqr'; expected 'gpc' or 'psd'"),
+    ("robot.configuration=diagonal", "robot.configuration: expected 'vertical' or 'horizontal' (got 'diagonal')"),
+    ("controller.prediction_horizon=ten", "controller.prediction_horizon: expected an integer (got 'ten')"),
+])
+def test_messages_are_in_the_users_terms(override: str, expected: str) -> None:
+    with pytest.raises(ConfigError) as info:
+        load_config(ROOT / "configs/paper/incremental.yaml", [override])
+    text = str(info.value)
+    assert text.endswith(expected), text
+    for internal in ("Input should", "function-", "valid list", "valid tuple", "0x", "pydantic"):
+        assert internal not in text
+
+
+def test_validate_on_a_sweep_file_and_sweep_on_a_config_say_what_the_file_is() -> None:
+    sweep_file = ROOT / "configs/sweeps/paper-horizons.yaml"
+    config = ROOT / "configs/paper/psd.yaml"
+    for command in (["validate", str(sweep_file)], ["run", str(sweep_file), "-q"]):
+        res = runner.invoke(app, command)
+        assert res.exit_code == 2
+        assert "this is a sweep file" in res.stderr and f"gpcbench sweep {sweep_file}" in res.stderr
+        assert "unknown key" not in res.stderr
+    res = runner.invoke(app, ["sweep", str(config), "--dry-run"])
+    assert res.exit_code == 2
+    assert "this is an experiment config" in res.stderr and f"gpcbench run {config}" in res.stderr

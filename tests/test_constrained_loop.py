@@ -163,7 +163,7 @@ def test_config_refuses_limits_that_cannot_hold_the_weight():
 
 @pytest.mark.parametrize(("override", "message"), [
     ({"drive_force_max": [[10, 5], [-5, 5], [-5, 5], [-5, 5]]}, r"drive 1: min \(10 N\) must be less than max"),
-    ({"drive_force_max": -3}, "greater than 0"),
+    ({"drive_force_max": -3}, "must be > 0"),
     ({"drive_force_max": 40, "constraint_horizon": 12}, r"constraint_horizon \(12\) must not exceed"),
     ({}, "set drive_force_max, drive_force_rate_max or preload"),
     ({"preload": {"min_force": 5, "signs": [1, 1, 2, 1]}}, "signs"),

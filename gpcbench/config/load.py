@@ -10,7 +10,6 @@ re-exported there) or from here.
 from __future__ import annotations
 
 import copy
-import re
 from collections.abc import Mapping, Sequence
 from importlib import resources
 from pathlib import Path
@@ -21,6 +20,7 @@ import yaml
 from pydantic import ValidationError
 
 from gpcbench._files import MAX_YAML_BYTES, read_text_bounded
+from gpcbench.config.messages import format_validation_error
 from gpcbench.config.models import ExperimentConfig
 from gpcbench.config.validate import check_experiment
 from gpcbench.errors import ConfigError
@@ -205,55 +205,6 @@ def set_field(data: dict[str, Any], key: str, value: Any, origin: str) -> None:
     node[parts[-1]] = copy.deepcopy(value)
 
 
-def format_validation_error(exc: ValidationError, origin: str) -> str:
-    """One line naming the file, the field and what was expected."""
-    parts = []
-    for err in exc.errors(include_url=False):
-        loc = ".".join(_loc_part(x) for x in err["loc"] if not _is_union_tag(x))
-        msg = err["msg"]
-        if msg.startswith("Value error, "):
-            msg = msg[len("Value error, ") :]
-        if err["type"] == "extra_forbidden":
-            msg = "unknown key"
-        elif err["type"] == "missing":
-            msg = "required field missing"
-        value = err.get("input")
-        quiet = err["type"] in ("missing", "extra_forbidden") or isinstance(value, dict)
-        shown = "" if quiet else f" (got {_short(value)})"
-        parts.append(f"{loc}: {msg}{shown}" if loc else f"{msg}{shown}")
-    text = "; ".join(parts[:3])
-    if len(parts) > 3:
-        text += f"; and {len(parts) - 3} more"
-    # user-typed keys and values may hold control characters: the error stays one line
-    text = "".join(ch if ch.isprintable() else repr(ch)[1:-1] for ch in text)
-    return f"{origin}: {text}"
-
-
-def _loc_part(x: Any) -> str:
-    text = str(x)
-    # keys typed by a user can hold anything; keep the message on one readable line
-    return text if text.isidentifier() or text.isdigit() else repr(text)
-
-
-#: How pydantic names the members of a union in an error's location (``float``,
-#: ``list[function-after[...]]``, ``tuple[float, float, float]``): not a field, never shown.
-_UNION_MEMBER = re.compile(r"(?:bool|int|float|str|none|list|tuple|dict|function-\w+|[a-z-]+)\[.*|"
-                           r"bool|int|float|str|none|list|tuple|dict|.*\b0x[0-9a-f]+.*", re.DOTALL)
-
-
-def _is_union_tag(x: Any) -> bool:
-    """Tell whether a location part is a union member's label rather than a field or an index."""
-    if not isinstance(x, str):
-        return False
-    return x in {"gpc", "psd", "s-curve", "line", "point", "circle", "file", "planned"} or bool(
-        _UNION_MEMBER.fullmatch(x))
-
-
-def _short(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 40 else text[:37] + "..."
-
-
 def config_from_dict(
     data: dict[str, Any], origin: str = "<config>", base_dir: str | Path | None = None
 ) -> ExperimentConfig:
@@ -275,11 +226,14 @@ def config_from_dict(
     """
     if not isinstance(data, dict):
         raise ConfigError(f"{origin}: expected a mapping, got {type(data).__name__}")
+    if "base" in data and "base" not in ExperimentConfig.model_fields:
+        raise ConfigError(f"{origin}: this is a sweep file (it has base:), not an experiment config; "
+                          f"run it with `gpcbench sweep {origin}` (--dry-run lists its variants)")
     data = _resolve_paths(data, base_dir)
     try:
         cfg = ExperimentConfig.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(format_validation_error(exc, origin)) from None
+        raise ConfigError(format_validation_error(exc, origin, ExperimentConfig)) from None
     _check_against_numerics(cfg, origin)
     return cfg
 
@@ -343,7 +297,7 @@ def load_config(
     >>> load_config({"controller": {"type": "gpc", "prediction_horizon": 0}})  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    gpcbench.errors.ConfigError: <dict>: controller.prediction_horizon: Input should be greater than ... (got 0)
+    gpcbench.errors.ConfigError: <dict>: controller.prediction_horizon: must be >= 1 (got 0)
     """
     overrides = list(overrides or [])
     if isinstance(path_or_dict, Mapping):

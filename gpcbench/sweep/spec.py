@@ -356,10 +356,14 @@ def sweep_from_dict(
     default_name : str
         Sweep name when the mapping has none.
     """
+    config_keys = set(ExperimentConfig.model_fields) - set(SweepFile.model_fields)
+    if "base" not in data and config_keys & set(data):
+        raise ConfigError(f"{origin}: this is an experiment config (it has {', '.join(sorted(config_keys & set(data)))}"
+                          f" and no base:), not a sweep file; run it with `gpcbench run {origin}`")
     try:
         spec = SweepFile.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(format_validation_error(exc, origin)) from None
+        raise ConfigError(format_validation_error(exc, origin, SweepFile)) from None
     name = spec.name or _RUN_UNSAFE.sub("-", default_name).replace("..", ".").strip("._-")[:60] or "sweep"
 
     if isinstance(spec.base, str):
