@@ -78,15 +78,15 @@ def test_labels_name_controller_variant_and_key_parameters():
     gpc = {"controller": {"type": "gpc", "variant": "incremental", "prediction_horizon": 10,
                           "control_horizon": 9, "insensitivity_horizon": 1,
                           "output_weight": 1.0, "input_weight": 5.0e-6}}
-    assert run_label(gpc) == "GPC incremental N=10 Nu=9 No=1 λu=5e-6"
+    assert run_label(gpc) == "GPC incremental N=10 Nu=9 No=1 λu=5e-6 s/N"
     psd = {"controller": {"type": "psd", "gain": 5000.0, "integral_time": 0.16,
                           "derivative_time": 0.064}}
-    assert run_label(psd) == "PSD Kp=5000 Ti=0.16 Td=0.064"
+    assert run_label(psd) == "PSD Kp=5000 N/m, Ti=0.16 s, Td=0.064 s"
     # Nu defaults to N; a non-default output weight is shown.
     absolute = {"controller": {"type": "gpc", "variant": "absolute", "prediction_horizon": 12,
                                "control_horizon": None, "input_weight": 3e-5,
                                "output_weight": 2.0}}
-    assert run_label(absolute) == "GPC absolute N=12 Nu=12 No=0 λu=3e-5 λy=2"
+    assert run_label(absolute) == "GPC absolute N=12 Nu=12 No=0 λu=3e-5 1/N λy=2 (1/m, 1/rad)"
     # A run without a config section still gets a label.
     assert run_label({}, "psd").startswith("PSD")
     assert run_label({}, "gpc-absolute").startswith("GPC absolute")
@@ -114,7 +114,7 @@ def test_golden_run_loads_onto_one_time_base(golden):
     n = len(golden.t)
     assert n == golden.metrics["steps"] == 50
     assert golden.controller == "gpc-incremental"
-    assert golden.label == "GPC incremental N=10 Nu=9 No=1 λu=5e-6"
+    assert golden.label == "GPC incremental N=10 Nu=9 No=1 λu=5e-6 s/N"
     assert golden.sample_time == pytest.approx(0.02)
     assert golden.max_drive_force == pytest.approx(160.0)
     for name in ("ref", "pose", "error"):
@@ -167,7 +167,7 @@ def test_single_run_overview_has_the_paper_layout(golden):
     fig = overview_figure([golden])
     axes = axes_by_label(fig)
     assert set(OVERVIEW_AXES) <= set(axes)
-    assert "GPC incremental N=10 Nu=9 No=1 λu=5e-6" in fig.get_suptitle()
+    assert "GPC incremental N=10 Nu=9 No=1 λu=5e-6 s/N" in fig.get_suptitle()
     assert "20 ms" in fig.get_suptitle()
     path = axes["path"]
     assert (path.get_xlabel(), path.get_ylabel()) == ("x [mm]", "z [mm]")
@@ -252,7 +252,7 @@ def test_controller_figure_shows_step_time_against_the_deadline_and_the_cost(gol
     assert len(deadline) == 1 and deadline[0].get_ydata()[0] == pytest.approx(20000.0)
     assert axes["cost"].get_yscale() == "log"
     assert len(data_lines(axes["cost"])) == 1
-    assert axes["stages"].get_xlabel() == "mean time per step [µs]"
+    assert axes["stages"].get_xlabel() == "median time per step [µs]"
     assert "GPC incremental" in controller_figure([golden]).get_suptitle()
 
 
@@ -287,7 +287,7 @@ def test_overlays_have_one_line_per_run_and_a_figure_legend(golden):
     assert len(data_lines(axes["path"])) == 1 + len(runs)
     legend_texts = [t.get_text() for t in figs["overview"].legends[0].get_texts()]
     assert legend_texts == [r.label for r in runs]
-    assert "PSD Kp=5000 Ti=0.16 Td=0.064" in legend_texts
+    assert "PSD Kp=5000 N/m, Ti=0.16 s, Td=0.064 s" in legend_texts
     assert "3 runs" in figs["overview"].get_suptitle()
     ctrl = axes_by_label(figs["controller"])
     assert len(data_lines(ctrl["step_time"])) == len(runs)
@@ -305,7 +305,7 @@ def test_single_run_report_lists_figures_and_metrics(golden_copy):
         assert [p.name for p in report.figures[stem]] == [f"{stem}.png", f"{stem}.svg"]
         assert (out / f"{stem}.png").stat().st_size > 10_000
     text = report.index.read_text(encoding="utf-8")
-    assert text.startswith("# GPC incremental N=10 Nu=9 No=1 λu=5e-6")
+    assert text.startswith("# GPC incremental N=10 Nu=9 No=1 λu=5e-6 s/N")
     assert "![" in text and "(overview.png)" in text and "(controller.png)" in text
     assert "[SVG](overview.svg)" in text
     assert "`tracking.position_rms_mm`" in text and "(metrics.csv)" in text
@@ -426,3 +426,87 @@ def test_long_lines_are_drawn_as_their_envelope_with_every_peak() -> None:
     short_t, short_y = _envelope(t[:100], y[:100])
     np.testing.assert_array_equal(short_t, t[:100])
     np.testing.assert_array_equal(short_y, y[:100])
+
+
+# --- legibility: every text inside the figure, colours by controller family --------------------
+
+def _family_runs(golden, n):
+    """n runs of the three controller families with long, report-like labels."""
+    psd_config = {**golden.config, "controller": {"type": "psd", "gain": 5000.0,
+                                                  "integral_time": 0.16, "derivative_time": 0.064}}
+    abs_config = {**golden.config, "controller": {**golden.config["controller"], "variant": "absolute",
+                                                  "input_weight": 3e-5}}
+    kinds = [("gpc-absolute", abs_config), ("gpc-incremental", golden.config), ("psd", psd_config)]
+    runs = []
+    for i in range(n):
+        controller, config = kinds[i % 3]
+        stamp = f"20261215-1435{i:02d}_paper-{controller}-with-a-rather-long-run-name_{i:08x}"
+        runs.append(with_changes(golden, controller=controller, config=config, run_id=stamp,
+                                 label=f"{run_label(config)} [{stamp}]",
+                                 position_error=golden.position_error * (1 + i), error=golden.error * (1 + i)))
+    return runs
+
+
+def _text_outside(fig):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.text import Text
+
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    box = fig.bbox
+    # matplotlib keeps labels of ticks beyond the view limits; they are never drawn
+    undrawn = set()
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            lo, hi = sorted(axis.get_view_interval())
+            span = hi - lo
+            for tick in axis.get_major_ticks() + axis.get_minor_ticks():
+                if not lo - 1e-9 * span <= tick.get_loc() <= hi + 1e-9 * span:
+                    undrawn |= {id(tick.label1), id(tick.label2)}
+    outside = []
+    for text in fig.findobj(Text):
+        if not text.get_visible() or not text.get_text().strip() or id(text) in undrawn:
+            continue
+        ext = text.get_window_extent(renderer)
+        if ext.x0 < box.x0 - 1 or ext.x1 > box.x1 + 1 or ext.y0 < box.y0 - 1 or ext.y1 > box.y1 + 1:
+            outside.append(text.get_text()[:60])
+    return outside
+
+
+@pytest.mark.parametrize("n", [1, 3, 8])
+def test_every_text_of_every_figure_is_inside_the_figure(golden, n):
+    runs = _family_runs(golden, n) if n > 1 else [with_changes(
+        golden, label=golden.label + " [20261215-143530_paper-incremental-with-a-rather-long-run-name]")]
+    for name, fig in build_figures(runs).items():
+        assert not _text_outside(fig), (name, _text_outside(fig))
+        if n > 1:
+            legend = fig.legends[0]
+            assert [t.get_text().replace("\n", " ") for t in legend.get_texts()] == [r.label for r in runs]
+
+
+def test_a_controller_family_keeps_its_colour_across_reports(golden):
+    three = _family_runs(golden, 3)
+    four = [three[0], with_changes(three[1], run_id="extra"), three[1], three[2]]
+
+    def colours(runs):
+        ax = axes_by_label(build_figures(runs)["overview"])["position_error"]
+        return {r.run_id: ln.get_color() for r, ln in zip(runs, data_lines(ax), strict=True)}
+
+    a, b = colours(three), colours(four)
+    assert a[three[0].run_id] == b[three[0].run_id]  # GPC absolute
+    assert a[three[2].run_id] == b[three[2].run_id]  # PSD: the same green with 3 or 4 runs
+    assert b["extra"] == a[three[1].run_id]  # the first incremental run takes the family colour
+    assert len(set(b.values())) == 4  # a second incremental run gets its own shade
+
+
+def test_stage_bars_are_medians_robust_to_outliers(golden):
+    from gpcbench.report.controller import _stage_medians
+
+    n = len(golden.t)
+    step = np.full(n, 100.0)
+    step[::10] = 8000.0  # scheduler hiccups
+    stages = {"solve": np.full(n, 40.0), "predict": np.full(n, 30.0)}
+    stages["solve"][::10] = 7000.0
+    run = with_changes(golden, step_time_us=step, stages=stages)
+    np.testing.assert_allclose(_stage_medians(run, ["predict", "solve"]), [30.0, 40.0, 30.0])

@@ -15,6 +15,7 @@ from gpcbench.report.style import (
     _figure_legend,
     _linestyle,
     _run_title,
+    _suptitle,
     _time_axes,
     _title,
 )
@@ -46,14 +47,13 @@ def controller_figure(runs: Sequence[RunRecord]) -> Figure:
     time_axes = [ax_step]
     if gpc:
         ax_cost = fig.add_subplot(gs[1, 0], sharex=ax_step, label="cost")
-        _draw_cost(ax_cost, gpc, single=len(runs) == 1)
+        _draw_cost(ax_cost, runs, gpc)
         time_axes.append(ax_cost)
     _time_axes(time_axes, runs)
     if not gpc:
         ax_step.set_title("PSD: no criterion, so no cost panel", loc="right", fontsize=8,
                           color="0.35")
-    fig.suptitle(_run_title(runs).replace("\n", " — ") if len(runs) == 1 else _run_title(runs),
-                 fontsize=12)
+    _suptitle(fig, _run_title(runs).replace("\n", " — ") if len(runs) == 1 else _run_title(runs))
     if len(runs) > 1:
         _figure_legend(fig, runs)
     return fig
@@ -67,8 +67,8 @@ def _draw_step_time(ax: Axes, runs: Sequence[RunRecord]) -> None:
         ok = np.isfinite(step) & (step > 0)
         if not ok.any():
             continue
-        color = "#1f77b4" if single else _color(i)
-        ax.plot(*_envelope(run.t[ok], step[ok]), color=color, ls=_linestyle(i), lw=0.7,
+        color = "#1f77b4" if single else _color(runs, i)
+        ax.plot(*_envelope(run.t[ok], step[ok]), color=color, ls=_linestyle(runs, i), lw=0.7,
                 alpha=0.9 if single else 0.75, label="step time" if single else None)
         median = float(np.median(step[ok]))
         if single:
@@ -91,17 +91,23 @@ def _draw_step_time(ax: Axes, runs: Sequence[RunRecord]) -> None:
     ax.legend(loc="upper right", fontsize=8, ncol=4)
 
 
-def _stage_means(run: RunRecord, stages: Sequence[str]) -> np.ndarray:
-    """Mean time per stage [µs], and last the rest of the step (bookkeeping, logging)."""
-    means = np.array([float(np.nanmean(run.stages[s])) if s in run.stages
-                      and np.isfinite(run.stages[s]).any() else 0.0 for s in stages])
-    step = run.step_time_us[np.isfinite(run.step_time_us)]
-    rest = float(step.mean()) - float(means.sum()) if step.size else 0.0
-    return np.append(means, max(rest, 0.0))
+def _stage_medians(run: RunRecord, stages: Sequence[str]) -> np.ndarray:
+    """Median time per stage [µs], and last the median of the rest of the step (bookkeeping, logging).
+
+    Medians, not means: a few scheduler hiccups of milliseconds pull a mean far above the typical
+    sample. The rest is the median of the step minus the stages of that same sample.
+    """
+    present = [s for s in stages if s in run.stages and np.isfinite(run.stages[s]).any()]
+    medians = np.array([float(np.nanmedian(run.stages[s])) if s in present else 0.0 for s in stages])
+    step = run.step_time_us
+    if not np.isfinite(step).any():
+        return np.append(medians, 0.0)
+    parts = np.sum([np.nan_to_num(run.stages[s]) for s in present], axis=0) if present else 0.0
+    rest = float(np.nanmedian(step - parts))
+    return np.append(medians, max(rest, 0.0))
 
 
 def _draw_stages(ax: Axes, runs: Sequence[RunRecord]) -> None:
-    # Means, not medians: the means of the stages add up to the mean step.
     stages = [s for s in STAGES
               if any(s in r.stages and np.isfinite(r.stages[s]).any() for r in runs)]
     names = [*stages, "rest of step"]
@@ -109,25 +115,26 @@ def _draw_stages(ax: Axes, runs: Sequence[RunRecord]) -> None:
     height = 0.8 / n
     y = np.arange(len(names), dtype=float)
     for i, run in enumerate(runs):
-        mean = _stage_means(run, stages)
-        ax.barh(y - 0.4 + height * (i + 0.5), mean, height=height * 0.9,
-                color="#1f77b4" if n == 1 else _color(i))
+        median = _stage_medians(run, stages)
+        ax.barh(y - 0.4 + height * (i + 0.5), median, height=height * 0.9,
+                color="#1f77b4" if n == 1 else _color(runs, i))
         if n == 1:
-            for yy, m in zip(y, mean, strict=True):
+            for yy, m in zip(y, median, strict=True):
                 ax.text(m, yy, f" {m:.0f}", va="center", ha="left", fontsize=7)
     ax.set_yticks(y, names, fontsize=8)
     ax.set_ylim(len(names) - 0.5, -0.5)
-    ax.set_xlabel("mean time per step [µs]")
+    ax.set_xlabel("median time per step [µs]")
     _title(ax, "time per stage")
     ax.grid(True, axis="x", lw=0.4, alpha=0.5)
     if n == 1:
         ax.set_xlim(right=ax.get_xlim()[1] * 1.2)
 
 
-def _draw_cost(ax: Axes, gpc: Sequence[tuple[int, RunRecord]], single: bool) -> None:
+def _draw_cost(ax: Axes, runs: Sequence[RunRecord], gpc: Sequence[tuple[int, RunRecord]]) -> None:
+    single = len(runs) == 1
     for i, run in gpc:
         cost = np.where(run.cost > 0, run.cost, np.nan)
-        ax.plot(*_envelope(run.t, cost), color="k" if single else _color(i), ls=_linestyle(i), lw=1.1)
+        ax.plot(*_envelope(run.t, cost), color="k" if single else _color(runs, i), ls=_linestyle(runs, i), lw=1.1)
     ax.set_yscale("log")
     ax.set_ylabel("criterion J [-]")
     title = "GPC criterion at the optimum, J = ‖Q$_y$(ŷ − w)‖² + ‖Q$_u$u‖²"

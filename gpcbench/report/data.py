@@ -179,35 +179,38 @@ def run_label(config: dict, controller: str = "") -> str:
     Returns
     -------
     str
-        e.g. ``GPC incremental N=10 Nu=9 No=1 λu=5e-6`` or ``PSD Kp=5000 Ti=0.16 Td=0.064``.
+        e.g. ``GPC incremental N=10 Nu=9 No=1 λu=5e-6 s/N`` or ``PSD Kp=5000 N/m, Ti=0.16 s, Td=0.064 s``;
+        every weight with its unit (λu: 1/N absolute, s/N incremental).
 
     Examples
     --------
     >>> run_label({"controller": {"type": "psd", "gain": 5000.0, "integral_time": 0.16,
     ...                           "derivative_time": 0.064}})
-    'PSD Kp=5000 Ti=0.16 Td=0.064'
+    'PSD Kp=5000 N/m, Ti=0.16 s, Td=0.064 s'
+    >>> run_label({"controller": {"type": "gpc", "variant": "absolute", "prediction_horizon": 10,
+    ...                           "input_weight": 3e-5}})
+    'GPC absolute N=10 Nu=10 No=0 λu=3e-5 1/N'
     """
     section = config.get("controller")
     ctrl: dict = section if isinstance(section, dict) else {}
     kind = ctrl.get("type") or ("psd" if controller == "psd" else "gpc" if controller else "")
     if kind == "psd":
         ti = ctrl.get("integral_time", "?")
-        parts = ["PSD", f"Kp={format_number(ctrl.get('gain', '?'))}",
-                 f"Ti={'∞' if ti is None else format_number(ti)}",
-                 f"Td={format_number(ctrl.get('derivative_time', '?'))}"]
-        if ctrl.get("gravity_feedforward"):
-            parts.append("+Fg")
-        return " ".join(parts)
+        parts = [f"PSD Kp={format_number(ctrl.get('gain', '?'))} N/m",
+                 f"Ti={'∞' if ti is None else format_number(ti)} s",
+                 f"Td={format_number(ctrl.get('derivative_time', '?'))} s"]
+        return ", ".join(parts) + (" +Fg" if ctrl.get("gravity_feedforward") else "")
     if kind == "gpc":
         variant = ctrl.get("variant") or controller.removeprefix("gpc-") or "?"
         n = ctrl.get("prediction_horizon", "?")
         nu = ctrl.get("control_horizon")
         parts = ["GPC", str(variant), f"N={n}", f"Nu={n if nu is None else nu}",
                  f"No={ctrl.get('insensitivity_horizon', 0)}",
-                 f"λu={format_number(ctrl.get('input_weight', '?'))}"]
+                 # λu weighs u [N] (absolute) or u' [N/s] (incremental): its unit tells them apart
+                 f"λu={format_number(ctrl.get('input_weight', '?'))} {'s/N' if variant == 'incremental' else '1/N'}"]
         wy = ctrl.get("output_weight", 1.0)
         if wy not in (1, 1.0):
-            parts.append(f"λy={format_number(wy)}")
+            parts.append(f"λy={format_number(wy)} (1/m, 1/rad)")
         if ctrl.get("inputs", "drives") != "drives":
             parts.append(str(ctrl["inputs"]))
         return " ".join(parts)

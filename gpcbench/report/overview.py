@@ -31,6 +31,7 @@ from gpcbench.report.style import (
     _run_title,
     _same_reference,
     _shade_steady_state,
+    _suptitle,
     _time_axes,
     _title,
 )
@@ -76,7 +77,7 @@ def overview_figure(runs: Sequence[RunRecord]) -> Figure:
     _draw_internal_force(ax_int, runs)
     _time_axes([ax_pos, ax_rot, ax_erot], runs)
     _time_axes([*drives, ax_int], runs)
-    fig.suptitle(_run_title(runs), fontsize=12)
+    _suptitle(fig, _run_title(runs))
     if not single:
         _figure_legend(fig, runs)
     return fig
@@ -90,7 +91,7 @@ def _draw_path(ax: Axes, runs: Sequence[RunRecord]) -> None:
             ax.plot(run.ref[:, 0] * 1e3, run.ref[:, 1] * 1e3, **_REF_STYLE,
                     label="reference" if i == 0 else None)
     for i, run in enumerate(runs):
-        ax.plot(run.pose[:, 0] * 1e3, run.pose[:, 1] * 1e3, color=_color(i), ls=_linestyle(i),
+        ax.plot(run.pose[:, 0] * 1e3, run.pose[:, 1] * 1e3, color=_color(runs, i), ls=_linestyle(runs, i),
                 lw=1.3 if single else _overlay_width(i, len(runs)),
                 label="true pose" if single else None)
     ref = runs[0].ref * 1e3
@@ -125,7 +126,8 @@ def _draw_position_error(ax: Axes, runs: Sequence[RunRecord]) -> None:
     else:
         unit, scale = "mm", 1e3
         for i, run in enumerate(runs):
-            ax.plot(*_envelope(run.t, run.position_error * scale), color=_color(i), ls=_linestyle(i), lw=1.1)
+            ax.plot(*_envelope(run.t, run.position_error * scale), color=_color(runs, i), ls=_linestyle(runs, i),
+                    lw=1.1)
         ax.set_yscale("log")
         _shade_steady_state(ax, runs, label=True)
         _clip_transient(ax, peak, late, scale, "length", log=True)
@@ -140,8 +142,8 @@ def _draw_rotation(ax: Axes, runs: Sequence[RunRecord]) -> None:
     shared = _same_reference(runs)
     for i, run in enumerate(runs):
         if i == 0 or not shared:
-            color = "k" if shared else _color(i)
-            ax.plot(*_envelope(run.t, run.ref[:, 2] * 1e3), color=color, ls=_linestyle(i), lw=1.3)
+            color = "k" if shared else _color(runs, i)
+            ax.plot(*_envelope(run.t, run.ref[:, 2] * 1e3), color=color, ls=_linestyle(runs, i), lw=1.3)
     ax.set_ylabel("ψ$_{ref}$ [mrad]")
     _title(ax, "desired rotation")
 
@@ -159,7 +161,7 @@ def _draw_rotation_error(ax: Axes, runs: Sequence[RunRecord]) -> None:
     else:
         unit, scale = "mrad", 1e3
         for i, run in enumerate(runs):
-            ax.plot(*_envelope(run.t, np.abs(run.error[:, 2]) * scale), color=_color(i), ls=_linestyle(i),
+            ax.plot(*_envelope(run.t, np.abs(run.error[:, 2]) * scale), color=_color(runs, i), ls=_linestyle(runs, i),
                     lw=1.1)
         ax.set_yscale("log")
         _shade_steady_state(ax, runs, label=False)
@@ -178,8 +180,8 @@ def _draw_drive_forces(axes: Sequence[Axes], runs: Sequence[RunRecord]) -> None:
     for d, ax in enumerate(axes):
         peak, late = _peaks(runs, lambda r, d=d: r.applied[:, d])
         for i, run in enumerate(runs):
-            color = DRIVE_COLORS[d] if single else _color(i)
-            ax.plot(*_envelope(run.t, run.applied[:, d]), color=color, ls=_linestyle(i),
+            color = DRIVE_COLORS[d] if single else _color(runs, i)
+            ax.plot(*_envelope(run.t, run.applied[:, d]), color=color, ls=_linestyle(runs, i),
                     lw=1.2 if single else _overlay_width(i, len(runs)),
                     label="applied" if single else None)
             sat = run.saturated[:, d]
@@ -230,8 +232,8 @@ def _draw_drive_forces(axes: Sequence[Axes], runs: Sequence[RunRecord]) -> None:
 def _draw_internal_force(ax: Axes, runs: Sequence[RunRecord]) -> None:
     peak, late = _peaks(runs, lambda r: r.internal_force)
     for i, run in enumerate(runs):
-        ax.plot(*_envelope(run.t, run.internal_force), color="k" if len(runs) == 1 else _color(i),
-                ls=_linestyle(i), lw=1.2 if len(runs) == 1 else _overlay_width(i, len(runs)))
+        ax.plot(*_envelope(run.t, run.internal_force), color="k" if len(runs) == 1 else _color(runs, i),
+                ls=_linestyle(runs, i), lw=1.2 if len(runs) == 1 else _overlay_width(i, len(runs)))
     ax.axhline(0.0, color="0.6", lw=0.6)
     if peak < 1e-6:
         # Exactly zero up to rounding: a ±1 N scale instead of magnified round-off.

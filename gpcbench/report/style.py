@@ -6,20 +6,31 @@ Helpers for :mod:`~gpcbench.report.overview` and :mod:`~gpcbench.report.controll
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 from gpcbench.report.data import RunRecord
 
-__all__ = ["DRIVE_COLORS", "MAX_LINE_POINTS", "RUN_COLORS", "TRANSIENT_S"]
+__all__ = ["DRIVE_COLORS", "FAMILY_COLORS", "MAX_LINE_POINTS", "OTHER_COLORS", "RUN_COLORS", "TRANSIENT_S"]
 
-#: One colour per run in overlays (tab10, blue and red first for the common two-run case).
-RUN_COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2",
-              "#17becf", "#bcbd22", "#7f7f7f")
+#: One palette per controller family (``RunRecord.controller``), so that a family has its colour
+#: in every figure of every report: the k-th run of a family in a report takes the k-th shade
+#: and the k-th line style. Runs of any other controller take :data:`OTHER_COLORS`.
+FAMILY_COLORS = {
+    "gpc-absolute": ("#1f77b4", "#6baed6", "#08306b", "#4292c6"),
+    "gpc-incremental": ("#d62728", "#fb6a4a", "#67000d", "#ef3b2c"),
+    "psd": ("#2ca02c", "#74c476", "#00441b", "#41ab5d"),
+}
+OTHER_COLORS = ("#9467bd", "#8c564b", "#e377c2", "#7f7f7f")
+#: Every run colour, families first (kept for callers of earlier versions).
+RUN_COLORS = (*(c for palette in FAMILY_COLORS.values() for c in palette), *OTHER_COLORS)
 #: One colour per drive in a single-run figure.
 DRIVE_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd")
 #: Start-up window [s]: a peak inside it that dwarfs the rest is left off the y-axis scale.
@@ -51,8 +62,17 @@ def _envelope(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(t)[idx], y[idx]
 
 
-def _color(i: int) -> str:
-    return RUN_COLORS[i % len(RUN_COLORS)]
+def _family_rank(runs: Sequence[RunRecord], i: int) -> tuple[tuple[str, ...], int]:
+    """Return the palette of run i's controller family, and how many runs of that family come before it."""
+    family = runs[i].controller
+    rank = sum(1 for r in runs[:i] if r.controller == family)
+    return FAMILY_COLORS.get(family, OTHER_COLORS), rank
+
+
+def _color(runs: Sequence[RunRecord], i: int) -> str:
+    """Colour of run i in an overlay: its controller family's, a shade per run of the family."""
+    palette, rank = _family_rank(runs, i)
+    return palette[rank % len(palette)]
 
 
 def _overlay_width(i: int, n: int) -> float:
@@ -60,9 +80,10 @@ def _overlay_width(i: int, n: int) -> float:
     return 1.0 + 0.55 * (n - 1 - i) if n <= 4 else 1.0
 
 
-def _linestyle(i: int) -> str:
-    # Past ten runs the colours repeat; the line style tells them apart.
-    return ("-", "--", ":", "-.")[(i // len(RUN_COLORS)) % 4]
+def _linestyle(runs: Sequence[RunRecord], i: int) -> str:
+    """Line style of run i: solid for a family's first run, then dashed, dotted, dash-dotted."""
+    _, rank = _family_rank(runs, i)
+    return ("-", "--", ":", "-.")[rank % 4]
 
 
 # --- scaling ---------------------------------------------------------------------------------
@@ -188,12 +209,41 @@ def _run_title(runs: Sequence[RunRecord]) -> str:
 
 
 def _figure_legend(fig: Figure, runs: Sequence[RunRecord]) -> None:
-    handles = [fig.axes[0].plot([], [], color=_color(i), ls=_linestyle(i), lw=2)[0]
-               for i in range(len(runs))]
+    """Name the runs below the axes, in as many columns as fit; labels too long for one are wrapped."""
+    handles = [Line2D([], [], color=_color(runs, i), ls=_linestyle(runs, i), lw=2) for i in range(len(runs))]
     labels = [r.label + ("" if r.status == "completed" else f" ({r.status})") for r in runs]
-    # Below the axes: above them it would collide with the suptitle.
-    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(runs), 2),
-               fontsize=9, frameon=False)
+    renderer = _renderer(fig)
+    room = 0.96 * fig.bbox.width
+    for ncol in range(min(len(runs), 3), 0, -1):
+        # Below the axes: above them it would collide with the suptitle.
+        legend = fig.legend(handles, labels, loc="outside lower center", ncol=ncol, fontsize=9, frameon=False)
+        width = legend.get_window_extent(renderer).width
+        if width <= room:
+            return
+        legend.remove()
+    longest = max(len(label) for label in labels)
+    chars = max(20, int(longest * room / width) - 2)
+    wrapped = [textwrap.fill(label, chars, break_long_words=True) for label in labels]
+    fig.legend(handles, wrapped, loc="outside lower center", ncol=1, fontsize=9, frameon=False)
+
+
+def _suptitle(fig: Figure, text: str, fontsize: float = 12) -> None:
+    """Set the figure title, its lines wrapped where one would be wider than the figure."""
+    title = fig.suptitle(text, fontsize=fontsize)
+    width = title.get_window_extent(_renderer(fig)).width
+    room = 0.96 * fig.bbox.width
+    if width > room:
+        longest = max(len(line) for line in text.splitlines())
+        chars = max(20, int(longest * room / width) - 2)
+        title.set_text("\n".join(textwrap.fill(line, chars) for line in text.splitlines()))
+
+
+def _renderer(fig: Figure) -> Any:
+    """Return a renderer to measure text with (an Agg canvas when the figure has none that can draw)."""
+    canvas: Any = fig.canvas
+    if not hasattr(canvas, "get_renderer"):
+        canvas = FigureCanvasAgg(fig)
+    return canvas.get_renderer()
 
 
 # --- the overview: the paper's Fig. 5/6 --------------------------------------------------------
