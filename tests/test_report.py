@@ -407,10 +407,15 @@ def test_run_writes_its_report_unless_told_not_to(tmp_path):
     (run_dir,) = (tmp_path / "a").iterdir()
     assert (run_dir / "figures" / "report.md").exists()
     assert (run_dir / "figures" / "overview.png").exists()
+    # the closing lines name the report, its figures and how to look at the run in Foxglove
+    lines = result.stdout.splitlines()
+    assert lines[-2] == f"report: {run_dir / 'figures' / 'report.md'} (controller.png, overview.png)"
+    assert lines[-1].startswith(f"foxglove: gpcbench replay {run_dir} ")
     result = CliRunner().invoke(app, ["run", "--out", str(tmp_path / "b"), "--no-report", *short])
     assert result.exit_code == 0, result.output
     (run_dir,) = (tmp_path / "b").iterdir()
     assert not (run_dir / "figures").exists()
+    assert "report:" not in result.stdout and f"gpcbench replay {run_dir}" in result.stdout
 
 
 def test_long_lines_are_drawn_as_their_envelope_with_every_peak() -> None:

@@ -57,6 +57,12 @@ def run(
         Console().print(_metrics_table(m, f"{m['controller']}: {result.status}"))
     typer.echo(f"run directory: {result.run_dir}")
     typer.echo(printable(f"status: {result.status}" + (f" ({m['stop_reason']})" if m.get("stop_reason") else "")))
+    figures = result.run_dir / "figures"
+    if report and not result.report_error and (figures / "report.md").is_file():
+        shown = ", ".join(p.name for p in sorted(figures.glob("*.png"))[:3])
+        typer.echo(printable(f"report: {figures / 'report.md'}" + (f" ({shown})" if shown else "")))
+    if (result.run_dir / "run.mcap").is_file():
+        typer.echo(printable(f"foxglove: gpcbench replay {result.run_dir}  (or open its run.mcap in Foxglove)"))
     if result.report_error:
         typer.echo(printable(f"gpcbench: error: the figures could not be drawn: {result.report_error}"), err=True)
     if late_signal:  # the signal came as the finished run directory was renamed into place
