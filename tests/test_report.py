@@ -515,3 +515,34 @@ def test_stage_bars_are_medians_robust_to_outliers(golden):
     stages["solve"][::10] = 7000.0
     run = with_changes(golden, step_time_us=step, stages=stages)
     np.testing.assert_allclose(_stage_medians(run, ["predict", "solve"]), [30.0, 40.0, 30.0])
+
+
+def test_the_metrics_table_bolds_only_a_real_best(golden):
+    from gpcbench.report.document import _metrics_rows
+
+    def rows_for(*metric_sets):
+        runs = [with_changes(golden, metrics=m, run_id=f"r{i}") for i, m in enumerate(metric_sets)]
+        return {row[0].strip("`"): row[1:] for row in _metrics_rows(runs)}
+
+    rows = rows_for(
+        {"tracking": {"position_max_mm": 0.2, "steady_state_position_mm": 7e-15, "rotation_max_mrad": 1.0},
+         "timing": {"step_median_us": 90.0}},
+        {"tracking": {"position_max_mm": 0.8, "steady_state_position_mm": 2e-14, "rotation_max_mrad": 1.0},
+         "timing": {"step_median_us": 120.0}},
+        {"tracking": {"position_max_mm": 0.2 * (1 + 1e-9), "steady_state_position_mm": 0.0,
+                      "rotation_max_mrad": 1.0}, "timing": {"step_median_us": 100.0}},
+    )
+    assert rows["tracking.position_max_mm"] == ["**0.2**", "0.8", "**0.2**"]  # a tie within 1e-6 is bold twice
+    assert not any("**" in c for c in rows["tracking.steady_state_position_mm"])  # round-off: no winner
+    assert not any("**" in c for c in rows["tracking.rotation_max_mrad"])  # all equal
+    assert not any("**" in c for c in rows["timing.step_median_us"])  # machine noise, not a result
+
+
+def test_report_on_a_plan_directory_says_what_it_is(tmp_path, golden_copy):
+    plan_dir = tmp_path / "20261215-000000_a-plan_12345678"
+    plan_dir.mkdir()
+    shutil.copy(golden_copy / "run.mcap", plan_dir / "plan.mcap")
+    result = CliRunner().invoke(app, ["report", str(plan_dir)])
+    assert result.exit_code == 2
+    assert "a plan directory (gpcbench plan), not a run" in result.stderr
+    assert str(plan_dir / "figures") in result.stderr and "trajectory: {type: planned}" in result.stderr

@@ -307,6 +307,11 @@ def load_run(path: str | Path) -> RunRecord:
     path = Path(path)
     mcap = _mcap_path(path)
     run_dir = mcap.parent
+    if mcap.name == "plan.mcap":
+        raise RunLogError(
+            f"{run_dir}: a plan directory (gpcbench plan), not a run: its figures are in {run_dir / 'figures'}; "
+            "to see the plan tracked, run a config with trajectory: {type: planned} (e.g. "
+            "configs/examples/plan-and-track.yaml) and report that run")
     data = read_run(mcap, topics=REPORT_TOPICS)
     config = _read_config(data.attachments, mcap)
     metrics = _read_metrics(run_dir)

@@ -137,18 +137,40 @@ def _metrics_rows(runs: Sequence[RunRecord]) -> list[list[str]]:
         cells = [values[i].get(key) for i in range(len(runs))]
         numbers = [v for v in cells if isinstance(v, int | float) and not isinstance(v, bool)
                    and math.isfinite(v)]
-        best = None
-        if len(runs) > 1 and len(numbers) > 1 and len(set(numbers)) > 1 \
-                and not key.startswith(("steps", "sample_time")):
-            best = max(numbers) if key in _HIGHER_IS_BETTER else min(numbers)
+        best = _best(key, numbers) if len(runs) > 1 else None
         row = [f"`{key}`"]
-        best_text = None if best is None else _cell(best)
         for v in cells:
             text = _cell(v)
-            # Bold every cell that reads the same as the best (ties to four digits too).
-            row.append(f"**{text}**" if best_text is not None and text == best_text else text)
+            # Bold every cell within round-off of the best (a tie is bold twice).
+            tie = best is not None and isinstance(v, int | float) and not isinstance(v, bool) \
+                and math.isfinite(v) and abs(v - best) <= _tolerance(numbers)
+            row.append(f"**{text}**" if tie else text)
         rows.append(row)
     return rows
+
+
+#: Below this magnitude (in a metric's own unit: mm, mrad, N, ...) a value is round-off of the
+#: double arithmetic (1e-9 mm is a picometre), not a result to rank.
+_ROUND_OFF = 1e-9
+#: Values closer than this, relative to the largest, count as equal.
+_RELATIVE_TIE = 1e-6
+
+
+def _tolerance(numbers: Sequence[float]) -> float:
+    return max(_ROUND_OFF, _RELATIVE_TIE * max(abs(v) for v in numbers))
+
+
+def _best(key: str, numbers: Sequence[float]) -> float | None:
+    """Return the value to bold in a row, or None.
+
+    None for timing (machine noise, not a property of the controller), counts of samples, and
+    rows whose values are all equal within round-off.
+    """
+    if len(numbers) < 2 or key.startswith(("timing.", "steps", "sample_time")):
+        return None
+    if max(numbers) - min(numbers) <= _tolerance(numbers):
+        return None
+    return max(numbers) if key in _HIGHER_IS_BETTER else min(numbers)
 
 
 def _event_lines(runs: Sequence[RunRecord]) -> list[str]:
