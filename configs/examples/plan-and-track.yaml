@@ -17,7 +17,7 @@
 name: plan-and-track
 description: >-
   Shrinking-horizon quadratically-optimal plan (absolute model, N 100 -> 12, 2 s, large move with
-  5 deg rotation) tracked by incremental GPC (N=10, Nu=9, No=1, lambda_u=3e-5 s/N), gravity model
+  5 deg rotation) tracked by incremental GPC (N=10, Nu=9, No=1, lambda_u=5e-6 s/N), gravity model
   10 % low and viscous drive friction.
 robot:
   configuration: vertical

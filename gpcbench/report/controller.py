@@ -67,7 +67,7 @@ def _draw_step_time(ax: Axes, runs: Sequence[RunRecord]) -> None:
         ok = np.isfinite(step) & (step > 0)
         if not ok.any():
             continue
-        color = "#1f77b4" if single else _color(runs, i)
+        color = _color(runs, i)  # the family colour, alone or in an overlay
         ax.plot(*_envelope(run.t[ok], step[ok]), color=color, ls=_linestyle(runs, i), lw=0.7,
                 alpha=0.9 if single else 0.75, label="step time" if single else None)
         median = float(np.median(step[ok]))
@@ -117,7 +117,7 @@ def _draw_stages(ax: Axes, runs: Sequence[RunRecord]) -> None:
     for i, run in enumerate(runs):
         median = _stage_medians(run, stages)
         ax.barh(y - 0.4 + height * (i + 0.5), median, height=height * 0.9,
-                color="#1f77b4" if n == 1 else _color(runs, i))
+                color=_color(runs, i))
         if n == 1:
             for yy, m in zip(y, median, strict=True):
                 ax.text(m, yy, f" {m:.0f}", va="center", ha="left", fontsize=7)
