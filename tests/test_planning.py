@@ -387,6 +387,9 @@ def test_plan_command_without_plan_section_exits_2(tmp_path):
     assert res.exit_code == 2
     assert res.stderr.strip() == res.stderr.strip().splitlines()[0]
     assert f"{path}: no plan section" in res.stderr
+    # the suggested section is YAML that loads as a plan
+    suggestion = res.stderr.strip().split("(add e.g. ", 1)[1].removesuffix(")")
+    assert C.load_config(path, ["trajectory={type: planned}", suggestion.replace(": ", "=", 1)]).plan is not None
 
 
 def test_plan_and_track_example_runs(tmp_path):

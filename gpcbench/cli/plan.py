@@ -20,15 +20,14 @@ def plan(
 ) -> None:
     """Plan a quadratically-optimal trajectory (paper §3.3) and write trajectory.csv, plan.mcap, figures."""
     from gpcbench.errors import ConfigError
-    from gpcbench.plan.run import run_plan
+    from gpcbench.plan.run import PLAN_EXAMPLE, run_plan
 
     if config is None:
         cfg = load_experiment(None, ["name=default", "plan={}", *(set_ or [])])
     else:
         cfg = load_experiment(config, set_)
     if cfg.plan is None:
-        raise ConfigError(f"{config}: no plan section (add e.g. plan: {{start: [-0.08, -0.08, 0], "
-                          "end: [0.08, 0.08, 0.087], duration: 2.0}})")
+        raise ConfigError(f"{config}: no plan section (add e.g. {PLAN_EXAMPLE})")
     result = run_plan(cfg, out, name=name, argv=sys.argv)
     s = result.summary
     typer.echo(f"plan directory: {result.plan_dir}")

@@ -51,6 +51,9 @@ class PlanRun:
     result: PlanResult
 
 
+#: The plan section suggested when a config has none.
+PLAN_EXAMPLE = "plan: {start: [-0.08, -0.08, 0], end: [0.08, 0.08, 0.087], duration: 2.0}"
+
 def _schedule_text(N: np.ndarray) -> str:
     """``"100 -> 12 (89 solves), then 12 (11 solves)"``-style description of the horizons."""
     if N.size == 1:
@@ -259,8 +262,7 @@ def run_plan(cfg: ExperimentConfig, out: str | Path = "runs", *, name: str | Non
         The planning diverged (no directory is left behind).
     """
     if cfg.plan is None:
-        raise ConfigError("the config has no plan section (add e.g. plan: {start: [-0.08, "
-                          "-0.08, 0], end: [0.08, 0.08, 0.087], duration: 2.0})")
+        raise ConfigError(f"the config has no plan section (add e.g. {PLAN_EXAMPLE})")
     from gpcbench.trajectory import write_trajectory_csv
 
     run_name = rundir.check_run_name(name or cfg.name)
