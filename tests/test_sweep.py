@@ -464,3 +464,22 @@ def test_sweep_figure_structure() -> None:
             metric_unit("timing.wall_time_s"), metric_unit("tracking.rotation_max_mrad"),
             metric_unit("effort.saturated_steps")) == ("µs", "N", "s", "mrad", "samples")
     assert metric_label("effort.drive_force_max_N") == "drive force max [N]"
+
+
+def test_sweep_figures_skip_flat_metrics_and_cross_out_stopped_variants(tmp_path: Path) -> None:
+    from gpcbench.sweep.figures import sweep_figure, write_sweep_figures
+
+    rows = [{"index": i, "name": f"v{i}", "status": "completed" if i != 2 else "safety_stop",
+             "controller.prediction_horizon": n, "tracking.position_max_mm": 0.1 * (i + 1),
+             "steps": 350, "effort.saturated_steps": 0}
+            for i, n in enumerate((10, 20, 30))]
+    manifest = {"varied_fields": ["controller.prediction_horizon"], "sweep": "s",
+                "gates": [{"label": g, "check": f"{g} < 1e9", "when": {}}
+                          for g in ("tracking.position_max_mm", "steps", "effort.saturated_steps")]}
+    paths = write_sweep_figures(rows, manifest, tmp_path)
+    assert [p.name for p in paths] == ["tracking.position_max_mm-vs-controller.prediction_horizon.png"]
+    fig = sweep_figure(rows, "tracking.position_max_mm", "controller.prediction_horizon",
+                       ["controller.prediction_horizon"])
+    crosses = [ln for ln in fig.axes[0].get_lines() if ln.get_marker() == "x"]
+    assert len(crosses) == 1 and list(crosses[0].get_xdata()) == [30.0]
+    assert "safety_stop (1)" in [t.get_text() for t in fig.axes[0].get_legend().get_texts()]

@@ -11,6 +11,7 @@ metric are dashed lines. Units come from the metric key suffix
 from __future__ import annotations
 
 import json
+import math
 import re
 from pathlib import Path
 from typing import Any
@@ -174,6 +175,13 @@ def sweep_figure(
                 label=label or metric,
             )
 
+    # A variant that did not complete (safety stop, failure) is no ordinary point: cross it out.
+    stopped = [r for r in rows if r.get("status", "completed") != "completed" and r.get(metric) is not None]
+    if stopped:
+        sx = [categories.index(_text(r.get(field))) if categorical else float(r[field]) for r in stopped]
+        reasons = sorted({str(r.get("status")) for r in stopped})
+        ax.plot(sx, [float(r[metric]) for r in stopped], linestyle="none", marker="x", markersize=11,
+                color="crimson", markeredgewidth=1.8, label=f"{'/'.join(reasons)} ({len(stopped)})")
     own_gates = [g for g in gates or [] if parse_condition(g["check"]).metric == metric]
     # Log scale when the values (and the thresholds, so the gate stays visible) span 100x.
     values = [float(r[metric]) for r in rows if r.get(metric) is not None]
@@ -235,11 +243,25 @@ def sweep_figure(
     return fig
 
 
+def varies(rows: list[dict[str, Any]], metric: str) -> bool:
+    """Tell whether ``metric`` takes more than one value over the rows (equal to 1e-9 relative).
+
+    Examples
+    --------
+    >>> varies([{"m": 3}, {"m": 3.0}, {"m": None}], "m"), varies([{"m": 0.1}, {"m": 0.2}], "m")
+    (False, True)
+    """
+    values = [float(r[metric]) for r in rows if _is_number(r.get(metric)) and math.isfinite(float(r[metric]))]
+    if len(values) < 2:
+        return False
+    return max(values) - min(values) > 1e-9 * max(1e-300, max(abs(v) for v in values))
+
+
 def write_sweep_figures(rows: list[dict[str, Any]], manifest: dict[str, Any], out_dir: Path) -> list[Path]:
     """Write one PNG per gated metric and varied field into ``out_dir``; return the paths.
 
-    With no gates the figures show :data:`DEFAULT_METRIC`. A sweep with no
-    field taking two values gets no figures.
+    With no gates the figures show :data:`DEFAULT_METRIC`. A sweep with no field taking two
+    values gets no figures, nor does a metric with one value in every variant.
     """
     varied = list(manifest.get("varied_fields", []))
     gates = manifest.get("gates", [])
@@ -253,6 +275,8 @@ def write_sweep_figures(rows: list[dict[str, Any]], manifest: dict[str, Any], ou
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
     for metric in metrics or [DEFAULT_METRIC]:
+        if not varies(rows, metric):
+            continue  # a flat line says nothing; gates.md still reports the gate
         for field in varied:
             fig = sweep_figure(rows, metric, field, varied, gates, title=manifest.get("sweep", ""))
             path = out_dir / _SAFE.sub("-", f"{metric}-vs-{field}.png")
