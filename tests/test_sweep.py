@@ -146,6 +146,11 @@ def test_gate_evaluation_counts_worst_and_missing() -> None:
     g, h, k = evaluate_gates(gates, rows)
     assert (g["checked"], g["passed"], g["failed"], g["missing"], g["status"]) == (3, 1, 1, 1, "fail")
     assert (g["worst_value"], g["worst_variant"], g["worst_index"]) == (3.0, "v1", 1)
+    assert g["failed_variants"] == ["v1", "v2"] and h["failed_variants"] == []
+    from gpcbench.sweep.summary import gates_markdown
+
+    text = gates_markdown("s", [g, h, k], [{**r, "status": "completed", "stop_reason": ""} for r in rows])
+    assert "g failed in 2: `v1`, `v2`" in text and "h failed in" not in text
     assert h["status"] == "pass" and h["worst_value"] == 1.0
     assert k["status"] == "n/a" and k["checked"] == 0
 

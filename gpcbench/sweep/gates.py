@@ -92,7 +92,8 @@ def evaluate_gates(gates: list[dict[str, Any]], rows: list[dict[str, Any]]) -> l
     list of dict
         Per gate: ``gate``, ``check``, ``when``, ``checked`` (applicable variants
         present), ``passed``, ``failed``, ``missing`` (no value: the run failed
-        before the metric existed), ``worst_value``, ``worst_index``, ``worst_variant`` and
+        before the metric existed), ``worst_value``, ``worst_index``, ``worst_variant``,
+        ``failed_variants`` (the names of every variant that failed or had no value) and
         ``status`` (``pass``, ``fail``, or ``n/a`` when no variant was checked,
         as in a shard holding none of the gate's variants). A missing value fails
         the gate.
@@ -103,6 +104,7 @@ def evaluate_gates(gates: list[dict[str, Any]], rows: list[dict[str, Any]]) -> l
         cond = parse_condition(gate["check"])
         checked = passed = failed = missing = 0
         worst: tuple[float, float, int, str] | None = None
+        bad: list[str] = []
         for index in gate["variants"]:
             row = by_index.get(index)
             if row is None:
@@ -111,11 +113,13 @@ def evaluate_gates(gates: list[dict[str, Any]], rows: list[dict[str, Any]]) -> l
             value = row.get(cond.metric)
             if value is None:
                 missing += 1
+                bad.append(row["name"])
                 continue
             if cond.holds(value):
                 passed += 1
             else:
                 failed += 1
+                bad.append(row["name"])
             score = cond.badness(value)
             if worst is None or score > worst[0]:
                 worst = (score, value, index, row["name"])
@@ -132,6 +136,7 @@ def evaluate_gates(gates: list[dict[str, Any]], rows: list[dict[str, Any]]) -> l
                 "worst_value": worst[1] if worst else None,
                 "worst_index": worst[2] if worst else None,
                 "worst_variant": worst[3] if worst else None,
+                "failed_variants": bad,
                 "status": status,
             }
         )

@@ -275,6 +275,12 @@ def gates_markdown(sweep: str, gates: list[dict[str, Any]], rows: list[dict[str,
                 f"| {cell(g['gate'])} | {cell(condition_text(g), code=True)} | {g['checked']} | {result} "
                 f"| {format_number(g['worst_value'])} | {cell(g['worst_variant'] or '-')} |"
             )
+        for g in gates:
+            names = g.get("failed_variants") or []
+            if names:
+                shown = ", ".join(cell(n, code=True) for n in names[:50])
+                more = f" and {len(names) - 50} more" if len(names) > 50 else ""
+                lines += ["", f"{cell(g['gate'])} failed in {len(names)}: {shown}{more}"]
     else:
         lines.append("No gates.")
     bad = [r for r in rows if r["status"] != "completed"]
