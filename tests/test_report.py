@@ -526,16 +526,18 @@ def test_the_metrics_table_bolds_only_a_real_best(golden):
 
     rows = rows_for(
         {"tracking": {"position_max_mm": 0.2, "steady_state_position_mm": 7e-15, "rotation_max_mrad": 1.0},
-         "timing": {"step_median_us": 90.0}},
+         "timing": {"step_median_us": 90.0}, "effort": {"drive_force_rms_N": 16.5201}},
         {"tracking": {"position_max_mm": 0.8, "steady_state_position_mm": 2e-14, "rotation_max_mrad": 1.0},
-         "timing": {"step_median_us": 120.0}},
+         "timing": {"step_median_us": 120.0}, "effort": {"drive_force_rms_N": 16.5199}},
         {"tracking": {"position_max_mm": 0.2 * (1 + 1e-9), "steady_state_position_mm": 0.0,
-                      "rotation_max_mrad": 1.0}, "timing": {"step_median_us": 100.0}},
+                      "rotation_max_mrad": 1.0}, "timing": {"step_median_us": 100.0},
+         "effort": {"drive_force_rms_N": 16.52}},
     )
     assert rows["tracking.position_max_mm"] == ["**0.2**", "0.8", "**0.2**"]  # a tie within 1e-6 is bold twice
     assert not any("**" in c for c in rows["tracking.steady_state_position_mm"])  # round-off: no winner
     assert not any("**" in c for c in rows["tracking.rotation_max_mrad"])  # all equal
     assert not any("**" in c for c in rows["timing.step_median_us"])  # machine noise, not a result
+    assert rows["effort.drive_force_rms_N"] == ["16.52"] * 3  # they read the same: no best
 
 
 def test_report_on_a_plan_directory_says_what_it_is(tmp_path, golden_copy):

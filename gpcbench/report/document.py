@@ -138,14 +138,15 @@ def _metrics_rows(runs: Sequence[RunRecord]) -> list[list[str]]:
         numbers = [v for v in cells if isinstance(v, int | float) and not isinstance(v, bool)
                    and math.isfinite(v)]
         best = _best(key, numbers) if len(runs) > 1 else None
-        row = [f"`{key}`"]
-        for v in cells:
-            text = _cell(v)
-            # Bold every cell within round-off of the best (a tie is bold twice).
-            tie = best is not None and isinstance(v, int | float) and not isinstance(v, bool) \
-                and math.isfinite(v) and abs(v - best) <= _tolerance(numbers)
-            row.append(f"**{text}**" if tie else text)
-        rows.append(row)
+        texts = [_cell(v) for v in cells]
+        # Bold every cell within round-off of the best or reading the same (a tie is bold twice),
+        # and nothing when every cell ties: there is no best.
+        ties = [best is not None and isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+                and (abs(v - best) <= _tolerance(numbers) or text == _cell(best))
+                for v, text in zip(cells, texts, strict=True)]
+        if all(ties):
+            ties = [False] * len(ties)
+        rows.append([f"`{key}`"] + [f"**{t}**" if tie else t for t, tie in zip(texts, ties, strict=True)])
     return rows
 
 
