@@ -63,6 +63,12 @@ def run(
         Console().print(_metrics_table(m, f"{m['controller']}: {result.status}"))
     typer.echo(f"run directory: {result.run_dir}")
     typer.echo(printable(f"status: {result.status}" + (f" ({m['stop_reason']})" if m.get("stop_reason") else "")))
+    figures = result.run_dir / "figures"
+    if report and not result.report_error and (figures / "report.md").is_file():
+        shown = ", ".join(p.name for p in sorted(figures.glob("*.png"))[:3])
+        typer.echo(printable(f"report: {figures / 'report.md'}" + (f" ({shown})" if shown else "")))
+    if (result.run_dir / "run.mcap").is_file():
+        typer.echo(printable(f"foxglove: gpcbench replay {result.run_dir}  (or open its run.mcap in Foxglove)"))
     warnings = [str(w) for w in m.get("warnings") or []]
     for warning in warnings:  # one line each: saturation, oscillation, estimate, stability
         typer.echo(printable(f"gpcbench: warning: {warning}"), err=True)
