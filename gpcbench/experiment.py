@@ -229,7 +229,7 @@ def run_experiment(
     report: bool = True,
     sink: Callable[[str, int, bytes], None] | None = None,
     pace: float = 0.0,
-    analyze: bool = True,
+    analyze: bool = False,
 ) -> RunResult:
     """Run one closed-loop experiment and write its run directory.
 

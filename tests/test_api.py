@@ -151,7 +151,7 @@ def test_every_config_type_has_a_builder() -> None:
 # --------------------------------------------------------------------------- runs
 def test_simulate_experiment_equals_the_cli_run(tmp_path: Path) -> None:
     """The acceptance check: the paper's incremental GPC in memory and through ``gpcbench run``."""
-    sim = gpcbench.simulate_experiment(gpcbench.load_config(PAPER / "incremental.yaml"), analyze=True)
+    sim = gpcbench.simulate_experiment(gpcbench.load_config(PAPER / "incremental.yaml"))
     res = runner.invoke(app, ["run", str(PAPER / "incremental.yaml"), "--out", str(tmp_path), "--no-report", "-q"])
     assert res.exit_code == 0, res.output
     on_disk = json.loads(next(tmp_path.iterdir()).joinpath("metrics.json").read_text())
@@ -162,7 +162,7 @@ def test_simulate_experiment_equals_the_cli_run(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("controller", ["absolute", "psd"])
 def test_simulate_experiment_equals_the_cli_run_short(tmp_path: Path, controller: str) -> None:
-    sim = gpcbench.simulate_experiment(gpcbench.load_config(PAPER / f"{controller}.yaml", SHORT), analyze=True)
+    sim = gpcbench.simulate_experiment(gpcbench.load_config(PAPER / f"{controller}.yaml", SHORT))
     args = ["run", str(PAPER / f"{controller}.yaml"), "--out", str(tmp_path), "--no-report", "-q"]
     for item in SHORT:
         args += ["--set", item]

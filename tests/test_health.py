@@ -192,7 +192,7 @@ def _run(tmp_path: Path, *args: str) -> tuple[int, str, dict]:
 
 
 def test_the_lag_case_warns_in_metrics_json_and_on_the_terminal_and_strict_exits_1(tmp_path: Path) -> None:
-    lag = ["--set", "plant.current_lag=0.002"]
+    lag = ["--set", "plant.current_lag=0.002", "--analyze"]
     code, out, m = _run(tmp_path / "a", str(PAPER / "absolute.yaml"), *lag)
     assert code == 0 and m["status"] == "completed"
     codes = [w.split(":")[0] for w in m["warnings"]]
@@ -201,17 +201,21 @@ def test_the_lag_case_warns_in_metrics_json_and_on_the_terminal_and_strict_exits
     assert m["stability"]["spectral_radius"] > 1
     lines = out.splitlines()
     after = lines[next(i for i, line in enumerate(lines) if line.startswith("status:")) + 1:]
-    assert [f"gpcbench: warning: {w}" for w in m["warnings"]] == after[: len(m["warnings"])]
+    assert [line for line in after if line.startswith("gpcbench: warning: ")] == [
+        f"gpcbench: warning: {w}" for w in m["warnings"]]
     code, out, m2 = _run(tmp_path / "b", str(PAPER / "absolute.yaml"), *lag, "--strict")
     assert code == 1 and m2["warnings"] == m["warnings"] and "--strict" in out
 
 
 def test_the_paper_incremental_run_is_healthy_and_passes_strict(tmp_path: Path) -> None:
-    code, out, m = _run(tmp_path, str(PAPER / "incremental.yaml"), "--strict")
+    code, out, m = _run(tmp_path / "a", str(PAPER / "incremental.yaml"), "--strict", "--analyze")
     assert code == 0, out
     assert m["warnings"] == [] and "warning" not in out
     assert m["stability"]["spectral_radius"] == pytest.approx(0.848, abs=1e-3)
     assert m["health"]["limit_cycle_amplitude_mm"] < 1e3 * LIMIT_CYCLE_COUNTS * DEFAULT_COUNT_SIZE
+    # without --analyze (the default: it would cost a cold run ~1 s) the margins are not computed
+    code, _, plain = _run(tmp_path / "b", str(PAPER / "incremental.yaml"))
+    assert code == 0 and plain["stability"]["spectral_radius"] is None and plain["health"] == m["health"]
 
 
 @pytest.mark.parametrize(("gate", "analysed"), [("tracking.position_max_mm < 50", False),

@@ -34,8 +34,8 @@ def run(
         bool, typer.Option("--strict", help="Exit 1 if the run has any warning (metrics.json 'warnings').")
     ] = False,
     analyze: Annotated[
-        bool, typer.Option("--analyze/--no-analyze", help="Compute the loop's stability margins (GPC; ~0.3 s).")
-    ] = True,
+        bool, typer.Option("--analyze/--no-analyze", help="Also compute the loop's stability margins (GPC; ~1 s).")
+    ] = False,
 ) -> None:
     """Run one closed-loop experiment and write its run directory."""
     from gpcbench._text import printable
