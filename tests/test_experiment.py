@@ -76,8 +76,8 @@ def test_metrics_json_has_exactly_the_design_schema(default_run: Path) -> None:
     assert m["controller"] == "gpc-incremental"
     assert m["steps"] == 300 and m["sample_time_s"] == 0.02
     assert m["tracking"]["steady_state_position_mm"] < 0.01
-    # gpcbench run analyses the loop: the paper incremental case is stable, with margins and no warning
-    assert m["stability"]["spectral_radius"] < 1 and m["stability"]["delay_margin_ms"] > 1
+    # a plain gpcbench run does not analyse the loop (--analyze does): no margins, and no warning
+    assert set(m["stability"].values()) == {None}
     assert m["warnings"] == [] and m["health"]["warning_count"] == 0
 
 
