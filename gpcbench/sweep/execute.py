@@ -246,7 +246,9 @@ def _execute_dask(tasks: list[VariantTask], workers: int, scheduler: str | None,
                 n_workers=min(workers, len(tasks)),
                 threads_per_worker=1,
                 processes=True,
-                dashboard_address=None,
+                # A free port: the scheduler's HTTP server starts even without the dashboard, and on
+                # the default :8787 a second sweep (or test run) beside this one would collide.
+                dashboard_address=":0",
                 silence_logs=logging.ERROR,
                 env={"OPENBLAS_NUM_THREADS": "1"},
             )
