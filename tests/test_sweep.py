@@ -417,6 +417,23 @@ def test_dask_local_cluster_matches_the_process_pool(tmp_path: Path) -> None:
     assert [comparable(r) for r in dask.rows] == [comparable(r) for r in local.rows]
 
 
+def test_dask_sweep_runs_while_the_default_dashboard_port_is_taken(tmp_path: Path) -> None:
+    # Two sweeps (or two test runs) side by side: the second LocalCluster must not need :8787.
+    import socket
+
+    holder = socket.socket()
+    try:
+        holder.bind(("0.0.0.0", 8787))
+    except OSError:
+        pass  # already taken by something else: the condition under test holds anyway
+    holder.listen()
+    try:
+        res = run_sweep(sweep_from_dict(sweep_dict(seeds=None)), tmp_path / "dask", workers=1, executor="dask")
+    finally:
+        holder.close()
+    assert res.exit_code == 0
+
+
 def test_dask_scheduler_that_cannot_be_reached_is_bad_input(tmp_path: Path, monkeypatch) -> None:
     import gpcbench.sweep.execute as execute
 
