@@ -23,8 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import lapack
 
 from gpcbench._validate import check_array, check_int, check_real
-from gpcbench.control.solve import SquareRootSolver, expand_weight
-from gpcbench.errors import DimensionError
+from gpcbench.control.solve import SquareRootSolver, problem_arrays
 
 __all__ = ["FEAS_TOL", "ActiveSetQP", "QPInfo", "solve_constrained", "solve_factored"]
 
@@ -454,21 +453,13 @@ def solve_constrained(
     >>> u.round(12).tolist(), round(cost, 12), info.active.tolist(), info.status
     ([0.5, 0.5], 3.0, [0], 'optimal')
     """
-    F_arr = check_array("F", F, (None, None))
-    R, nx = F_arr.shape
-    G_arr = check_array("G", G, (R, None))
+    solver, F_arr, G_arr, x_arr, w_arr = problem_arrays(F, G, x, w, qy, qu)
     M = G_arr.shape[1]
-    if R < 1 or M < 1:
-        raise DimensionError(f"G: expected a non-empty (R, M) array, got {G_arr.shape}")
-    x_arr = check_array("x", x, (nx,))
-    w_arr = np.asarray(w, dtype=float)
-    w_arr = check_array("w", w_arr.reshape(-1) if w_arr.ndim == 2 and w_arr.size == R else w_arr, (R,))
     A_arr = check_array("A_ineq", A_ineq, (None, M))
     b_arr = check_array("b_ineq", b_ineq, (A_arr.shape[0],), finite=False)
     if np.isnan(b_arr).any() or (b_arr == -np.inf).any():
         raise ValueError("b_ineq: expected finite values or +inf, got NaN or -inf")
     weight = None if soft_weight is None else check_real("soft_weight", soft_weight, lo=0.0, lo_open=True)
-    solver = SquareRootSolver(R, M, expand_weight("qy", qy, R, "ny"), expand_weight("qu", qu, M, "nu"))
     u, cost, fallback = solver.solve(F_arr, G_arr, x_arr, w_arr)
     if fallback:
         raise ValueError("solve_constrained: R1 is singular; the constrained problem needs qu > 0 on every input")

@@ -284,6 +284,34 @@ def solve_square_root(
     >>> u.round(12).tolist(), round(cost, 12)
     ([0.5, 1.0], 2.5)
     """
+    solver, F_arr, G_arr, x_arr, w_arr = problem_arrays(F, G, x, w, qy, qu)
+    u, cost, _ = solver.solve(F_arr, G_arr, x_arr, w_arr)
+    return u, cost
+
+
+def problem_arrays(
+    F: ArrayLike, G: ArrayLike, x: ArrayLike, w: ArrayLike, qy: ArrayLike, qu: ArrayLike
+) -> tuple[SquareRootSolver, Array, Array, Array, Array]:
+    """Check the arguments of a square-root GPC problem and make its solver.
+
+    The one argument check of :func:`solve_square_root` and
+    :func:`~gpcbench.control.qp.solve_constrained` (shapes as there; `w` may also be given
+    as ((N-No), ny)).
+
+    Returns
+    -------
+    solver : SquareRootSolver
+        For R = (N-No)·ny rows and M = Nu·nu unknowns with the expanded weights.
+    F, G, x, w : ndarray
+        The arrays as float, `w` flattened to (R,).
+
+    Raises
+    ------
+    DimensionError
+        (a ``ValueError``) for shapes that do not fit together.
+    ValueError
+        For non-finite values or negative weights.
+    """
     F_arr = check_array("F", F, (None, None))
     R, nx = F_arr.shape
     G_arr = check_array("G", G, (R, None))
@@ -295,8 +323,5 @@ def solve_square_root(
     if w_arr.ndim == 2 and w_arr.size == R:
         w_arr = w_arr.reshape(-1)
     w_arr = check_array("w", w_arr, (R,))
-    qy_vec = expand_weight("qy", qy, R, "ny")
-    qu_vec = expand_weight("qu", qu, M, "nu")
-    solver = SquareRootSolver(R, M, qy_vec, qu_vec)
-    u, cost, _ = solver.solve(F_arr, G_arr, x_arr, w_arr)
-    return u, cost
+    solver = SquareRootSolver(R, M, expand_weight("qy", qy, R, "ny"), expand_weight("qu", qu, M, "nu"))
+    return solver, F_arr, G_arr, x_arr, w_arr
