@@ -25,6 +25,7 @@ from gpcbench.build import Experiment, build_experiment, controller_label
 from gpcbench.config import ExperimentConfig
 from gpcbench.errors import GpcbenchError
 from gpcbench.log import RunLogger, rundir
+from gpcbench.log.live import Pacer
 from gpcbench.log.recorder import McapRecorder
 from gpcbench.metrics import MetricsAccumulator
 from gpcbench.results import RunResult, SimulationResult, TraceRecorder
@@ -193,31 +194,6 @@ def simulate_experiment(cfg: ExperimentConfig, *, callbacks: Sequence[Callback] 
     return ClosedLoop(cfg, analyze=analyze).run(callbacks, should_stop)
 
 
-class Pacer:
-    """Loop callback that holds sample k until ``k · dt / speed`` seconds after the first one.
-
-    Parameters
-    ----------
-    dt : float > 0
-        Sample time [s].
-    speed : float > 0
-        Simulated seconds per wall-clock second.
-    """
-
-    def __init__(self, dt: float, speed: float) -> None:
-        self.period = float(dt) / float(speed)
-        self._start: float | None = None
-
-    def __call__(self, record: StepRecord) -> None:
-        """Sleep until the wall-clock time of this sample."""
-        now = time.monotonic()
-        if self._start is None:
-            self._start = now - record.k * self.period
-        delay = self._start + record.k * self.period - now
-        if delay > 0:
-            time.sleep(delay)
-
-
 def run_experiment(
     cfg: ExperimentConfig,
     out: str | Path = "runs",
@@ -306,7 +282,12 @@ def run_experiment(
                 if progress is not None:
                     callbacks.append(progress)
                 if pace > 0:
-                    callbacks.append(Pacer(exp.dt, pace))
+                    pacer, dt = Pacer(pace), exp.dt
+
+                    def hold(rec: StepRecord) -> None:  # sample k is due at k dt / pace
+                        pacer.wait(rec.k * dt, should_stop)
+
+                    callbacks.append(hold)
                 logger.log_event(0, 2, f"run started: {controller}, {exp.n_steps} samples of {exp.dt:g} s")
                 simulation = loop.run(callbacks, should_stop)
                 status, reason = simulation.status, simulation.stop_reason

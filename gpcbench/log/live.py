@@ -22,7 +22,7 @@ from gpcbench._files import MAX_MCAP_BYTES, open_regular
 from gpcbench.errors import ConfigError, RunLogError
 from gpcbench.log.topics import TOPICS
 
-__all__ = ["LiveServer", "replay"]
+__all__ = ["LiveServer", "Pacer", "replay"]
 
 #: Per-client buffer of outgoing messages: a whole replayed run at full speed fits, so a client
 #: that is momentarily slower than the replay loses nothing (the SDK drops the oldest beyond it).
@@ -40,6 +40,46 @@ def _sdk() -> Any:
     except ImportError:
         raise ConfigError("--live needs the Foxglove SDK: pip install 'gpcbench[live]' (or make install)") from None
     return foxglove
+
+
+class Pacer:
+    """Hold a stream to wall-clock time: the item at stream time t is due ``t / speed`` after the first.
+
+    The one pacing of both live paths: the closed loop of ``gpcbench run --live`` (t = k·dt) and
+    :func:`replay` (t = the message's log time).
+
+    Parameters
+    ----------
+    speed : float > 0
+        Stream seconds per wall-clock second.
+
+    Examples
+    --------
+    >>> pacer = Pacer(speed=100.0)
+    >>> pacer.wait(0.0), pacer.wait(0.5)   # the second is due 5 ms after the first
+    (True, True)
+    """
+
+    #: Longest sleep between two polls of ``should_stop`` [s], so a signal is acted on promptly.
+    POLL_S = 0.05
+
+    def __init__(self, speed: float) -> None:
+        if not speed > 0:
+            raise ValueError(f"speed must be > 0, got {speed!r}")
+        self.speed = float(speed)
+        self._origin: float | None = None
+
+    def wait(self, t_s: float, should_stop: Callable[[], bool] | None = None) -> bool:
+        """Sleep until stream time `t_s` [s] is due; False if `should_stop` said so first."""
+        now = time.monotonic()
+        if self._origin is None:
+            self._origin = now - t_s / self.speed
+        due = self._origin + t_s / self.speed
+        while (delay := due - time.monotonic()) > 0:
+            if should_stop is not None and should_stop():
+                return False
+            time.sleep(min(delay, self.POLL_S))
+        return True
 
 
 class LiveServer:
@@ -214,21 +254,14 @@ def replay(path: str | Path, server: LiveServer, speed: float = 1.0,
     # the one bounded reader: refuses a FIFO, a device or a directory in one line
     handle, _ = open_regular(mcap_path, MAX_MCAP_BYTES, "MCAP", RunLogError)
     sent = 0
-    start_wall = time.monotonic()
-    first_ns: int | None = None
+    pacer = Pacer(speed) if speed > 0 else None
     try:
         with handle:
             for _, channel, message in make_reader(handle).iter_messages(log_time_order=True):
                 if channel.topic not in TOPICS:
                     continue
-                if first_ns is None:
-                    first_ns = message.log_time
-                if speed > 0:
-                    due = start_wall + (message.log_time - first_ns) * 1e-9 / speed
-                    while (delay := due - time.monotonic()) > 0:
-                        if should_stop is not None and should_stop():
-                            return sent
-                        time.sleep(min(delay, 0.05))
+                if pacer is not None and not pacer.wait(message.log_time * 1e-9, should_stop):
+                    return sent
                 if should_stop is not None and should_stop():
                     return sent
                 server.publish(channel.topic, message.log_time, message.data)
