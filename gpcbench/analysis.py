@@ -23,8 +23,9 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from gpcbench._validate import check_array
-from gpcbench.build import build_experiment
+from gpcbench.build import Experiment, build_experiment
 from gpcbench.config import ExperimentConfig
+from gpcbench.control.constrained import actuator_map
 from gpcbench.control.gpc import GPCController
 from gpcbench.control.margins import LoopMargins, loop_margins
 from gpcbench.control.observer import KalmanObserver
@@ -139,12 +140,10 @@ def _controller_model(
     w = np.tile(pose, (gpc.N, 1))  # the reference holds the pose
     # The incremental variant integrates its input: u_prev is part of the controller's state.
     # At rest it is the input whose actuator command is the holding force.
-    u_rest = np.zeros(gpc.nu)
+    u_rest: Array = np.zeros(gpc.nu)
     if gpc.incremental:
-        at_zero = np.asarray(gpc.model.to_actuator(np.zeros(gpc.nu), pose), dtype=float)
-        response = np.column_stack([np.asarray(gpc.model.to_actuator(np.eye(gpc.nu)[i], pose), dtype=float)
-                                    - at_zero for i in range(gpc.nu)])
-        u_rest = np.linalg.lstsq(response, force - at_zero, rcond=None)[0]
+        P, f0 = actuator_map(gpc.model, pose, gpc.nu)  # F = P u + f0 (P None: the identity)
+        u_rest = np.asarray(force - f0 if P is None else np.linalg.lstsq(P, force - f0, rcond=None)[0], dtype=float)
     n_obs = 3 * ny
 
     def step(state: Array, y: Array) -> Array:
@@ -162,7 +161,8 @@ def _controller_model(
     return jx[:ns], jy[:ns], jx[ns:], jy[ns:]
 
 
-def analyze_loop(cfg: ExperimentConfig, pose: ArrayLike | None = None) -> LoopAnalysis:
+def analyze_loop(cfg: ExperimentConfig, pose: ArrayLike | None = None, *,
+                 experiment: Experiment | None = None) -> LoopAnalysis:
     """Linearize the configured GPC loop at a pose at rest and compute its stability margins.
 
     Parameters
@@ -172,6 +172,9 @@ def analyze_loop(cfg: ExperimentConfig, pose: ArrayLike | None = None) -> LoopAn
     pose : (3,) array_like, optional
         Operating pose [x, z, ψ] [m, m, rad]; default the reference's end pose, where the run
         settles.
+    experiment : Experiment, optional
+        The numeric objects already built from `cfg` (a finished run's: the analysis sets the
+        observer's and the controller's state itself); default: built here.
 
     Returns
     -------
@@ -192,7 +195,7 @@ def analyze_loop(cfg: ExperimentConfig, pose: ArrayLike | None = None) -> LoopAn
     >>> round(a.metrics()["delay_margin_ms"], 1)
     3.7
     """
-    exp = build_experiment(cfg)
+    exp = build_experiment(cfg) if experiment is None else experiment
     if not isinstance(exp.policy, GPCPolicy):
         raise ConfigError("analyze: controller.type psd is not supported yet (the margins are for GPC loops)")
     if pose is None:

@@ -97,7 +97,7 @@ class ClosedLoop:
         from gpcbench.analysis import analyze_loop  # python-control: imported only when analysing
 
         try:
-            self.stability = dict(analyze_loop(self.cfg).metrics())
+            self.stability = dict(analyze_loop(self.cfg, experiment=self.experiment).metrics())
         except (GpcbenchError, *NUMERICAL_FAULTS) as exc:
             self.stability_error = f"{type(exc).__name__}: {exc}".splitlines()[0]
 
