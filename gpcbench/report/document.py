@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from gpcbench._files import replacing
+from gpcbench._text import markdown_cell
 from gpcbench.report.data import RunRecord, format_number
 
 __all__ = ["metric_keys", "write_metrics_csv", "write_markdown", "config_differences"]
@@ -119,7 +120,7 @@ def _cell(value: object) -> str:
         return "–"
     if isinstance(value, float):
         return f"{value:.4g}" if math.isfinite(value) else str(value)
-    return str(value).replace("|", "\\|")
+    return markdown_cell(value)  # the one escape of text in a Markdown table cell (gates.md too)
 
 
 def _table(header: Sequence[str], rows: Sequence[Sequence[str]], align: str = "r") -> list[str]:
