@@ -181,3 +181,13 @@ def test_without_the_sdk_live_is_one_clear_error(monkeypatch: pytest.MonkeyPatch
     monkeypatch.setattr(builtins, "__import__", no_foxglove)
     with pytest.raises(ConfigError, match=r"pip install 'gpcbench\[live\]'"):
         live.LiveServer(port=0)
+
+
+def test_replay_of_a_bad_path_is_one_line_before_any_server_starts(tmp_path: Path) -> None:
+    fifo = tmp_path / "run.mcap"
+    os.mkfifo(fifo)
+    for target, problem in ((tmp_path / "missing", "no such file"), (tmp_path, "is a FIFO")):
+        res = subprocess.run([sys.executable, "-m", "gpcbench.cli", "replay", str(target), "--port", "0"],
+                             capture_output=True, text=True, env=ENV, timeout=60)
+        assert res.returncode == 2 and problem in res.stderr
+        assert res.stderr.strip().count("\n") == 0 and "ws://" not in res.stderr

@@ -23,11 +23,16 @@ def replay(
     wait_for_client: WaitOption = False,
 ) -> None:
     """Serve a finished run live to Foxglove, paced to its log times."""
+    from gpcbench._files import MAX_MCAP_BYTES, open_regular
+    from gpcbench.errors import RunLogError
     from gpcbench.log.live import LiveServer
     from gpcbench.log.live import replay as serve
     from gpcbench.log.reader import run_file
 
     path = run_file(run_dir)
+    # Refuse a missing or special file before a server is started and its address printed.
+    handle, _ = open_regular(path, MAX_MCAP_BYTES, "MCAP", RunLogError)
+    handle.close()
     with StopFlag() as stop, LiveServer(host, port) as server:
         typer.echo(f"serving {path} on {server.url}", err=True)
         typer.echo(server.hint, err=True)
