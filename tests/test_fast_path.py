@@ -105,7 +105,7 @@ def test_controller_prediction_buffers_equal_prediction_matrices(variant, N, No,
     rng = np.random.default_rng(11)
     A = np.eye(ctrl.nx) + 0.02 * rng.normal(size=(ctrl.nx, ctrl.nx))
     B = 0.01 * rng.normal(size=(ctrl.nx, 4))
-    F, G = ctrl._predictor.build(A, B, ctrl._C)
+    F, G = ctrl._default.predictor.build(A, B, ctrl._C)
     F_ref, G_ref = prediction_matrices(A, B, ctrl._C, N, No=No, Nu=Nu, incremental=inc)
     np.testing.assert_array_equal(F, F_ref)
     np.testing.assert_array_equal(G, G_ref)

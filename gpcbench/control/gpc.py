@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import NamedTuple, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 import scipy.linalg
@@ -23,13 +23,16 @@ from gpcbench.control.compose import StateSpace
 from gpcbench.control.constrained import DriveConstraints
 from gpcbench.control.discretize import DEFAULT_SERIES_ORDER, METHODS, SeriesEvaluator
 from gpcbench.control.linearize import batch_of, difference_coefficients, evaluator, tangent_linearization
-from gpcbench.control.predict import Predictor, check_horizons
-from gpcbench.control.solve import SquareRootSolver, expand_weight
+from gpcbench.control.predict import check_horizons
+from gpcbench.control.riccati import WindowSolver, compile_kernel, kernel
+from gpcbench.control.solve import expand_weight
 from gpcbench.control.steps import GPCSolution, GPCStep, _stage_times
 from gpcbench.errors import DimensionError, SimulationError
 
 __all__ = [
     "LINEARIZATIONS",
+    "RICCATI_FROM_ROWS",
+    "SOLVERS",
     "STAGES",
     "VARIANTS",
     "ControllerModel",
@@ -45,6 +48,12 @@ VARIANTS = ("absolute", "incremental")
 STAGES = ("composition", "linearization", "discretization", "prediction", "solve")
 #: Accepted values of ``linearization``.
 LINEARIZATIONS = ("difference", "tangent")
+#: Accepted values of ``solver``.
+SOLVERS = ("auto", "dense", "riccati")
+#: ``solver="auto"`` takes the Riccati recursion from this many criterion rows (samples
+#: No+1..last) on, when its compiled kernel is cached; below, the dense QR is as fast
+#: (benchmarks/README.md, "Long horizons").
+RICCATI_FROM_ROWS = 16
 #: Solve windows (N, No, last) other than the controller's own whose buffers are kept.
 _WINDOW_CACHE = 4
 
@@ -80,14 +89,6 @@ class ControllerModel(Protocol):
     def to_actuator(self, u: Array, y: Array) -> Array:
         """Map the GPC input u (nu,) to the actuator command (n_act,), e.g. u + F_g(y) (eq. 3)."""
         ...
-
-
-class _Window(NamedTuple):
-    """Prediction and solver buffers of one solve window (criterion rows No+1..last)."""
-
-    predictor: Predictor
-    solver: SquareRootSolver
-    rows: int
 
 
 class GPCController:
@@ -130,6 +131,14 @@ class GPCController:
     constraints : DriveConstraints, optional
         Drive-force limits imposed by :meth:`step` (:mod:`~gpcbench.control.constrained`);
         default None: unconstrained. :meth:`solve` (the planner's windows) ignores them.
+    solver : {"auto", "dense", "riccati"}, optional
+        How the criterion is solved: the dense square-root QR of F, G (eqs. 23-30) or the
+        square-root Riccati recursion (:mod:`~gpcbench.control.riccati`, linear in N, the
+        same result to rounding). "auto" (default) takes the recursion for windows of at
+        least :data:`RICCATI_FROM_ROWS` criterion rows when its compiled kernel is in
+        numba's cache (``make install`` compiles it), else the dense QR; "riccati" compiles
+        the kernel if needed (seconds, once per installation). The constrained step always
+        solves densely (its QP works on the dense factor).
 
     Raises
     ------
@@ -184,6 +193,7 @@ class GPCController:
         series_order: int = DEFAULT_SERIES_ORDER,
         kappa: float = 1e-8,
         constraints: DriveConstraints | None = None,
+        solver: str = "auto",
     ) -> None:
         for attr in ("drift", "input_matrix", "to_actuator"):
             if not callable(getattr(model, attr, None)):
@@ -197,6 +207,9 @@ class GPCController:
         self.discretization = check_choice("discretization", discretization, METHODS)
         self.series_order = check_int("series_order", series_order, 1)
         self.kappa = check_real("kappa", kappa, lo=0.0, lo_open=True)
+        self.solver = check_choice("solver", solver, SOLVERS)
+        if self.solver == "riccati":
+            compile_kernel()
 
         self.model = model
         self.ny, self.nu = ny, nu
@@ -221,28 +234,25 @@ class GPCController:
         # drift_batch (RobotModel: M(y) factored once) or a loop over its drift.
         batch = getattr(model, "drift_batch", None)
         self._drift_batch = batch if callable(batch) else batch_of(self._drift)
-        self._default = self._make_window(N, No, Nu, N)
-        self._predictor = self._default.predictor
-        self._solver = self._default.solver
-        self._windows: dict[tuple[int, int, int], _Window] = {}
-        self._u_prev = np.zeros(nu)
-        self.constraints = constraints
         if constraints is not None and (constraints.nu, constraints.control_horizon) != (nu, Nu):
             raise ValueError(f"constraints: expected nu = {nu}, control_horizon = {Nu}")
+        self.constraints = constraints
+        self._default = self._make_window(N, No, Nu, N)
+        self._windows: dict[tuple[int, int, int], WindowSolver] = {}
+        self._u_prev = np.zeros(nu)
         self._f_prev: Array | None = None
         #: Number of samples solved with the minimum-norm fallback (singular R1).
         self.fallback_count = 0
 
-    def _make_window(self, N: int, No: int, Nu: int, last: int) -> _Window:
+    def _make_window(self, N: int, No: int, Nu: int, last: int) -> WindowSolver:
         """Allocate the buffers for rows No+1..last of an N-step prediction with Nu moves."""
-        qy = np.tile(self._qy_unit, last - No)
-        W = self._qu_unit
-        qu = np.asarray(np.kron(np.eye(Nu), W) if W.ndim == 2 else np.tile(W, Nu), dtype=np.float64)
-        rows = (last - No) * self.ny
-        predictor = Predictor(N, No, Nu, self.incremental, self.nx, self.ny, self.nu)
-        return _Window(predictor, SquareRootSolver(rows, Nu * self.nu, qy, qu), rows)
+        riccati = self.solver == "riccati" or (
+            self.solver == "auto" and self.constraints is None and last - No >= RICCATI_FROM_ROWS
+            and kernel() is not None)
+        return WindowSolver(N, No, Nu, last, self.incremental, self.nx, self.ny, self.nu, self._qy_unit,
+                            self._qu_unit, riccati)
 
-    def _window(self, window: tuple[int, int, int]) -> tuple[_Window, tuple[int, int, int]]:
+    def _window(self, window: tuple[int, int, int]) -> tuple[WindowSolver, tuple[int, int, int]]:
         """Check a window (N, No, last) and return its (cached) buffers, input horizon N."""
         N_w, No_w, last_w = window
         N, No, _ = check_horizons(N_w, No_w, None)
@@ -289,9 +299,12 @@ class GPCController:
         return xa
 
     def _run(
-        self, win: _Window, xa: Array, w: Array
+        self, win: WindowSolver, xa: Array, w: Array, dense: bool = False
     ) -> tuple[Array, float, Array, tuple[float, float, float, float, float, float]]:
-        """Run the GPC pipeline on one window: (U, cost, G, clock readings of the stages)."""
+        """Run the GPC pipeline on one window: (U, cost, ŷ, clock readings of the stages).
+
+        U and ŷ may be buffers of the window, overwritten by its next solve.
+        """
         ny, nu = self.ny, self.nu
         y = xa[:ny].copy()
         ydot = xa[ny : 2 * ny].copy()
@@ -321,6 +334,12 @@ class GPCController:
             A, B = E[: self.nx, : self.nx], E[: self.nx, self.nx :]
         t3 = clock()
 
+        # The square-root Riccati recursion predicts stage by stage inside the solve (its
+        # prediction stage takes no time); it leaves an ill-conditioned criterion to the QR.
+        ric = win.riccati
+        if ric is not None and not dense and ric.solve(kernel(), A, B, self._C, x, w):
+            return ric.U, ric.cost, ric.predicted, (t0, t1, t2, t3, t3, clock())
+
         # Prediction matrices, rows No+1..N (eqs. 23-24), cut at the window's last row.
         F, G = win.predictor.build(A, B, self._C)
         if win.rows != F.shape[0]:
@@ -329,10 +348,12 @@ class GPCController:
 
         # Square-root solve (eqs. 26-30).
         U, cost, fallback = win.solver.solve(F, G, x, w)
+        predicted = G.dot(U)
+        predicted += win.solver.free
         t5 = clock()
         if fallback:
             self.fallback_count += 1
-        return U, cost, G, (t0, t1, t2, t3, t4, t5)
+        return U, cost, predicted, (t0, t1, t2, t3, t4, t5)
 
     def step(self, x_hat: ArrayLike, w_preview: ArrayLike) -> GPCStep:
         """Compute the control action for one sample.
@@ -365,14 +386,16 @@ class GPCController:
         ny, nu = self.ny, self.nu
         xa = self._state(x_hat)
         w_all = check_array("w_preview", w_preview, (self.N, ny))
-        U, cost, G, t = self._run(self._default, xa, w_all[self.No :].reshape(-1))
+        constraints = self.constraints
+        U, cost, predicted, t = self._run(self._default, xa, w_all[self.No :].reshape(-1),
+                                          dense=constraints is not None)
         if not math.isfinite(cost):
             raise SimulationError("GPC solve produced a non-finite cost; check the model")
         qp, amap, stage_times = None, None, _stage_times(t)
-        if self.constraints is not None:
+        if constraints is not None:
             t5 = time.perf_counter()
-            U, cost, qp, amap = self.constraints.solve(self._solver, U, cost, self.model, xa[:ny], self._u_prev,
-                                                       self._f_prev)
+            U, cost, qp, amap = constraints.solve(self._default.solver, U, cost, self.model, xa[:ny],
+                                                  self._u_prev, self._f_prev)
             stage_times["solve"] += time.perf_counter() - t5
 
         if self.incremental:
@@ -382,16 +405,16 @@ class GPCController:
             du = None
             u = U[:nu].copy()
         self._u_prev = u
-        # ŷ = F x + G U; F x is the solver's free response of this sample.
-        predicted = G.dot(U)
-        predicted += self._solver.free
+        if qp is not None:  # ŷ = F x + G U of the constrained U; F x is the solver's free response
+            predicted = self._default.predictor.G.dot(U)
+            predicted += self._default.solver.free
         if amap is None:
             actuator = np.asarray(self.model.to_actuator(u.copy(), xa[:ny].copy()), dtype=float)
         else:  # the affine map the constraints were written with: the same forces, computed once
             actuator = amap[1] + (u if amap[0] is None else amap[0].dot(u))
         self._f_prev = actuator.copy()
         return GPCStep(actuator=actuator, u=u.copy(), du=du, cost=cost, stage_times=stage_times,
-                       predicted=predicted.reshape(self.N - self.No, ny), qp=qp)
+                       predicted=predicted.reshape(self.N - self.No, ny).copy(), qp=qp)
 
     def solve(
         self, x_hat: ArrayLike, w: ArrayLike, window: tuple[int, int, int] | None = None
@@ -438,16 +461,14 @@ class GPCController:
         xa = self._state(x_hat)
         n_rows = last - No
         w_arr = check_array("w", w, (n_rows, ny)) if np.ndim(w) == 2 else check_array("w", w, (n_rows * ny,))
-        U, cost, G, t = self._run(win, xa, w_arr.reshape(-1))
+        U, cost, predicted, t = self._run(win, xa, w_arr.reshape(-1))
         if not (math.isfinite(cost) and np.isfinite(U).all()):
             raise SimulationError(
                 f"GPC solve (N = {N}, No = {No}, last = {last}) produced non-finite values; check the model"
             )
-        predicted = G.dot(U)
-        predicted += win.solver.free
         return GPCSolution(
             sequence=U.reshape(-1, self.nu).copy(),
             cost=cost,
             stage_times=_stage_times(t),
-            predicted=predicted.reshape(n_rows, ny),
+            predicted=predicted.reshape(n_rows, ny).copy(),
         )
