@@ -14,6 +14,8 @@ $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e ".[dev,bench,live]"
+	# The Riccati kernel (numba) into its on-disk cache, so that no run compiles it.
+	$(PY) -c "from gpcbench.control.riccati import compile_kernel; compile_kernel()"
 	touch $(STAMP)
 
 # The independent MCAP reader (TypeScript @mcap/*) used by the node-marked tests.

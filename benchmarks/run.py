@@ -48,11 +48,15 @@ from threadpoolctl import threadpool_limits  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+import scaling  # noqa: E402
 
 from gpcbench.build import build_experiment, build_observer  # noqa: E402
 from gpcbench.config import default_config  # noqa: E402
 from gpcbench.control import GPCController, prediction_matrices, solve_square_root  # noqa: E402
 from gpcbench.control.model import RobotModel  # noqa: E402
+from gpcbench.control.riccati import compile_kernel  # noqa: E402
 from gpcbench.preview import SampledReference  # noqa: E402
 from gpcbench.robot import SlidingStar  # noqa: E402
 from gpcbench.simulate import simulate  # noqa: E402
@@ -115,14 +119,15 @@ def nominal_model() -> RobotModel:
     return RobotModel(SlidingStar(), inputs="drives", gravity_scale=0.9)
 
 
-def make_controller(variant: str, N: int, *, No: int | None = None, Nu: int | None = None):
+def make_controller(variant: str, N: int, *, No: int | None = None, Nu: int | None = None,
+                    solver: str = "auto"):
     p = PAPER[variant]
     return GPCController(
         nominal_model(), DT, prediction_horizon=N,
         control_horizon=p["Nu"](N) if Nu is None else Nu,
         insensitivity_horizon=p["No"] if No is None else No,
         output_weight=1.0, input_weight=p["qu"], variant=variant,
-        linearization="difference", discretization="series", series_order=12,
+        linearization="difference", discretization="series", series_order=12, solver=solver,
     )
 
 
@@ -608,6 +613,21 @@ def targets(res: dict) -> list[dict]:
 
     ctrl = {(c["variant"], c["N"]): c for c in res["controller"]}
     for variant in ("absolute", "incremental"):
+        # Issue 17: long horizons linear in N (the whole step: composition, linearization,
+        # discretization, prediction, solve), best round as for N = 10.
+        for N, limit in ((50, 400), (100, 800)):
+            c = ctrl.get((variant, N))
+            if c:
+                add(f"GPC step N={N} {variant}: median (best round)", min(c["step_round_medians_us"]), "<=",
+                    limit, "us", c["step"]["median_us"])
+        c10, c50 = ctrl.get((variant, 10)), ctrl.get((variant, 50))
+        if c10 and c50:
+            # Medians of the same rounds (interleaved), so a load change hits both alike.
+            ratios = [b / a for a, b in zip(c10["step_round_medians_us"], c50["step_round_medians_us"],
+                                            strict=False)]
+            add(f"GPC step N=50 / N=10 {variant}: ratio (median of rounds)", float(np.median(ratios)), "<=", 5,
+                "x")
+    for variant in ("absolute", "incremental"):
         c = ctrl.get((variant, 10))
         if c:
             # Other tenants of the machine only ever add time: the least disturbed round of
@@ -635,10 +655,18 @@ def targets(res: dict) -> list[dict]:
         # by simulate() inside the running loop (plant, FK and safety between the steps).
         add("controller step in the default experiment's loop: median (best run)",
             min(lp["controller_step_in_loop_run_medians_us"]), "<=", 100, "us", inloop["median_us"])
+        add("controller step in the default experiment's loop, issue 17: median (best run)",
+            min(lp["controller_step_in_loop_run_medians_us"]), "<=", 70, "us", inloop["median_us"])
         add("controller step in the default experiment's loop: p99 (all runs)", inloop["p99_us"], "<=",
             300, "us")
         add("closed loop (simulate), default experiment: real-time factor (best run)",
             lp["realtime_factor_best"], ">=", 50, "x", lp["realtime_factor"])
+    ex = res.get("run_experiment")
+    if ex and "loop" in res:
+        # Issue 17.1: the loop with its MCAP log against the same loop in memory.
+        add("closed loop with MCAP logging / in memory: wall-time ratio (best runs)",
+            res["loop"]["realtime_factor_best"] / ex["realtime_factor_best"], "<=", 1.25, "x",
+            res["loop"]["realtime_factor"] / ex["realtime_factor"])
     if "cold" in res:
         c = res["cold"]
         add("gpcbench run, cold, with figures (best run)", c["run_s_best"], "<=", 3, "s", c["run_s_median"])
@@ -713,12 +741,28 @@ def print_table(res: dict) -> None:
           f"{report.get('cli_cold_s', float('nan')):.2f} s\n")
     elif report:
         w(f"report: {report}\n")
+    sc = res.get("scaling")
+    if sc:
+        w(f"\nstep time vs N ({sc['variant']}, µs median): N " + " ".join(f"{n:>7d}" for n in sc["horizons"]) + "\n")
+        for name, ys in (("ours (auto)", sc["ours_us"]), ("dense QR", sc["dense_qr_us"]),
+                         *((k, v["us"]) for k, v in sc["peers"].items())):
+            w(f"  {name:28s}" + " ".join(f"{y:7.0f}" for y in ys) + "\n")
+        if sc["skipped_peers"]:
+            w(f"  not installed (skipped): {', '.join(sc['skipped_peers'])}\n")
     w("\ntargets\n")
+    width = max(len(t["target"]) for t in res["targets"]) if res["targets"] else 10
+    w(f"  {'target':{width}s} | {'measured':>9s} | {'limit':>11s} | met/gap\n")
     for t in res["targets"]:
-        flag = "met" if t["met"] else ("GAP" if t["met"] is False else "n/a")
         value = "-" if t["value"] is None else f"{t['value']:.3g}"
-        median = "" if t.get("median_of_repeats") is None else f"; median of repeats {t['median_of_repeats']:.3g}"
-        w(f"  [{flag:>3s}] {t['target']}: {value} ({t['limit']}{median})\n")
+        if t["met"] is None:
+            flag = "n/a"
+        elif t["met"]:
+            flag = "met"
+        else:  # how far off: measured over the limit (>= targets: limit over measured)
+            lim = float(t["limit"].split()[1])
+            flag = f"GAP {t['value'] / lim if t['limit'].startswith('<=') else lim / t['value']:.2f}x"
+        median = "" if t.get("median_of_repeats") is None else f"  (median of repeats {t['median_of_repeats']:.3g})"
+        w(f"  {t['target']:{width}s} | {value:>9s} | {t['limit']:>11s} | {flag}{median}\n")
     w("  (best = least disturbed repeat: other tenants of this 2-core machine only add time)\n")
     load = res["meta"]["loadavg"]
     w(f"\nload average before/after: {load['before']} / {load['after']} on {res['meta']['cpus']} cores\n")
@@ -730,10 +774,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "bench.json", help="JSON output (bench.json)")
     parser.add_argument("--quick", action="store_true", help="few samples, skip the slow parts (smoke run)")
     parser.add_argument("--steps", type=int, default=2000, help="timed controller steps per case")
-    parser.add_argument("--horizons", type=int, nargs="+", default=[10, 20, 50])
+    parser.add_argument("--horizons", type=int, nargs="+", default=[10, 20, 50, 100])
+    parser.add_argument("--history", type=Path, default=ROOT / "benchmarks" / "history.csv",
+                        help="CSV that each run appends a row to")
+    parser.add_argument("--plot", type=Path, default=ROOT / "bench_scaling.png",
+                        help="plot of step time against N")
     parser.add_argument("--memory-duration", type=float, default=600.0, help="simulated seconds [s]")
     parser.add_argument("--skip", nargs="*", default=[],
-                        choices=["loop", "cold", "memory", "peers", "sweep", "report"])
+                        choices=["loop", "cold", "memory", "peers", "sweep", "report", "scaling"])
     args = parser.parse_args(argv)
     steps, warmup = (200, 50) if args.quick else (args.steps, 300)
     skip = set(args.skip) | ({"memory", "sweep", "report"} if args.quick else set())
@@ -750,6 +798,8 @@ def main(argv: list[str] | None = None) -> int:
     import scipy
 
     res["meta"]["scipy"] = scipy.__version__
+    # The Riccati kernel is compiled (or loaded from numba's cache) here, never inside a timing.
+    res["meta"]["riccati_kernel_load_s"] = compile_kernel()
     t_start = time.perf_counter()
     with threadpool_limits(limits=1, user_api="blas"), np.errstate(all="ignore"):
         res["controller"] = bench_controllers(
@@ -761,8 +811,14 @@ def main(argv: list[str] | None = None) -> int:
             res["peers"] = {
                 "solve_ocp": [bench_solve_ocp(v, 10, n_ocp) for v in ("absolute", "incremental")],
                 "osqp": [bench_osqp(v, n, n_osqp, tight) for v in ("absolute", "incremental")
-                         for n in args.horizons for tight in (False, True)],
+                         for n in args.horizons if n <= 50 for tight in (False, True)],
             }
+        if "scaling" not in skip:
+            horizons = (10, 20, 50) if args.quick else scaling.HORIZONS
+            res["scaling"] = scaling.bench_scaling(make_controller, trajectory_states, DT, 40 if args.quick else 400,
+                                                   horizons)
+            if "peers" not in skip:
+                scaling.add_osqp_curve(res["scaling"], bench_osqp, 40 if args.quick else 400)
     if "loop" not in skip:
         res["loop"] = bench_loop(3 if args.quick else 15)
         res["run_experiment"] = bench_run_experiment(2 if args.quick else 9, res["loop"])
@@ -780,6 +836,11 @@ def main(argv: list[str] | None = None) -> int:
     args.out.write_text(json.dumps(res, indent=2) + "\n", encoding="utf-8")
     print_table(res)
     print(f"\nwrote {args.out}")
+    if "scaling" in res:
+        print(f"wrote {scaling.plot_scaling(res['scaling'], args.plot)}")
+    if not args.quick:
+        scaling.append_history(args.history, res["meta"], res["targets"])
+        print(f"appended a row to {args.history}")
     return 0
 
 
