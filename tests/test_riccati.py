@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gpcbench.control import GPCController, RobotModel, continuous_model, discretize, difference_decomposition
+from gpcbench.control import GPCController, RobotModel, continuous_model, difference_decomposition, discretize
 from gpcbench.control.predict import Predictor
 from gpcbench.control.riccati import RiccatiSolver, WindowSolver, compile_kernel, kernel
 from gpcbench.control.solve import SquareRootSolver

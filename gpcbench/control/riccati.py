@@ -48,15 +48,16 @@ def _cache_present() -> bool:
 
 
 def _signature(mod: Any) -> tuple[Any, ...]:
-    """numba argument types of :func:`riccati_kernel.recursion` for the sizes used here."""
+    """Numba argument types of :func:`riccati_kernel.recursion` for the sizes used here."""
     solver = RiccatiSolver(3, 0, 2, 3, False, 2, 1, 1, np.ones(1), np.eye(1))
     import numba
 
-    return tuple(numba.typeof(a) for a in solver._args())
+    typeof: Any = numba.typeof
+    return tuple(typeof(a) for a in solver._args())
 
 
 def kernel() -> Any:
-    """The compiled recursion, or None when it is neither compiled nor in numba's cache.
+    """Return the compiled recursion, or None when it is neither compiled nor in numba's cache.
 
     Loads the cache on the first call of a process (about 0.3 s with the numba import);
     never compiles (:func:`compile_kernel` does).
@@ -65,6 +66,12 @@ def kernel() -> Any:
     -------
     callable or None
         ``riccati_kernel.recursion``, ready to run without compiling.
+
+    Examples
+    --------
+    >>> _ = compile_kernel()   # seconds once per installation, then numba's cache
+    >>> kernel() is not None
+    True
     """
     global _loaded
     if _loaded is None:
@@ -90,7 +97,12 @@ def compile_kernel() -> float:
     Returns
     -------
     float
-        Wall time of the compile or of the cache load [s].
+        Wall time of the compile or of the cache load [s]; 0 when already loaded.
+
+    Examples
+    --------
+    >>> compile_kernel() >= 0.0
+    True
     """
     global _loaded
     t0 = time.perf_counter()
@@ -148,6 +160,21 @@ class RiccatiSolver:
     ([x; u] with ``[[A, B], [0, I]]``). As in the dense solve, a criterion whose bound
     on cond(R1) (qu_min against ‖Qy G‖_F, computed from the Markov parameters without
     forming G) exceeds 1/RCOND_TOL is left to the dense solve with its rank test.
+
+    Examples
+    --------
+    A double integrator, 10 steps, against the dense square-root solve:
+
+    >>> from gpcbench.control import prediction_matrices, solve_square_root
+    >>> A = np.array([[1.0, 0.1], [0.0, 1.0]]); B = np.array([[0.005], [0.1]]); C = np.array([[1.0, 0.0]])
+    >>> x, w = np.array([0.0, 0.0]), np.full(10, 1.0)
+    >>> ric = RiccatiSolver(10, 0, 10, 10, False, 2, 1, 1, np.ones(1), np.full((1, 1), 1e-3))
+    >>> _ = compile_kernel()
+    >>> ric.solve(kernel(), A, B, C, x, w)
+    True
+    >>> U, cost = solve_square_root(*prediction_matrices(A, B, C, 10), x, w, 1.0, 1e-3)
+    >>> bool(np.allclose(ric.U, U, rtol=1e-10, atol=0)), bool(abs(ric.cost - cost) < 1e-12 * cost)
+    (True, True)
     """
 
     def __init__(self, N: int, No: int, Nu: int, last: int, incremental: bool, nx: int, ny: int, nu: int,

@@ -7,7 +7,8 @@ Imported only through :func:`gpcbench.control.riccati.kernel` (importing numba t
 from __future__ import annotations
 
 import math
-from typing import Any
+from collections.abc import Callable
+from typing import Any, TypeVar, cast
 
 from numba import njit
 
@@ -15,14 +16,19 @@ from gpcbench.control.solve import RCOND_TOL
 
 __all__ = ["OK", "gain_bound", "householder", "recursion"]
 
-_OPTS = {"cache": True, "nogil": True, "error_model": "numpy", "boundscheck": False}
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def _compiled(f: _F) -> _F:
+    """Numba nopython compile with the on-disk cache (numba's dispatcher, typed as `f`)."""
+    return cast(_F, njit(cache=True, nogil=True, error_model="numpy", boundscheck=False)(f))
 
 #: Status of :func:`recursion`: solved / criterion too ill-conditioned for the regular solve
 #: (the dense solve decides; see ``SquareRootSolver._well_posed``).
 OK, ILL_POSED = 0, 1
 
 
-@njit(**_OPTS)
+@_compiled
 def householder(S: Any, rows: int, cols: int) -> None:
     """Triangularize the leading `cols` columns of S[:rows] in place (Householder QR).
 
@@ -53,7 +59,7 @@ def householder(S: Any, rows: int, cols: int) -> None:
             S[i, j] = 0.0
 
 
-@njit(**_OPTS)
+@_compiled
 def gain_bound(A: Any, B: Any, C: Any, qy_max2: float, No: int, Nu: int, last: int,
                 blocking: bool, T: Any, H2: Any, S2: Any, Ssum: Any, tmp: Any) -> float:
     """‖Qy G‖_F² bound (qy_max² ‖G‖_F²) from the Markov parameters, without forming G."""
@@ -97,7 +103,7 @@ def gain_bound(A: Any, B: Any, C: Any, qy_max2: float, No: int, Nu: int, last: i
     return qy_max2 * total
 
 
-@njit(**_OPTS)
+@_compiled
 def recursion(A: Any, B: Any, C: Any, x0: Any, w: Any, qy: Any, W: Any, No: int, Nu: int,
                last: int, blocking: bool, bound: Any, U: Any, pred: Any, S: Any, P: Any, p: Any,
                Ruu: Any, Rux: Any, ru: Any, xs: Any, xn: Any, T: Any, H2: Any, S2: Any,
