@@ -10,7 +10,7 @@ QR's accuracy at λu = 1e-8, and gives the same moves, cost and predicted output
 rounding (``tests/test_riccati.py`` compares them on 600 seeded problems).
 
 The recursion runs as a numba kernel (:mod:`~gpcbench.control.riccati_kernel`) with an
-on-disk cache. Compiling it takes several seconds and loading the cache about 0.3 s, so a
+on-disk cache. Compiling it takes 8-11 s and loading the cache about 0.7 s, so a
 solve never compiles: :func:`compile_kernel` does (``make install`` and ``make bench``
 call it), and :func:`kernel` gives the kernel only when it is compiled or cached, else
 None — then :class:`~gpcbench.control.gpc.GPCController` keeps the dense solve.
@@ -56,10 +56,32 @@ def _signature(mod: Any) -> tuple[Any, ...]:
     return tuple(typeof(a) for a in solver._args())
 
 
+def _load_cached(disp: Any, sig: tuple[Any, ...]) -> bool:
+    """Add the cached overload of `sig` to the dispatcher; False (nothing done) on a cache miss.
+
+    What ``Dispatcher.compile`` does on a cache hit (numba 0.60-0.68), without its fall-through
+    to compiling on a miss. On any other numba the kernel is treated as not cached.
+    """
+    try:
+        from numba.core.compiler_lock import global_compiler_lock
+
+        with global_compiler_lock:
+            cres = disp._cache.load_overload(sig, disp.targetctx)
+            if cres is None:
+                return False
+            if not cres.objectmode:
+                disp.targetctx.insert_user_function(cres.entry_point, cres.fndesc, [cres.library])
+            disp.add_overload(cres)
+    except (AttributeError, TypeError):  # pragma: no cover - another numba's internals
+        return False
+    disp.disable_compile()  # a call with other argument types raises instead of compiling
+    return True
+
+
 def kernel() -> Any:
     """Return the compiled recursion, or None when it is neither compiled nor in numba's cache.
 
-    Loads the cache on the first call of a process (about 0.3 s with the numba import);
+    Loads the cache on the first call of a process (about 0.7 s with the numba import);
     never compiles (:func:`compile_kernel` does).
 
     Returns
@@ -78,13 +100,7 @@ def kernel() -> Any:
         _loaded = False
         if _cache_present():
             mod = importlib.import_module(_MODULE)
-            disp = mod.recursion
-            sig = _signature(mod)
-            # Dispatcher.compile loads an overload from the cache when there is one; the
-            # cache is asked first so that a missing one is not compiled here.
-            if disp._cache.load_overload(sig, disp.targetctx) is not None:
-                disp.compile(sig)
-                disp.disable_compile()  # a call of other types raises instead of compiling
+            if _load_cached(mod.recursion, _signature(mod)):
                 _loaded = mod
     return None if _loaded is False else _loaded.recursion
 
