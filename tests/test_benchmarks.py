@@ -53,3 +53,20 @@ def test_constrained_benchmark_reports_ratios_and_iterations(bench):
         assert 0.0 <= c["active_fraction"] <= 1.0
     targets = bench.targets({"controller": [], "constrained": res})
     assert any("none active" in t["target"] for t in targets)
+
+
+def test_history_appends_rows_and_grows_its_header(bench, tmp_path):
+    meta = {"date_utc": "2026-12-15T00:00:00Z", "git": {"commit": "abc123", "dirty": False},
+            "loadavg": {"before": [1.0], "after": [1.2]}}
+    path = tmp_path / "history.csv"
+    bench.scaling.append_history(path, meta, [{"target": "a", "value": 1.0}])
+    bench.scaling.append_history(path, meta, [{"target": "a", "value": 2.0}, {"target": "b", "value": None}])
+    lines = path.read_text().splitlines()
+    assert lines[0].endswith(",a,b") and len(lines) == 3 and lines[1].endswith(",1,") and lines[2].endswith(",2,")
+
+
+def test_scaling_curve_and_plot(bench, tmp_path):
+    res = bench.scaling.bench_scaling(bench.make_controller, bench.trajectory_states, bench.DT, 8, (10, 20),
+                                      rounds=2)
+    assert len(res["ours_us"]) == len(res["dense_qr_us"]) == 2
+    assert bench.scaling.plot_scaling(res, tmp_path / "s.png").stat().st_size > 0
