@@ -92,7 +92,8 @@ def reference_qp(F, G, x, w, qu, A_in, b_in):
     return np.array(sol.x), str(sol.status)
 
 
-def test_solve_constrained_matches_clarabel_and_satisfies_kkt_on_500_gpc_problems():
+@pytest.mark.parametrize("engine", ["daqp", "goldfarb-idnani"])
+def test_solve_constrained_matches_clarabel_and_satisfies_kkt_on_500_gpc_problems(engine):
     """Cost within 1e-8 relative of Clarabel's, violation <= 1e-9, and KKT checked directly.
 
     Tolerances: the cost is compared one-sided (ours may be lower than the interior-point
@@ -105,11 +106,12 @@ def test_solve_constrained_matches_clarabel_and_satisfies_kkt_on_500_gpc_problem
     |μᵢ (cᵢᵀu − dᵢ)| is relative to Σ|μᵢ dᵢ|.
     """
     rng = np.random.default_rng(20261215)
-    n_active, worst = 0, 0.0
+    n_active, worst, engines = 0, 0.0, {"daqp": 0, "goldfarb-idnani": 0}
     for trial in range(500):
         F, G, x, w, qu, A_in, b_in = gpc_problem(rng)
-        u, cost, info = solve_constrained(F, G, x, w, 1.0, qu, A_in, b_in)
+        u, cost, info = solve_constrained(F, G, x, w, 1.0, qu, A_in, b_in, engine=engine)
         assert info.status == "optimal", trial
+        engines[info.engine] += info.active.size > 0
         n_active += info.active.size > 0
         # Feasibility: 1e-9 N on rows of this robot's force range (|b| <= 100 N); on the larger
         # rows of the random problems (up to ~5e3) 1e-11 relative (the solver's selection
@@ -140,7 +142,11 @@ def test_solve_constrained_matches_clarabel_and_satisfies_kkt_on_500_gpc_problem
         slack = A_in[rows] @ u - b_in[rows]
         assert np.abs(mu * slack).sum() <= 1e-9 * (np.abs(mu * b_in[rows]).sum() + 1e-300) + 1e-300, trial
     assert n_active > 300, n_active  # the test exercises the active set, not only the unconstrained path
-    print(f"[kkt] worst stationarity {worst:.2e}, {n_active} of 500 with active rows")
+    if engine == "daqp":  # DAQP answers most; the check hands the rest (~4 %) to Goldfarb–Idnani
+        assert engines["daqp"] > 0.9 * n_active and engines["goldfarb-idnani"] < 0.1 * n_active, engines
+    else:
+        assert engines["daqp"] == 0
+    print(f"[kkt] {engine}: worst stationarity {worst:.2e}, {n_active} of 500 with active rows, {engines}")
 
 
 def test_no_active_constraint_returns_the_unconstrained_solution_exactly():

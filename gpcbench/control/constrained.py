@@ -126,6 +126,10 @@ class DriveConstraints:
             const[:, 2] = const[:, 3] = self.rate_dt - MARGIN
         self._d_const, self._d_sign = const.reshape(-1), sign.reshape(-1)
         self._d_drive = np.tile(np.arange(n), nc * kinds)
+        # Each lower row is minus its upper row (and rate down minus rate up): the solver can
+        # take the pair as one row with two bounds.
+        rows = np.arange(nc * kinds * n).reshape(nc, kinds // 2, 2, n)
+        self.pairs = (rows[:, :, 0].reshape(-1), rows[:, :, 1].reshape(-1))
         self._qp = ActiveSetQP()
         self.reset()
 
@@ -245,7 +249,7 @@ class DriveConstraints:
         C, d = self.build(P, offset, u_prev, f_prev)
         warm = self.active - self.rows_per_move
         U, cost, info = solve_factored(self._qp, solver, u_star, cost, C, d, warm[warm >= 0],
-                                       self.soft_weight)
+                                       self.soft_weight, self.pairs if self.soft_weight is None else None)
         self.active = info.active
         return U, cost, info, (P, offset)
 

@@ -10,7 +10,9 @@ adds the most violated constraint, and takes partial steps that drop constraints
 multiplier would turn negative, so every iterate is the optimum of the constraints it holds.
 Only triangular solves with R1 are needed (GᵀG is never formed), a warm start from a guessed
 active set (the previous sample's) costs one small QR, and with no violated constraint the
-result *is* the unconstrained solution.
+result *is* the unconstrained solution. By default the same least-distance problem goes first
+to DAQP (:mod:`~gpcbench.control.ldp`, C, a fixed ~20 µs at N = 10), whose answer is kept
+only when it passes a direct KKT check; this method is the fallback and the reference.
 """
 
 from __future__ import annotations
@@ -22,8 +24,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import lapack
 
-from gpcbench._validate import check_array, check_int, check_real
+from gpcbench._validate import check_array, check_choice, check_int, check_real
+from gpcbench.control.ldp import DAQPLeastDistance
 from gpcbench.control.solve import SquareRootSolver, problem_arrays
+from gpcbench.control.working_set import DEP_TOL, WorkingSet, dual_feasible_start, trsolve
 
 __all__ = ["FEAS_TOL", "ActiveSetQP", "QPInfo", "solve_constrained", "solve_factored"]
 
@@ -32,8 +36,6 @@ IntArray = NDArray[np.intp]
 
 #: A constraint row counts as satisfied when ``cᵢᵀ U − dᵢ <= FEAS_TOL · max(1, |dᵢ|)``.
 FEAS_TOL = 1e-12
-#: Relative size below which a step direction or a pivot counts as zero (linear dependence).
-DEP_TOL = 1e-10
 
 
 @dataclass
@@ -58,6 +60,9 @@ class QPInfo:
         For ``"infeasible"``: the row that could not be met.
     slack : float
         Soft constraints only: the shared slack ε >= 0 [units of the rows, N].
+    engine : str
+        Which solver produced the answer: ``"daqp"`` (certified by a KKT check) or
+        ``"goldfarb-idnani"`` (this module's own method; also when DAQP's answer failed the check).
     """
 
     active: IntArray
@@ -66,7 +71,10 @@ class QPInfo:
     status: str
     violated: int | None = None
     slack: float = 0.0
+    engine: str = "goldfarb-idnani"
 
+
+_dgeqrf = lapack.dgeqrf
 
 _NO_ROWS: IntArray = np.zeros(0, np.intp)
 _NO_VALUES: Array = np.zeros(0)
@@ -74,53 +82,12 @@ _NO_ROWS.setflags(write=False)
 _NO_VALUES.setflags(write=False)
 
 
-def _trsolve(R: Array, b: Array, trans: int = 0) -> Array:
-    """R⁻¹ b (trans=0) or R⁻ᵀ b (trans=1) with the upper triangle of the square F-order R."""
-    x, info = lapack.dtrtrs(R, b, lower=0, trans=trans)
-    if info != 0:
-        raise np.linalg.LinAlgError("constrained solve: the triangular factor R1 is singular")
-    return np.asarray(x, dtype=np.float64)
-
-
-class _Normals:
-    """The normals aᵢ = R1⁻ᵀ cᵢ of one solve (computed once per row) and the QR of a set of them."""
-
-    def __init__(self, R1: Array, C: Array) -> None:
-        self.R1, self.C = R1, C
-        self.A = np.empty((R1.shape[0], C.shape[0]), order="F")  # column i: a_i once computed
-        self.have = np.zeros(C.shape[0], dtype=bool)
-        self.last: tuple[tuple[int, ...], Array, Array] | None = None
-
-    def __call__(self, i: int) -> Array:
-        if not self.have[i]:
-            self.A[:, i] = _trsolve(self.R1, self.C[i], trans=1)
-            self.have[i] = True
-        return self.A[:, i]
-
-    def prefetch(self, rows: list[int]) -> None:
-        """Compute the missing normals of `rows` with one triangular solve."""
-        todo = [i for i in rows if not self.have[i]]
-        if todo:
-            self.A[:, todo] = _trsolve(self.R1, np.asfortranarray(self.C[todo].T), trans=1)
-            self.have[todo] = True
-
-    def sizes(self, rows: list[int]) -> Array:
-        """‖aᵢ‖ of `rows`."""
-        self.prefetch(rows)
-        N = self.A[:, rows]
-        return np.asarray(np.sqrt(np.einsum("ij,ij->j", N, N)), dtype=np.float64)
-
-    def qr(self, rows: list[int]) -> tuple[Array, Array]:
-        """Q (M, q) and R_N (q, q, Fortran order; below the diagonal unused) of [a_rows]."""
-        key = tuple(rows)
-        if self.last is not None and self.last[0] == key:
-            return self.last[1], self.last[2]
-        self.prefetch(rows)
-        qr, tau, _, _ = lapack.dgeqrf(np.asfortranarray(self.A[:, rows]), overwrite_a=1)
-        Rn = qr[: len(rows)].copy(order="F")  # before dorgqr overwrites qr
-        Q, _, _ = lapack.dorgqr(qr, tau, overwrite_a=1)
-        self.last = (key, Q, Rn)
-        return Q, Rn
+def _tolerance(d: Array) -> Array:
+    """Feasibility tolerance of each row: FEAS_TOL · max(1, |dᵢ|)."""
+    tol = np.abs(d)
+    np.maximum(tol, 1.0, out=tol)
+    tol *= FEAS_TOL
+    return tol
 
 
 class ActiveSetQP:
@@ -131,16 +98,25 @@ class ActiveSetQP:
     max_iter : int, optional
         Limit on active-set changes per solve (default None: 5 (M + m)); beyond it the
         solve reports ``"infeasible"`` (it has not been reached in the tests).
+    engine : {"daqp", "goldfarb-idnani"}, optional
+        ``"daqp"`` (default): DAQP on the least-distance form (:mod:`~gpcbench.control.ldp`),
+        its answer taken only when it passes a KKT check, else the Goldfarb–Idnani method
+        below (counted in :attr:`fallbacks`). ``"goldfarb-idnani"``: only the method below.
+        DAQP costs ~20 µs per solve at N = 10 whatever the number of active-set changes; the
+        Goldfarb–Idnani method here ~30 µs plus ~20 µs per change (Python-level steps).
 
     Notes
     -----
-    Each iteration: the most violated row p (violation scaled by ‖cₚ‖), the step
-    ``dz = −(I − Q Qᵀ) aₚ`` in the null space of the active normals N = Q R_N, the
-    multiplier change ``r = R_N⁻¹ Qᵀ aₚ``; a full step adds p, a partial step drops the
-    active row whose multiplier reaches zero first. One LAPACK QR of N per working set (kept
-    while the set does not change; N has at most M columns and the sets are small). After
-    every add, U is re-solved on the working set (``z = Q R_N⁻ᵀ e_A``, one refinement step),
-    which removes the drift of the updates.
+    A warm-start guess W is taken through the equality problem on it
+    (:class:`~gpcbench.control.working_set.WorkingSet`): rows whose normals depend on earlier
+    ones and, one at a time, the row with the most negative multiplier are dropped until every
+    λ >= 0, so the start is dual feasible. Each iteration then takes the most violated row p
+    (violation scaled by ‖cₚ‖), the step ``dz = A_W r − aₚ`` with ``R_NᵀR_N r = A_Wᵀ aₚ``
+    (−aₚ projected on the null space of the active normals) and the multiplier change r; a
+    full step adds p and extends A_W and R_N by one column (no new QR), a partial step drops
+    the active row whose multiplier reaches zero first (one QR of the remaining normals). When
+    after an add the active rows are no longer met to their tolerance, the equality problem on
+    the set is solved afresh, which removes the drift of the updates.
 
     Examples
     --------
@@ -151,8 +127,14 @@ class ActiveSetQP:
     ([0.0, 1.0], 2.0, [0], [2.0])
     """
 
-    def __init__(self, max_iter: int | None = None) -> None:
+    def __init__(self, max_iter: int | None = None, engine: str = "daqp") -> None:
         self.max_iter = None if max_iter is None else check_int("max_iter", max_iter, 1)
+        self.engine = check_choice("engine", engine, ("daqp", "goldfarb-idnani"))
+        #: Solves where DAQP's answer failed the KKT check (or DAQP gave up).
+        self.fallbacks = 0
+        self._daqp = DAQPLeastDistance()
+        self._norms_of: Array | None = None
+        self._norms: Array = _NO_VALUES
 
     def solve(
         self,
@@ -161,6 +143,7 @@ class ActiveSetQP:
         C: Array,
         d: Array,
         warm: ArrayLike = (),
+        pairs: tuple[IntArray, IntArray] | None = None,
     ) -> tuple[Array, Array, QPInfo]:
         """Minimize ``‖R1 (U − u*)‖²`` subject to ``C U ≤ d`` (no argument checks).
 
@@ -176,6 +159,8 @@ class ActiveSetQP:
             Right-hand sides (``+inf`` for a row that is switched off).
         warm : sequence of int, optional
             Rows to try as the initial active set (the previous sample's).
+        pairs : (plus, minus) index arrays, optional
+            Rows with ``C[minus] == −C[plus]``, which DAQP takes as two-sided bounds.
 
         Returns
         -------
@@ -185,132 +170,125 @@ class ActiveSetQP:
             R1 (U − u*); ``J(U) = ‖z‖² + c2²``.
         info : QPInfo
         """
-        M = u_star.shape[0]
-        scale = np.maximum(1.0, np.abs(d)) * FEAS_TOL
-        norms = np.sqrt(np.einsum("ij,ij->i", C, C))
-        norms[norms == 0.0] = 1.0
-        viol = C.dot(u_star) - d
-        warm_idx = [int(i) for i in np.asarray(warm, dtype=np.intp).ravel() if 0 <= i < len(d)]
-        warm_idx = [i for i in dict.fromkeys(warm_idx) if math.isfinite(d[i])]
-        zeros = np.zeros(M)
-        if not warm_idx and not (viol > scale).any():
-            return u_star, zeros, QPInfo(np.zeros(0, np.intp), np.zeros(0), 0, "optimal")
-        e = d - C.dot(u_star)
-        max_iter = self.max_iter or 5 * (M + len(d))
-        normal = _Normals(R1, C)
-
-        active, lam, iterations = self._warm_start(warm_idx, normal, e)
-        z, U, res = self._resolve(active, normal, e, R1, u_star, C, d)
+        M, m = u_star.shape[0], d.shape[0]
+        w = np.asarray(warm, dtype=np.intp).ravel()
+        if w.size:
+            w = w[(w >= 0) & (w < m)]
+            w = w[d[w] < math.inf]
+        tol: Array | None = None
+        if not w.size:
+            viol = C.dot(u_star)
+            viol -= d
+            tol = _tolerance(d)
+            if not (viol > tol).any():
+                return u_star, np.zeros(M), QPInfo(_NO_ROWS, _NO_VALUES, 0, "optimal")
+        if self.engine == "daqp":
+            out = self._daqp.solve(R1, u_star, C, d, FEAS_TOL, w, pairs)
+            if out is not None:
+                U, z, active, mult, its = out
+                return U, z, QPInfo(active, mult, its, "optimal", engine="daqp")
+            self.fallbacks += 1
+        if tol is None:
+            tol = _tolerance(d)
+        max_iter = self.max_iter or 5 * (M + m)
+        W = list(dict.fromkeys(w.tolist()))
+        norms = self._row_norms(C)
+        ws, iterations = dual_feasible_start(R1, u_star, C, d, tol, W)
+        W, A, Rn, z, U, viol, res = ws.W, ws.A, ws.Rn, ws.z, ws.U, ws.viol, ws.res
+        lam = ws.lam.tolist()
         status, violated = "optimal", None
         while True:
-            viol = C.dot(U) - d
             # Violations no larger than the equality residual of the active rows are rounding
             # (e.g. a duplicate of an active row); the active rows themselves are equalities.
-            over = viol > np.maximum(scale, 2.0 * res)
-            over[active] = False
-            if not over.any():
+            over = viol - (np.maximum(tol, 2.0 * res) if res > 0.0 else tol)
+            over[W] = 0.0
+            if not (over > 0.0).any():
                 break
-            p = int(np.argmax(np.where(over, viol / norms, -np.inf)))
-            ap = normal(p)
+            p = int((over / norms).argmax())
+            ap = trsolve(R1, C[p], trans=1)
+            vp = float(viol[p])
             lam_p = 0.0
-            added = False
-            while not added:
+            while True:  # partial steps until p is added
                 iterations += 1
                 if iterations > max_iter:
                     status, violated = "infeasible", p
                     break
-                if active:
-                    Q, Rn = normal.qr(active)
-                    qa = Q.T.dot(ap)
-                    r = _trsolve(Rn, qa)
-                    dz = Q.dot(qa) - ap
-                else:
-                    r = np.zeros(0)
-                    dz = -ap
-                nd2 = float(dz.dot(dz))
-                t2 = math.inf
-                if nd2 > DEP_TOL * DEP_TOL * float(ap.dot(ap)):
-                    t2 = max(float(ap.dot(z)) - e[p], 0.0) / nd2
-                t1, k_drop = math.inf, -1
-                if active:
+                q = len(W)
+                if q:
+                    qa = trsolve(Rn, A.T.dot(ap), trans=1)
+                    r = trsolve(Rn, qa)
+                    dz = A.dot(r)
+                    dz -= ap
                     r_list = r.tolist()
+                else:
+                    qa, dz, r_list = _NO_VALUES, -ap, []
+                nd2 = float(dz.dot(dz))
+                t2 = max(vp, 0.0) / nd2 if nd2 > DEP_TOL * DEP_TOL * float(ap.dot(ap)) else math.inf
+                t1, k_drop = math.inf, -1
+                if q:
                     r_tol = DEP_TOL * max(1.0, max(map(abs, r_list)))
                     for k, rk in enumerate(r_list):
-                        if rk > r_tol and lam[k] / rk < t1:
-                            t1, k_drop = lam[k] / rk, k
-                if not (math.isfinite(t1) or math.isfinite(t2)):
+                        if rk > r_tol and lam[k] < t1 * rk:
+                            t1, k_drop = max(lam[k], 0.0) / rk, k
+                if t1 == math.inf and t2 == math.inf:
                     status, violated = "infeasible", p
                     break
                 t = min(t1, t2)
                 z = z + t * dz
-                lam = [lk - t * rk for lk, rk in zip(lam, r.tolist(), strict=True)]
+                lam = [lk - t * rk for lk, rk in zip(lam, r_list, strict=True)]
                 lam_p += t
-                if t2 <= t1:
-                    active.append(p)
+                vp -= t * nd2
+                if t2 <= t1:  # full step: p joins; extend A_W and R_N by one column
+                    A_new = np.empty((M, q + 1), order="F")
+                    A_new[:, :q] = A
+                    A_new[:, q] = ap
+                    R_new = np.zeros((q + 1, q + 1), order="F")
+                    R_new[:q, :q] = Rn
+                    R_new[:q, q] = qa
+                    R_new[q, q] = math.sqrt(nd2)
+                    A, Rn = A_new, R_new
+                    W = [*W, p]
                     lam.append(lam_p)
-                    added = True
-                else:
-                    del active[k_drop]
-                    del lam[k_drop]
+                    break
+                W = W[:k_drop] + W[k_drop + 1 :]  # partial step: the row of k_drop leaves
+                del lam[k_drop]
+                A = np.delete(A, k_drop, axis=1)
+                if W:
+                    qr, _, _, _ = _dgeqrf(A)
+                    Rn = np.asfortranarray(qr[: len(W)])
+            U = u_star + trsolve(R1, z)
             if status != "optimal":
-                U = u_star + _trsolve(R1, z)
+                W = [*W, p]
+                lam.append(lam_p)
                 break
-            # Re-solve exactly on the active set (removes the drift of the updates).
-            z, U, res = self._resolve(active, normal, e, R1, u_star, C, d)
-        mult = self._multipliers(active, normal, z)
-        info = QPInfo(np.asarray(active, dtype=np.intp), 2.0 * mult, iterations, status, violated)
+            viol = C.dot(U)
+            viol -= d
+            resid = viol[W]
+            if (np.abs(resid) > tol[W]).any():  # drift of the updates: solve the set afresh
+                ws = WorkingSet(R1, u_star, C, d, tol, W)
+                if ws.dependent >= 0:  # not after a full step (nd2 > 0); be safe
+                    status, violated = "infeasible", p
+                    break
+                A, Rn, z, U, viol, res = ws.A, ws.Rn, ws.z, ws.U, ws.viol, ws.res
+                lam = np.maximum(ws.lam, 0.0).tolist()
+            else:
+                res = float(np.abs(resid).max())
+        info = QPInfo(np.asarray(W, dtype=np.intp), 2.0 * np.asarray(lam, dtype=float), iterations, status,
+                      violated)
         return U, z, info
 
-    def _resolve(self, active: list[int], normal: _Normals, e: Array, R1: Array, u_star: Array, C: Array,
-                 d: Array) -> tuple[Array, Array, float]:
-        """Solve the equality problem on the active rows, with one step of iterative refinement.
+    def _row_norms(self, C: Array) -> Array:
+        """‖cᵢ‖ (0 taken as 1) for the choice of the most violated row; kept while C is the same array.
 
-        ``z = Q R_N⁻ᵀ e_A`` (the minimum-norm z with aⱼᵀ z = eⱼ); returns z, U and the largest
-        remaining residual |c_jᵀ U − d_j| over the active rows.
+        The norms only steer which violated row enters first, never the solution, so reusing
+        them for the same array object (e.g. the cached rows of :class:`DriveConstraints`) is
+        safe even if its contents changed.
         """
-        if not active:
-            return np.zeros(u_star.shape[0]), u_star, 0.0
-        Q, Rn = normal.qr(active)
-        CA, dA = C[active], d[active]
-        z = Q.dot(_trsolve(Rn, e[active], trans=1))
-        U = u_star + _trsolve(R1, z)
-        dz = Q.dot(_trsolve(Rn, dA - CA.dot(U), trans=1))
-        z += dz
-        U += _trsolve(R1, dz)
-        return z, U, float(np.abs(CA.dot(U) - dA).max())
-
-    @staticmethod
-    def _multipliers(active: list[int], normal: _Normals, z: Array) -> Array:
-        """λ of ½‖z‖² from z + N λ = 0 (λ = −N⁺ z)."""
-        if not active:
-            return np.zeros(0)
-        Q, Rn = normal.qr(active)
-        return -_trsolve(Rn, Q.T.dot(z))
-
-    @staticmethod
-    def _warm_start(warm: list[int], normal: _Normals, e: Array) -> tuple[list[int], list[float], int]:
-        """Largest usable part of a guessed active set: independent rows, multipliers >= 0."""
-        active = list(warm)
-        iterations = 0
-        normal.prefetch(active)
-        while active:  # drop rows that depend on earlier ones (a tiny pivot of R_N)
-            _, Rn = normal.qr(active)
-            pivots = np.zeros(len(active))  # more rows than unknowns: the last ones depend
-            diag = np.abs(np.diag(Rn))
-            pivots[: diag.size] = diag
-            dep = np.flatnonzero(pivots <= DEP_TOL * normal.sizes(active))
-            if not dep.size:
-                break
-            del active[int(dep[0])]
-        while active:
-            _, Rf = normal.qr(active)
-            lam = -_trsolve(Rf, _trsolve(Rf, e[active], trans=1))
-            worst = int(np.argmin(lam))
-            if lam[worst] >= 0.0:
-                return active, lam.tolist(), iterations
-            del active[worst]
-            iterations += 1
-        return active, [], iterations
+        if self._norms_of is not C:
+            norms = np.sqrt(np.einsum("ij,ij->i", C, C))
+            norms[norms == 0.0] = 1.0
+            self._norms_of, self._norms = C, norms
+        return self._norms
 
 
 def _extend_soft(R1: Array, u_star: Array, C: Array, d: Array, weight: float) -> tuple[Array, Array, Array, Array]:
@@ -343,6 +321,7 @@ def solve_factored(
     d: Array,
     warm: ArrayLike = (),
     soft_weight: float | None = None,
+    pairs: tuple[IntArray, IntArray] | None = None,
 ) -> tuple[Array, float, QPInfo]:
     """Constrained solve from the factor of the last :meth:`SquareRootSolver.solve`.
 
@@ -365,6 +344,8 @@ def solve_factored(
     soft_weight : float > 0 or None, optional
         None: hard constraints. Else the slack penalty ``soft_weight·(ε + ε²)`` of
         :func:`_extend_soft`.
+    pairs : (plus, minus) index arrays, optional
+        Rows with ``C[minus] == −C[plus]`` (hard constraints only; see :meth:`ActiveSetQP.solve`).
 
     Returns
     -------
@@ -378,13 +359,13 @@ def solve_factored(
     R1 = solver.factor()
     M = u_star.shape[0]
     if soft_weight is None:
-        U, z, info = qp.solve(R1, u_star, C, d, warm)
+        U, z, info = qp.solve(R1, u_star, C, d, warm, pairs)
         return U, cost + float(z.dot(z)), info
     R, us, Cs, ds = _extend_soft(R1, u_star, C, d, soft_weight)
     warm_s = np.append(np.asarray(warm, dtype=np.intp), C.shape[0])
     Us, z, info = qp.solve(R, us, Cs, ds, warm_s)
     keep = info.active < C.shape[0]
-    info.slack = max(float(Us[M]), 0.0)
+    info.slack = 0.0 if not keep.all() else max(float(Us[M]), 0.0)  # row −ε <= 0 active: ε = 0
     info.active, info.multipliers = info.active[keep], info.multipliers[keep]
     return Us[:M].copy(), cost + float(z.dot(z)) - 0.25 * soft_weight, info
 
@@ -401,6 +382,7 @@ def solve_constrained(
     *,
     warm: ArrayLike = (),
     soft_weight: float | None = None,
+    engine: str = "daqp",
 ) -> tuple[Array, float, QPInfo]:
     """Minimize criterion (17) subject to ``A_ineq @ u <= b_ineq``, square-root style.
 
@@ -419,6 +401,9 @@ def solve_constrained(
         Make the rows soft: one shared slack ε >= 0 [units of the rows] is added with the
         exact penalty ``soft_weight·(ε + ε²)``, so an infeasible problem degrades instead of
         failing. Default None: hard constraints.
+    engine : {"daqp", "goldfarb-idnani"}, optional
+        See :class:`ActiveSetQP` (default DAQP, certified by a KKT check, with the
+        Goldfarb–Idnani method as fallback).
 
     Returns
     -------
@@ -463,5 +448,5 @@ def solve_constrained(
     u, cost, fallback = solver.solve(F_arr, G_arr, x_arr, w_arr)
     if fallback:
         raise ValueError("solve_constrained: R1 is singular; the constrained problem needs qu > 0 on every input")
-    return solve_factored(ActiveSetQP(), solver, u, cost, A_arr, b_arr, warm, weight)
+    return solve_factored(ActiveSetQP(engine=engine), solver, u, cost, A_arr, b_arr, warm, weight)
 
