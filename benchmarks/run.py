@@ -217,9 +217,11 @@ def bench_constrained(N: int, steps: int, warmup: int, rounds: int = 8, limit: f
     unconstrained, with a 160 N box (never active) and with a `limit` box (active on part of the
     S). Interleaved in rounds like :func:`bench_controllers`. Ratios: the median step of the
     active case over the samples where the active set is not empty, and of the inactive case,
-    to the unconstrained median.
+    to the unconstrained median. The active case runs twice: with the default engine (DAQP,
+    KKT-checked, Goldfarb–Idnani fallback) and with the Goldfarb–Idnani method alone.
     """
     from gpcbench.control import DriveConstraints
+    from gpcbench.control.qp import ActiveSetQP
 
     traj = SCurve(duration=1.0, hold=1.0)
     grid = SampledReference(traj, DT)
@@ -232,13 +234,15 @@ def bench_constrained(N: int, steps: int, warmup: int, rounds: int = 8, limit: f
     out = []
     for variant in ("absolute", "incremental"):
         cases = {}
-        for name, bound in (("unconstrained", None), ("inactive", 160.0), ("active", limit)):
+        for name, bound in (("unconstrained", None), ("inactive", 160.0), ("active", limit), ("active_gi", limit)):
             ctrl = make_controller(variant, N)
             if bound is not None:
                 ctrl.constraints = DriveConstraints(
                     n_act=4, nu=4, control_horizon=ctrl.Nu, incremental=variant == "incremental", dt=DT,
                     lower=[-bound] * 4, upper=[bound] * 4)
-            cases[name] = {"ctrl": ctrl, "t": [], "active": [], "iterations": []}
+                if name == "active_gi":
+                    ctrl.constraints._qp = ActiveSetQP(engine="goldfarb-idnani")
+            cases[name] = {"ctrl": ctrl, "t": [], "active": [], "iterations": [], "round": []}
         per_round = -(-steps // rounds)
         order = [(0, warmup)] + [(warmup + i * per_round, min(warmup + (i + 1) * per_round, steps + warmup))
                                  for i in range(rounds)]
@@ -253,6 +257,7 @@ def bench_constrained(N: int, steps: int, warmup: int, rounds: int = 8, limit: f
                     if r == 0:
                         continue
                     case["t"].append(t1 - t0)
+                    case["round"].append(r)
                     case["active"].append(0 if res.qp is None else res.qp.active.size)
                     case["iterations"].append(0 if res.qp is None else res.qp.iterations)
         base = float(np.median(cases["unconstrained"]["t"]))
@@ -260,6 +265,17 @@ def bench_constrained(N: int, steps: int, warmup: int, rounds: int = 8, limit: f
         on = np.asarray(act["active"]) > 0
         t_act = np.asarray(act["t"])
         its = np.asarray(act["iterations"])
+        gi = cases["active_gi"]
+        on_gi = np.asarray(gi["active"]) > 0
+        t_gi = np.asarray(gi["t"])
+
+        def round_ratios(t: np.ndarray, on_: np.ndarray, case: dict) -> list[float]:
+            """Per round: median active step / median unconstrained step of the same round."""
+            rounds, base_t = np.asarray(case["round"]), np.asarray(cases["unconstrained"]["t"])
+            base_r = np.asarray(cases["unconstrained"]["round"])
+            return [float(np.median(t[(rounds == r) & on_]) / np.median(base_t[base_r == r]))
+                    for r in range(1, rounds.max() + 1) if ((rounds == r) & on_).any()]
+
         out.append({
             "variant": variant, "N": N, "limit_N": limit,
             "unconstrained": summary(cases["unconstrained"]["t"]),
@@ -272,6 +288,15 @@ def bench_constrained(N: int, steps: int, warmup: int, rounds: int = 8, limit: f
             "ratio_inactive": float(np.median(cases["inactive"]["t"])) / base,
             "ratio_active": float(np.median(t_act[on])) / base if on.any() else None,
             "ratio_all_samples_of_active_case": float(np.median(t_act)) / base,
+            "engine_fallbacks": act["ctrl"].constraints._qp.fallbacks,
+            "ratio_active_round_medians": round_ratios(t_act, on, act),
+            "goldfarb_idnani": {
+                "active_steps": summary(t_gi[on_gi]) if on_gi.any() else None,
+                "ratio_active": float(np.median(t_gi[on_gi])) / base if on_gi.any() else None,
+                "iterations_median_active": float(np.median(np.asarray(gi["iterations"])[on_gi]))
+                if on_gi.any() else None,
+                "ratio_active_round_medians": round_ratios(t_gi, on_gi, gi),
+            },
         })
     return out
 
@@ -670,7 +695,11 @@ def print_table(res: dict) -> None:
           f"none active {c['inactive']['median_us']:.0f} µs (x{c['ratio_inactive']:.2f}), active "
           f"{act['median_us'] if act else float('nan'):.0f} µs (x{c['ratio_active'] or float('nan'):.2f}); "
           f"iterations median {c['iterations_median_active']} max {c['iterations_max']}, "
-          f"active set <= {c['active_set_max']}\n")
+          f"active set <= {c['active_set_max']}; DAQP fallbacks {c.get('engine_fallbacks', '?')}\n")
+        gi = c.get("goldfarb_idnani")
+        if gi and gi["active_steps"]:
+            w(f"  same, Goldfarb-Idnani alone: active {gi['active_steps']['median_us']:.0f} µs "
+              f"(x{gi['ratio_active']:.2f}), iterations median {gi['iterations_median_active']}\n")
     if "loop" in res:
         lp, ex = res["loop"], res.get("run_experiment", {})
         cs = lp["controller_step_in_loop"]

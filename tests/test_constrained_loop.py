@@ -5,6 +5,19 @@ clipped (unconstrained) GPC winds up or diverges, the constrained one plans with
 "Reachable" bounds: the issue's prototype figures for the fast S (≈ 5.1 mm at 34 N, ≈ 16.5 mm at
 32 N, +10 %); for the cases not tuned to, the constrained absolute GPC with an N = 50 horizon
 (1 s preview, the issue found the fast S's reachable error the same at N = 10 and N = 50).
+
+Neither is the physical bound. That one is computed by :mod:`support.reachable`: the force
+sequence of the whole run that minimizes the peak position error on the plant itself (true
+gravity, friction, masses; |F_i| <= limit; the rotation error held to <= 1 mrad, since a
+free rotation turns the platform by up to 0.76 rad to redistribute the forces), by sequential
+convex programming with Clarabel. Measured (peak position error, rotation <= 1 mrad):
+fast S 1.0 s at 32 N 4.27 mm, at 34 N 0.77 mm; S 1.2 s at 33 N 0.00 mm; S 1.0 s with 0.5 kg
+at 36 N 1.55 mm; circle r = 40 mm in 1.2 s at 32 N 6.96 mm. An oracle with the plant's exact
+model and the whole future is what those figures need; the GPC's model has the gravity 10 %
+low and no friction and sees N samples ahead, so "within 10 % of the physical bound" is not
+reachable for it (10 % of 0.00 mm on the S 1.2 s). The tests below hold the GPC to the
+long-horizon constrained GPC instead, and :func:`test_the_physical_bound_of_the_circle`
+checks the bound itself and records the gap.
 """
 
 from __future__ import annotations
@@ -79,7 +92,7 @@ UNTUNED = {
 
 @pytest.mark.parametrize("name", list(UNTUNED))
 def test_untuned_cases_stay_within_the_limit_and_near_the_reachable_error(name):
-    """Reachable bound: the constrained absolute GPC at N = 50 on the same case (+10 %).
+    """Bound: the constrained absolute GPC at N = 50 on the same case (+10 %), not the physical one.
 
     Measured (peak mm, constrained vs clipped): S 1.2 s at 33 N: incremental 0.88 vs 0.83, absolute
     1.06 vs 1.06, bound 1.06 — barely binding (13 clipped samples): the constrained plan minimizes
@@ -196,3 +209,30 @@ def test_shipped_examples_and_the_limit_sweep(tmp_path):
                                    "--out", str(tmp_path / "sweep")])
     assert res.exit_code == 0, res.output
     assert "gates passed" in res.output
+
+
+@pytest.mark.slow
+def test_the_physical_bound_of_the_circle():
+    """The physical bound of the circle at 32 N, computed (see the module docstring), ≈ 20 s.
+
+    The bound is a force sequence within the limit that the plant, simulated open loop, follows
+    with the recorded peak error, so no controller can be held to less; every constrained GPC
+    here stays above it: absolute N = 10 at 16.3 mm (2.4x), N = 20 at 9.5 mm (1.37x), N = 50 at
+    8.8 mm (1.26x). What limits N = 10: two drives sit at the limit for 0.45 s (t = 0.6-1.05 s);
+    the bound starts spreading that deficit over the circle from t = 0.1 s, a 0.2 s preview
+    cannot see it coming. A longer prediction horizon with the last move held (Nu = 10, the
+    move blocking the prediction supports) helps up to N = 20 (9.5 mm) and hurts beyond it
+    (N = 30: 12.9 mm, N = 50: 17.3 mm: one held force for 0.8 s mispredicts a circle).
+    """
+    from support.reachable import reachable_peak_error
+
+    overrides = UNTUNED["circle r = 40 mm in 1.2 s at 32 N"][0]
+    limit = 32.0
+    cfg = gpcbench.replace(PAPER["absolute"], **overrides, **{"simulation.safety.max_drive_force": limit})
+    peak, rotation, forces = reachable_peak_error(cfg, limit, pre_start=False, rotation_limit=1e-3, iterations=30)
+    assert np.abs(forces).max() <= limit and rotation <= 1e-3 * (1 + 1e-3)  # to the linearization error
+    assert peak == pytest.approx(6.96e-3, rel=0.03)  # the figure the docstrings record
+    for N in (10, 50):
+        sim, _ = run("absolute", limit, **overrides, **{"controller.prediction_horizon": N,
+                                                          "controller.control_horizon": N})
+        assert sim.status == "completed" and peak_mm(sim) >= 1e3 * peak  # nobody beats the physics
