@@ -131,6 +131,8 @@ class DriveConstraints:
         rows = np.arange(nc * kinds * n).reshape(nc, kinds // 2, 2, n)
         self.pairs = (rows[:, :, 0].reshape(-1), rows[:, :, 1].reshape(-1))
         self._qp = ActiveSetQP()
+        if self.soft_weight is None:  # the DAQP workspace of this size, before the loop runs
+            self._qp.prepare(self.pairs[0].size, M, two_sided=True)
         self.reset()
 
     @property

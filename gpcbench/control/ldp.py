@@ -54,9 +54,30 @@ class DAQPLeastDistance:
 
     def __init__(self) -> None:
         self._model: daqp.Model | None = None
-        self._shape: tuple[int, int] = (-1, -1)
+        self._shape: tuple[int, int, bool] = (-1, -1, False)
         self._pairs_of: tuple[IntArray, IntArray] | None = None
         self._cached: tuple[IntArray, IntArray, IntArray] = (np.zeros(0, np.intp),) * 3
+
+    @staticmethod
+    def _setup(A: Array, upper: Array, lower: Array | None, sense: NDArray[np.intc]) -> daqp.Model:
+        """Make a workspace for ``min ½‖z‖²`` s.t. ``lower <= A z <= upper``."""
+        M = A.shape[1]
+        model = daqp.Model()
+        settings = model.settings
+        settings["primal_tol"] = PRIMAL_TOL
+        model.settings = settings
+        model.setup(np.eye(M), np.zeros(M), A, upper, lower, sense)
+        return model
+
+    def prepare(self, m: int, M: int, two_sided: bool) -> None:
+        """Allocate the workspace for m rows and M unknowns now, not in the first solve.
+
+        The first setup of a workspace allocates (milliseconds on a loaded machine); a
+        controller calls this when it is built so that its first constrained sample does not.
+        """
+        A = np.asfortranarray(np.eye(m, M) + 1.0)
+        lower = -np.ones(m) if two_sided else None
+        self._model, self._shape = self._setup(A, np.ones(m), lower, np.zeros(m, dtype=np.intc)), (m, M, two_sided)
 
     def _index(self, pairs: tuple[IntArray, IntArray]) -> tuple[IntArray, IntArray, IntArray]:
         """Plus rows, plus-then-minus rows, and each row's pair index (kept for the same `pairs`)."""
@@ -123,13 +144,9 @@ class DAQPLeastDistance:
         if warm.size:
             sense[warm if pairs is None else inv[warm]] = 1
         model = self._model
-        if model is None or self._shape != (m, M):
-            model = daqp.Model()
-            settings = model.settings
-            settings["primal_tol"] = PRIMAL_TOL
-            model.settings = settings
-            model.setup(np.eye(M), np.zeros(M), A, upper, lower, sense)
-            self._model, self._shape = model, (m, M)
+        if model is None or self._shape != (m, M, lower is not None):
+            model = self._model = self._setup(A, upper, lower, sense)
+            self._shape = (m, M, lower is not None)
         else:
             model.update(A=A, bupper=upper, blower=lower, sense=sense)
         z, _, exitflag, info = model.solve()

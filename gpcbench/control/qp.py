@@ -277,6 +277,11 @@ class ActiveSetQP:
                       violated)
         return U, z, info
 
+    def prepare(self, m: int, M: int, two_sided: bool = False) -> None:
+        """Allocate the DAQP workspace for m rows (pairs when `two_sided`) and M unknowns now."""
+        if self.engine == "daqp":
+            self._daqp.prepare(m, M, two_sided)
+
     def _row_norms(self, C: Array) -> Array:
         """‖cᵢ‖ (0 taken as 1) for the choice of the most violated row; kept while C is the same array.
 

@@ -7,6 +7,8 @@ semi-normal equations on the QR factor of the normals with iterative refinement.
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import lapack
@@ -31,7 +33,7 @@ def trsolve(R: Array, b: Array, trans: int = 0) -> Array:
     x, info = _dtrtrs(R, b, lower=0, trans=trans)
     if info != 0:
         raise np.linalg.LinAlgError("constrained solve: the triangular factor R1 is singular")
-    return x  # type: ignore[no-any-return]
+    return cast(Array, x)
 
 
 class WorkingSet:
