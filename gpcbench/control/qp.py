@@ -172,9 +172,8 @@ class ActiveSetQP:
         """
         M, m = u_star.shape[0], d.shape[0]
         w = np.asarray(warm, dtype=np.intp).ravel()
-        if w.size:
+        if w.size and (w.min() < 0 or w.max() >= m):
             w = w[(w >= 0) & (w < m)]
-            w = w[d[w] < math.inf]
         tol: Array | None = None
         if not w.size:
             viol = C.dot(u_star)
@@ -191,7 +190,7 @@ class ActiveSetQP:
         if tol is None:
             tol = _tolerance(d)
         max_iter = self.max_iter or 5 * (M + m)
-        W = list(dict.fromkeys(w.tolist()))
+        W = [i for i in dict.fromkeys(w.tolist()) if d[i] < math.inf]
         norms = self._row_norms(C)
         ws, iterations = dual_feasible_start(R1, u_star, C, d, tol, W)
         W, A, Rn, z, U, viol, res = ws.W, ws.A, ws.Rn, ws.z, ws.U, ws.viol, ws.res
