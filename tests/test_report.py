@@ -193,19 +193,75 @@ def test_single_run_overview_has_the_paper_layout(golden):
     assert len(colors) == 4
 
 
-def test_error_units_follow_the_size_of_the_error(golden):
-    axes = axes_by_label(overview_figure([golden]))
-    peak_mm = golden.metrics["tracking"]["position_max_mm"]
-    expected = "µm" if peak_mm < 0.1 else "mm"
-    assert f"[{expected}]" in axes["position_error"].get_ylabel()
-    small = with_changes(golden, error=golden.error * 1e-3,
-                         position_error=golden.position_error * 1e-3)
-    axes = axes_by_label(overview_figure([small]))
-    assert "[µm]" in axes["position_error"].get_ylabel()
-    assert "[µrad]" in axes["rotation_error"].get_ylabel()
-    large = with_changes(golden, error=golden.error * 1e3,
-                         position_error=golden.position_error * 1e3)
+def test_error_units_are_the_same_in_single_run_figures_and_overlays(golden):
+    """µm / µrad in every figure (single runs and overlays), mm / mrad only for a diverging run."""
+    other = with_changes(golden, run_id="other", label=golden.label + " [other]",
+                         position_error=golden.position_error * 4, error=golden.error * 4)
+    for runs in ([golden], [golden, other]):
+        axes = axes_by_label(overview_figure(runs))
+        assert "[µm]" in axes["position_error"].get_ylabel(), len(runs)
+        assert "[µrad]" in axes["rotation_error"].get_ylabel(), len(runs)
+    large = with_changes(golden, error=golden.error * 1e3, position_error=golden.position_error * 1e3)
+    assert golden.metrics["tracking"]["position_max_mm"] * 1e3 > 10  # beyond the switch to mm
     assert "[mm]" in axes_by_label(overview_figure([large]))["position_error"].get_ylabel()
+    assert "[mm]" in axes_by_label(overview_figure([golden, large]))["position_error"].get_ylabel()
+
+
+def test_overlay_log_axes_show_labelled_decades_as_plain_numbers(golden):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    # errors within a factor of 2 of each other: a log axis over less than a decade would
+    # show only minor ticks (2×10⁻¹, 3×10⁻¹)
+    flat = with_changes(golden, position_error=np.full(len(golden.t), 2e-4),
+                        error=np.tile([2e-4, 0.0, 3e-4], (len(golden.t), 1)))
+    other = with_changes(flat, run_id="other", label=golden.label + " [other]",
+                         position_error=flat.position_error * 1.5, error=flat.error * 1.5)
+    fig = overview_figure([flat, other])
+    FigureCanvasAgg(fig).draw()
+    for name in ("position_error", "rotation_error"):
+        ax = axes_by_label(fig)[name]
+        lo, hi = ax.get_ylim()
+        shown = [t for t in ax.get_yticks() if lo <= t <= hi]
+        assert len(shown) >= 2, (name, shown)
+        labels = [t.get_text() for t in ax.get_yticklabels() if t.get_text()]
+        assert labels and all("10^" not in x and "times" not in x and "×" not in x for x in labels), labels
+
+
+def test_coinciding_drive_forces_are_drawn_as_differences_from_the_median(golden):
+    ripple = golden.applied + 0.3 * np.sin(np.arange(len(golden.t)))[:, None]
+    runs = [with_changes(golden, run_id="a", label="a"), with_changes(golden, run_id="b", label="b",
+                                                                      applied=ripple),
+            with_changes(golden, run_id="c", label="c", applied=golden.applied + 1e-3)]
+    axes = axes_by_label(overview_figure(runs))
+    assert "drive_forces" in axes and "median" in axes["drive_forces"].get_title(loc="left")
+    for d in range(1, 5):
+        lines = data_lines(axes[f"drive{d}"])
+        assert len(lines) == len(runs)
+        # the ringing run stands out, the two that agree lie near zero
+        peaks = [float(np.max(np.abs(ln.get_ydata()))) for ln in lines]
+        assert peaks[1] > 0.25 and peaks[0] < 0.01 and peaks[2] < 0.01, peaks
+        assert axes[f"drive{d}"].get_ylabel() == f"ΔF{d} [N]"
+    # forces that do not coincide stay an overlay of absolute forces
+    apart = [runs[0], with_changes(golden, run_id="d", label="d", applied=golden.applied * 3)]
+    axes = axes_by_label(overview_figure(apart))
+    assert "drive_forces" not in axes and axes["drive1"].get_ylabel() == "drive 1 [N]"
+
+
+def test_the_path_panel_magnifies_deviations_too_small_to_see(golden):
+    from gpcbench.report.overview import path_magnification
+
+    close = with_changes(golden, pose=golden.ref + 0.1 * (golden.pose - golden.ref))
+    k = path_magnification([close])
+    deviation = np.hypot(*(close.pose[:, :2] - close.ref[:, :2]).T).max()
+    extent = np.ptp(close.ref[:, :2], axis=0).max()
+    assert k > 1 and 0.04 * extent < k * deviation <= 0.1 * extent
+    ax = axes_by_label(overview_figure([close]))["path"]
+    assert f"×{k}" in ax.get_title(loc="left")
+    drawn = data_lines(ax)[1]  # reference first, then the run
+    np.testing.assert_allclose(drawn.get_xdata(), 1e3 * (close.ref[:, 0] + k * (close.pose[:, 0] - close.ref[:, 0])))
+    far = with_changes(golden, pose=golden.pose + [0.05 * extent, 0.0, 0.0])
+    assert path_magnification([far]) == 1
+    assert "×" not in axes_by_label(overview_figure([far]))["path"].get_title(loc="left")
 
 
 def test_a_start_up_transient_does_not_swamp_the_error_axis(golden):
@@ -279,7 +335,7 @@ def test_overlays_have_one_line_per_run_and_a_figure_legend(golden):
     assert axes["position_error"].get_yscale() == "log"
     assert axes["rotation_error"].get_yscale() == "log"
     for name in ("position_error", "rotation_error", "drive1", "drive2", "drive3", "drive4",
-                 "internal_force"):
+                 "internal_force"):  # forces: as differences from the median (they coincide)
         assert len(data_lines(axes[name])) == len(runs), name
     colors = [ln.get_color() for ln in data_lines(axes["position_error"])]
     assert len(set(colors)) == len(runs)

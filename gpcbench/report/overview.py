@@ -7,6 +7,7 @@ steady-state offset and an error converging to zero are told apart at a glance.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -58,22 +59,29 @@ def overview_figure(runs: Sequence[RunRecord]) -> Figure:
     if not runs:
         raise ValueError("overview_figure needs at least one run")
     single = len(runs) == 1
+    differences = not single and forces_coincide(runs)
     fig = Figure(figsize=(12.5, 10.5) if single else (12.5, 11.0), layout="constrained")
     outer = fig.add_gridspec(1, 2, wspace=0.06)
     left = outer[0].subgridspec(4, 1, height_ratios=[2.2, 1, 1, 1])
-    right = outer[1].subgridspec(5, 1)
+    right = outer[1].subgridspec(6 if differences else 5, 1)
     ax_path = fig.add_subplot(left[0], label="path")
     ax_pos = fig.add_subplot(left[1], label="position_error")
     ax_rot = fig.add_subplot(left[2], sharex=ax_pos, label="rotation")
     ax_erot = fig.add_subplot(left[3], sharex=ax_pos, label="rotation_error")
-    drives = [fig.add_subplot(right[i], sharex=ax_pos, label=f"drive{i + 1}") for i in range(4)]
-    ax_int = fig.add_subplot(right[4], sharex=ax_pos, label="internal_force")
+    first = 1 if differences else 0
+    drives = [fig.add_subplot(right[first + i], sharex=ax_pos, label=f"drive{i + 1}") for i in range(4)]
+    ax_int = fig.add_subplot(right[first + 4], sharex=ax_pos, label="internal_force")
 
     _draw_path(ax_path, runs)
     _draw_position_error(ax_pos, runs)
     _draw_rotation(ax_rot, runs)
     _draw_rotation_error(ax_erot, runs)
-    _draw_drive_forces(drives, runs)
+    if differences:
+        ax_forces = fig.add_subplot(right[0], sharex=ax_pos, label="drive_forces")
+        _draw_drive_differences(ax_forces, drives, runs)
+        drives = [ax_forces, *drives]
+    else:
+        _draw_drive_forces(drives, runs)
     _draw_internal_force(ax_int, runs)
     _time_axes([ax_pos, ax_rot, ax_erot], runs)
     _time_axes([*drives, ax_int], runs)
@@ -83,17 +91,50 @@ def overview_figure(runs: Sequence[RunRecord]) -> Figure:
     return fig
 
 
+#: The path panel magnifies the deviation from the reference when the largest deviation is below
+#: this fraction of the path's extent: at the panel's scale the paths would lie on the reference.
+PATH_COINCIDE = 0.02
+#: ... so that the largest magnified deviation is about this fraction of the extent.
+PATH_DEVIATION_SHOWN = 0.1
+
+
+def path_magnification(runs: Sequence[RunRecord]) -> int:
+    """Factor by which the path panel magnifies each run's deviation from its reference.
+
+    1 when some run's path visibly leaves the reference; else a 1-2-5 number that draws the
+    largest deviation at about :data:`PATH_DEVIATION_SHOWN` of the path's extent.
+
+    Parameters
+    ----------
+    runs : sequence of RunRecord
+
+    Returns
+    -------
+    int
+        ≥ 1.
+    """
+    extent = max(float(np.ptp(r.ref[:, :2], axis=0).max()) for r in runs)
+    deviation = max(float(np.nanmax(np.hypot(*(r.pose[:, :2] - r.ref[:, :2]).T), initial=0.0)) for r in runs)
+    if not (extent > 0 and 0 < deviation < PATH_COINCIDE * extent):
+        return 1
+    target = PATH_DEVIATION_SHOWN * extent / deviation
+    decade = 10 ** math.floor(math.log10(target))
+    return int(max(m * decade for m in (1, 2, 5) if m * decade <= target))
+
+
 def _draw_path(ax: Axes, runs: Sequence[RunRecord]) -> None:
     single = len(runs) == 1
     shared = _same_reference(runs)
+    k = path_magnification(runs)
     for i, run in enumerate(runs):
         if i == 0 or not shared:
             ax.plot(run.ref[:, 0] * 1e3, run.ref[:, 1] * 1e3, **_REF_STYLE,
                     label="reference" if i == 0 else None)
     for i, run in enumerate(runs):
-        ax.plot(run.pose[:, 0] * 1e3, run.pose[:, 1] * 1e3, color=_color(runs, i), ls=_linestyle(runs, i),
+        shown = (run.ref[:, :2] + k * (run.pose[:, :2] - run.ref[:, :2])) * 1e3
+        ax.plot(shown[:, 0], shown[:, 1], color=_color(runs, i), ls=_linestyle(runs, i),
                 lw=1.3 if single else _overlay_width(i, len(runs)),
-                label="true pose" if single else None)
+                label=("true pose" if k == 1 else f"true pose, deviation ×{k}") if single else None)
     ref = runs[0].ref * 1e3
     ax.plot(ref[0, 0], ref[0, 1], "o", color="k", ms=5, label="start")
     completed = all(r.status == "completed" for r in runs)
@@ -102,7 +143,7 @@ def _draw_path(ax: Axes, runs: Sequence[RunRecord]) -> None:
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [mm]")
     ax.set_ylabel("z [mm]")
-    _title(ax, "platform path in the x–z plane")
+    _title(ax, "platform path in the x–z plane" + ("" if k == 1 else f"; deviation from the reference ×{k}"))
     ax.grid(True, lw=0.4, alpha=0.5)
     ax.legend(loc="best", fontsize=8)
 
@@ -124,7 +165,7 @@ def _draw_position_error(ax: Axes, runs: Sequence[RunRecord]) -> None:
         ax.legend(loc="upper right", fontsize=8, ncol=4, borderaxespad=0.3)
         _title(ax, "position error (reference − true)")
     else:
-        unit, scale = "mm", 1e3
+        unit, scale = _length_unit(late or peak)
         for i, run in enumerate(runs):
             ax.plot(*_envelope(run.t, run.position_error * scale), color=_color(runs, i), ls=_linestyle(runs, i),
                     lw=1.1)
@@ -159,7 +200,7 @@ def _draw_rotation_error(ax: Axes, runs: Sequence[RunRecord]) -> None:
         _clip_transient(ax, peak, late, scale, "angle")
         _title(ax, "rotation error e$_ψ$ (reference − true)")
     else:
-        unit, scale = "mrad", 1e3
+        unit, scale = _angle_unit(late or peak)
         for i, run in enumerate(runs):
             ax.plot(*_envelope(run.t, np.abs(run.error[:, 2]) * scale), color=_color(runs, i), ls=_linestyle(runs, i),
                     lw=1.1)
@@ -175,7 +216,6 @@ def _draw_drive_forces(axes: Sequence[Axes], runs: Sequence[RunRecord]) -> None:
     single = len(runs) == 1
     limits = {r.max_drive_force for r in runs if r.max_drive_force}
     limit = min(limits) if limits else None
-    any_saturated = any(bool(r.saturated.any()) for r in runs)
     legend_done = False
     for d, ax in enumerate(axes):
         peak, late = _peaks(runs, lambda r, d=d: r.applied[:, d])
@@ -217,16 +257,83 @@ def _draw_drive_forces(axes: Sequence[Axes], runs: Sequence[RunRecord]) -> None:
         if len(handles) > 1 and not legend_done:
             ax.legend(loc="best", fontsize=7, ncol=2)
             legend_done = True
-    if limit is None:
-        note = ""
-    elif any_saturated:
+    _title(axes[0], f"drive forces (applied){_limit_note(runs)}")
+
+
+def _limit_note(runs: Sequence[RunRecord]) -> str:
+    """Title suffix on the force limit: reached (how often), near, or not reached."""
+    limits = {r.max_drive_force for r in runs if r.max_drive_force}
+    if not limits:
+        return ""
+    limit = min(limits)
+    if any(bool(r.saturated.any()) for r in runs):
         steps = sum(int(r.saturated.any(axis=1).sum()) for r in runs)
-        note = f"; saturated at ±{limit:g} N in {steps} samples"
-    elif _peaks(runs, lambda r: r.applied)[0] > 0.5 * limit:
-        note = f"; limit ±{limit:g} N"
-    else:
-        note = f"; limit ±{limit:g} N not reached"
-    _title(axes[0], f"drive forces (applied){note}")
+        return f"; saturated at ±{limit:g} N in {steps} samples"
+    if _peaks(runs, lambda r: r.applied)[0] > 0.5 * limit:
+        return f"; limit ±{limit:g} N"
+    return f"; limit ±{limit:g} N not reached"
+
+
+#: Drive forces of several runs "coincide" when, on every drive, the largest difference from the
+#: runs' median is below this fraction of the forces' range: overlaid, they would hide each other.
+FORCES_COINCIDE = 0.25
+
+
+def _median_forces(runs: Sequence[RunRecord]) -> np.ndarray:
+    """Per sample and drive, the median of the runs' applied forces [N], (n, 4)."""
+    return np.asarray(np.nanmedian(np.stack([r.applied for r in runs]), axis=0), dtype=float)
+
+
+def forces_coincide(runs: Sequence[RunRecord]) -> bool:
+    """Tell whether several runs' drive forces lie on top of each other (drawn then as differences).
+
+    Only runs of the same reference on the same time base compare sample by sample.
+
+    Parameters
+    ----------
+    runs : sequence of RunRecord
+        Two or more runs.
+
+    Returns
+    -------
+    bool
+        True when on every drive max |F_i − median| < :data:`FORCES_COINCIDE` × the range of the forces.
+    """
+    if len(runs) < 2 or not _same_reference(runs):
+        return False
+    median = _median_forces(runs)
+    for d in range(median.shape[1]):
+        spread = max(float(np.nanmax(r.applied[:, d]) - np.nanmin(r.applied[:, d])) for r in runs)
+        diff = max(float(np.nanmax(np.abs(r.applied[:, d] - median[:, d]))) for r in runs)
+        if not diff < FORCES_COINCIDE * spread:
+            return False
+    return True
+
+
+def _draw_drive_differences(ax_forces: Axes, axes: Sequence[Axes], runs: Sequence[RunRecord]) -> None:
+    """Draw the runs' median drive forces, then per drive each run's force minus that median.
+
+    The median, not one run: with three runs or more it follows the majority, so a run that
+    rings or lags stands out alone instead of imprinting its ripple on every difference.
+    """
+    median = _median_forces(runs)
+    t = runs[0].t
+    for d in range(median.shape[1]):
+        ax_forces.plot(*_envelope(t, median[:, d]), color=DRIVE_COLORS[d], lw=1.1, label=f"drive {d + 1}")
+    ax_forces.set_ylabel("F [N]")
+    ax_forces.legend(loc="best", fontsize=7, ncol=4)
+    _title(ax_forces, f"drive forces (applied), median of the runs{_limit_note(runs)}")
+    spread = 0.0
+    for d, ax in enumerate(axes):
+        ax.axhline(0.0, color="0.6", lw=0.6)
+        for i, run in enumerate(runs):
+            delta = run.applied[:, d] - median[:, d]
+            spread = max(spread, float(np.nanmax(np.abs(delta))))
+            ax.plot(*_envelope(run.t, delta), color=_color(runs, i), ls=_linestyle(runs, i),
+                    lw=_overlay_width(i, len(runs)))
+        _min_span(ax, 0.2)
+        ax.set_ylabel(f"ΔF{d + 1} [N]")
+    _title(axes[0], f"each run's drive force minus the median (the runs differ by ≤ {spread:.2g} N)")
 
 
 def _draw_internal_force(ax: Axes, runs: Sequence[RunRecord]) -> None:

@@ -125,9 +125,9 @@ def _clip_transient(ax: Axes, peak: float, late: float, scale: float, kind: str,
 def _quantity(value: float, kind: str) -> str:
     """Write a value in SI units as text in a readable unit (``2.1 mm``, ``40 µm``, ``26 N``)."""
     if kind == "length":
-        unit, scale = ("m", 1.0) if value >= 1.0 else _length_unit(value)
+        unit, scale = ("m", 1.0) if value >= 1.0 else ("mm", 1e3) if value >= 1e-4 else ("µm", 1e6)
     elif kind == "angle":
-        unit, scale = ("rad", 1.0) if value >= 1.0 else _angle_unit(value)
+        unit, scale = ("rad", 1.0) if value >= 1.0 else ("mrad", 1e3) if value >= 1e-4 else ("µrad", 1e6)
     else:
         unit, scale = "N", 1.0
     return f"{value * scale:.2g} {unit}"
@@ -145,18 +145,36 @@ def _min_span(ax: Axes, span: float) -> None:
         ax.set_ylim(mid - 0.5 * span, mid + 0.5 * span)
 
 
+#: Tracking errors are drawn in µm and µrad in every figure, single runs and overlays alike, so
+#: that figures of different reports read against each other; mm and mrad only from this peak on
+#: (a diverging run), where µm tick labels would run to five digits.
+ERROR_UNIT_SWITCH = 1e-2
+
+
 def _length_unit(peak_m: float) -> tuple[str, float]:
-    """mm, or µm when the errors stay below 0.1 mm."""
-    return ("mm", 1e3) if peak_m >= 1e-4 else ("µm", 1e6)
+    """Return the unit of a position error axis: µm, or mm for errors of :data:`ERROR_UNIT_SWITCH` m and more."""
+    return ("mm", 1e3) if peak_m >= ERROR_UNIT_SWITCH else ("µm", 1e6)
 
 
 def _angle_unit(peak_rad: float) -> tuple[str, float]:
-    """mrad, or µrad when the errors stay below 0.1 mrad."""
-    return ("mrad", 1e3) if peak_rad >= 1e-4 else ("µrad", 1e6)
+    """Return the unit of a rotation error axis: µrad, or mrad for errors of :data:`ERROR_UNIT_SWITCH` rad and more."""
+    return ("mrad", 1e3) if peak_rad >= ERROR_UNIT_SWITCH else ("µrad", 1e6)
+
+
+def _plain_number(value: float, _pos: object = None) -> str:
+    """Tick label of a log axis as a plain number: ``0.1``, ``1``, ``10``, ``100`` (no 10^k, no 2×10^k)."""
+    return f"{value:.10g}" if value >= 1e-3 else f"{value:.0e}"
 
 
 def _log_floor(ax: Axes, runs: Sequence[RunRecord], values, scale: float, decades=4.0) -> None:
-    """Lower limit of a log axis: the smallest late value, at most ``decades`` below the top."""
+    """Limits and ticks of a log error axis.
+
+    The lower limit is the smallest late value, at most ``decades`` below the top and at least two
+    decades below it, so that at least two labelled decades show (a span of less than a decade
+    shows only minor ticks such as 2×10⁻¹, 3×10⁻¹); the labels are plain numbers in the axis unit.
+    """
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
     lows = []
     for run in runs:
         v = np.asarray(values(run), dtype=float) * scale
@@ -166,7 +184,10 @@ def _log_floor(ax: Axes, runs: Sequence[RunRecord], values, scale: float, decade
             lows.append(float(np.percentile(v, 1)))
     top = ax.get_ylim()[1]
     if lows and top > 0:
-        ax.set_ylim(bottom=max(min(lows) / 1.5, top * 10 ** -decades))
+        ax.set_ylim(bottom=min(max(min(lows) / 1.5, top * 10 ** -decades), top * 1e-2))
+    ax.yaxis.set_major_locator(LogLocator(base=10.0, numticks=12))
+    ax.yaxis.set_major_formatter(FuncFormatter(_plain_number))
+    ax.yaxis.set_minor_formatter(NullFormatter())
 
 
 def _shade_steady_state(ax: Axes, runs: Sequence[RunRecord], label: bool) -> None:
