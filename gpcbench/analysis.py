@@ -33,7 +33,7 @@ from gpcbench.errors import ConfigError
 from gpcbench.plant import Plant
 from gpcbench.policy import GPCPolicy
 
-__all__ = ["LoopAnalysis", "analyze_loop"]
+__all__ = ["LOOP_FORMAT", "LoopAnalysis", "analyze_loop"]
 
 Array = NDArray[np.float64]
 #: Central-difference step [SI units of each coordinate: m, rad, m/s, N, ...]. The maps are
@@ -84,6 +84,26 @@ class LoopAnalysis:
             "disk_margin": m.disk_margin,
             "delay_margin_ms": 1e3 * m.delay_margin_s,
         }
+
+
+    def record(self) -> dict[str, Any]:
+        """Return the loop as plain JSON data: what a run writes to ``loop.json`` for its report.
+
+        ``dt`` [s], ``pose`` [m, m, rad], ``holding_force`` [N], ``plant`` and ``controller`` as
+        ``{"A", "B", "C", "D"}`` nested lists, and ``stability`` (:meth:`metrics`, an infinite margin
+        as None), so the report draws the Bode and Nyquist figure without building the experiment.
+        """
+        def arrays(ss: tuple[Array, Array, Array, Array]) -> dict[str, list[Any]]:
+            return {k: np.asarray(v, dtype=float).tolist() for k, v in zip("ABCD", ss, strict=True)}
+
+        return {"format": LOOP_FORMAT, "dt": self.dt, "pose": self.pose.tolist(),
+                "holding_force": self.holding_force.tolist(), "plant": arrays(self.plant),
+                "controller": arrays(self.controller),
+                "stability": {k: (v if np.isfinite(v) else None) for k, v in self.metrics().items()}}
+
+
+#: ``format`` of :meth:`LoopAnalysis.record`.
+LOOP_FORMAT = "gpcbench.loop/1"
 
 
 def _jacobians(func: Callable[[Array, Array], Array], x0: Array, u0: Array) -> tuple[Array, Array]:

@@ -3,7 +3,8 @@
 The wiring build -> :func:`gpcbench.simulate.simulate` with callbacks -> metrics exists once, in
 :class:`ClosedLoop`. :func:`simulate_experiment` runs it and returns the arrays;
 :func:`run_experiment` runs it with the MCAP logger as one more callback and writes
-``config.yaml``, ``meta.json``, ``run.mcap`` and ``metrics.json`` into a temporary directory
+``config.yaml``, ``meta.json``, ``run.mcap`` and ``metrics.json`` (and ``loop.json``, the linearized
+loop, when analysed) into a temporary directory
 that is renamed when complete. A run stopped by the safety logic, a signal or an unexpected
 error still leaves a readable ``run.mcap`` and a ``metrics.json`` whose status says what
 happened.
@@ -17,6 +18,7 @@ import time
 import traceback
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -75,6 +77,8 @@ class ClosedLoop:
         """The ``stability`` section once :meth:`run` has analysed the loop (None: not analysed)."""
         self.stability_error: str | None = None
         """Why the loop could not be analysed, or None."""
+        self.analysis: Any = None
+        """The :class:`~gpcbench.analysis.LoopAnalysis` once analysed (its record is ``loop.json``)."""
 
     def build(self) -> Experiment:
         """Build the numeric objects (once) and return them."""
@@ -97,7 +101,8 @@ class ClosedLoop:
         from gpcbench.analysis import analyze_loop  # python-control: imported only when analysing
 
         try:
-            self.stability = dict(analyze_loop(self.cfg, experiment=self.experiment).metrics())
+            self.analysis = analyze_loop(self.cfg, experiment=self.experiment)
+            self.stability = dict(self.analysis.metrics())
         except (GpcbenchError, *NUMERICAL_FAULTS) as exc:
             self.stability_error = f"{type(exc).__name__}: {exc}".splitlines()[0]
 
@@ -304,6 +309,8 @@ def run_experiment(
         # The report reads the run's metrics.json (status, numbers): write it before drawing, and
         # again below if a signal while drawing changes the status.
         rundir.write_json(temp / "metrics.json", metrics)
+        if loop.analysis is not None:  # the linearized loop, for the report's Bode/Nyquist figure
+            rundir.write_json(temp / "loop.json", loop.analysis.record())
         report_error = None
         if report and (temp / "run.mcap").exists() and status in ("completed", "safety_stop"):
             try:

@@ -31,10 +31,10 @@ import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from gpcbench._validate import check_array, check_real
+from gpcbench._validate import check_array, check_int, check_real
 from gpcbench.errors import DimensionError
 
-__all__ = ["InputMargins", "LoopMargins", "loop_margins"]
+__all__ = ["InputMargins", "LoopMargins", "LoopResponse", "loop_margins", "loop_response"]
 
 Array = NDArray[np.float64]
 #: A discrete state-space system as (A, B, C, D) arrays.
@@ -107,6 +107,12 @@ def _system(name: str, arrays: StateSpaceArrays, dt: float) -> Any:
     return control.ss(A_arr, B_arr, C_arr, D_arr, dt)
 
 
+#: Relative tolerance with which a crossing python-control reports must hold when the loop is
+#: evaluated there (|L| = 1 at a gain crossover, Im L = 0 at a phase crossover); its brentq
+#: refines true crossings to ~1e-12.
+CROSSING_TOL = 1e-6
+
+
 def _decibel(gain: float) -> float:
     if not math.isfinite(gain):
         return math.inf
@@ -119,9 +125,25 @@ def _siso_margins(loop: Any) -> InputMargins:
     # evaluates it while looking for crossings: the division by zero there is expected.
     with np.errstate(divide="ignore", invalid="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        gm, pm, _, _, wgc, _ = control.stability_margins(loop)
+        _, _, _, w_180, w_c, _ = control.stability_margins(loop, returnall=True)
         at_nyquist = complex(np.asarray(loop(-1.0)).reshape(-1)[0])
-    gm, pm, wgc = float(gm), float(pm), float(wgc)
+
+        def value(w: float) -> complex:
+            return complex(np.asarray(loop(np.exp(1j * w * loop.dt))).reshape(-1)[0])
+
+        # python-control finds the crossings of a discrete loop as roots of a polynomial in z; for
+        # a high-order loop some are not crossings at all (|L| = 0.73 at a reported "gain
+        # crossover" of the paper's incremental loop): keep only those the loop itself confirms.
+        gains = [v for v in map(value, np.atleast_1d(w_c)) if abs(abs(v) - 1.0) <= CROSSING_TOL]
+        phases = [v for v in map(value, np.atleast_1d(w_180))
+                  if v.real < 0 and abs(v.imag) <= CROSSING_TOL * abs(v)]
+    wgc_all = [w for w in np.atleast_1d(w_c) if abs(abs(value(w)) - 1.0) <= CROSSING_TOL]
+    pms = [float(np.remainder(np.degrees(np.angle(v)), 360.0) - 180.0) for v in gains]
+    k = int(np.argmin(np.abs(pms))) if pms else -1
+    pm, wgc = (pms[k], float(wgc_all[k])) if pms else (math.inf, math.nan)
+    gms = [1.0 / abs(v) if abs(v) > 0 else math.inf for v in phases]
+    with np.errstate(divide="ignore"):
+        gm = min(gms, key=lambda g: abs(math.log(g)) if math.isfinite(g) else math.inf) if gms else math.inf
     # The phase may cross -180 degrees exactly at the Nyquist frequency (z = -1), where a real
     # loop is real: python-control's crossing search does not always report that point.
     if at_nyquist.real < 0 and abs(at_nyquist.imag) <= 1e-12 * abs(at_nyquist.real):
@@ -172,6 +194,97 @@ def _disk_margins(loop: Any, omega: Array) -> tuple[float, float, float]:
     fine = np.geomspace(lo, hi, 200) if hi > lo else coarse[i:i + 1]
     fdm, fdgm, fdpm = (np.asarray(v, dtype=float) for v in control.disk_margins(loop, fine, skew=0.0, returnall=True))
     return (float(min(dm.min(), fdm.min())), float(min(dgm.min(), fdgm.min())), float(min(dpm.min(), fdpm.min())))
+
+
+def _loops_at_a_time(loop: Any, dt: float) -> list[Any]:
+    """SISO loop transfers ``[L (I + E L)^-1]_ii`` of each input, the other inputs closed."""
+    m = loop.ninputs
+    if m == 1:
+        return [loop]
+    out = []
+    for i in range(m):
+        others = np.eye(m)
+        others[i, i] = 0.0
+        out.append(control.feedback(loop, control.ss([], [], [], others, dt))[i, i])
+    return out
+
+
+@dataclass(frozen=True)
+class LoopResponse:
+    """Frequency response of a sampled loop broken at the plant inputs (what a Bode or Nyquist plot draws).
+
+    Attributes
+    ----------
+    omega : (n,) ndarray
+        Frequencies [rad/s], in (0, π/T).
+    loop_at_a_time : (m, n) ndarray of complex
+        ``[L (I + E L)^-1]_ii(e^{jωT})`` of each input i, the other inputs closed (the loops whose
+        margins are :attr:`LoopMargins.inputs`).
+    eigenvalues : (n, m) ndarray of complex
+        Eigenvalues of ``L(e^{jωT})`` at each frequency (the characteristic loci; the delay margin is
+        where one crosses the unit circle), sorted by modulus.
+    """
+
+    omega: Array
+    loop_at_a_time: NDArray[np.complex128]
+    eigenvalues: NDArray[np.complex128]
+
+
+def loop_response(plant: StateSpaceArrays, controller: StateSpaceArrays, dt: float, n: int = 600,
+                  lowest: float = 1e-4) -> LoopResponse:
+    """Frequency response of the loop ``L = -K P`` broken at the plant inputs (see :func:`loop_margins`).
+
+    Parameters
+    ----------
+    plant, controller : (A, B, C, D) of array_like
+        As for :func:`loop_margins`.
+    dt : float > 0
+        Sample time T [s].
+    n : int >= 2
+        Number of log-spaced frequencies, from ``lowest`` π/T to just below π/T.
+    lowest : float in (0, 1)
+        Lowest frequency as a fraction of the Nyquist frequency π/T.
+
+    Returns
+    -------
+    LoopResponse
+
+    Examples
+    --------
+    The sampled integrator of :func:`loop_margins`: the loop's modulus is 1 where its phase
+    margin is read.
+
+    >>> T, k = 0.02, 25.0
+    >>> r = loop_response(([[1.0]], [[T]], [[1.0]], [[0.0]]), (np.zeros((0, 0)), np.zeros((0, 1)),
+    ...                   np.zeros((1, 0)), [[-k]]), T, n=400)
+    >>> r.loop_at_a_time.shape, r.eigenvalues.shape
+    ((1, 400), (400, 1))
+    >>> bool(np.abs(r.loop_at_a_time[0, 0]) > 1 > np.abs(r.loop_at_a_time[0, -1]))
+    True
+    """
+    dt = check_real("dt", dt, lo=0.0, lo_open=True, unit="s")
+    n = check_int("n", n, lo=2)
+    lowest = check_real("lowest", lowest, lo=0.0, lo_open=True)
+    if lowest >= 1.0:
+        raise ValueError(f"lowest must be below 1 (a fraction of the Nyquist frequency), got {lowest!r}")
+    P = _system("plant", plant, dt)
+    K = _system("controller", controller, dt)
+    if K.ninputs != P.noutputs or K.noutputs != P.ninputs:
+        raise DimensionError(f"controller: expected {P.noutputs} inputs and {P.ninputs} outputs, "
+                             f"got {K.ninputs} and {K.noutputs}")
+    nyquist = math.pi / dt
+    omega = np.logspace(math.log10(lowest * nyquist), math.log10(nyquist * (1.0 - 1e-9)), n)
+    loop = -K * P
+    m = loop.ninputs
+    with np.errstate(divide="ignore", invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        siso = np.array([np.asarray(b.frequency_response(omega).complex).reshape(-1)
+                         for b in _loops_at_a_time(loop, dt)])
+        full = np.asarray(loop.frequency_response(omega).complex).reshape(m, m, -1)
+        eig = np.linalg.eigvals(np.moveaxis(full, -1, 0))
+    order = np.argsort(np.abs(eig), axis=1)
+    return LoopResponse(omega=omega, loop_at_a_time=siso.astype(complex),
+                        eigenvalues=np.take_along_axis(eig, order, axis=1).astype(complex))
 
 
 def loop_margins(
@@ -248,12 +361,7 @@ def loop_margins(
     radius = float(np.max(np.abs(poles))) if poles.size else 0.0
 
     loop = -K * P  # m x m, negative-feedback convention
-    per_input = []
-    for i in range(m):
-        others = np.eye(m)
-        others[i, i] = 0.0
-        broken = control.feedback(loop, control.ss([], [], [], others, dt)) if m > 1 else loop
-        per_input.append(_siso_margins(broken[i, i] if m > 1 else loop))
+    per_input = [_siso_margins(broken) for broken in _loops_at_a_time(loop, dt)]
 
     dm, dgm, dpm = _disk_margins(loop, grid)
     delay = _delay_margin(loop, dt, grid) if radius < 1.0 else 0.0

@@ -28,15 +28,18 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from matplotlib.figure import Figure
+
 from gpcbench._files import replacing
 from gpcbench.errors import ConfigError
 from gpcbench.report.data import RunRecord, load_run, load_runs, run_label
 from gpcbench.report.document import write_markdown, write_metrics_csv
 from gpcbench.report.figures import build_figures, controller_figure, overview_figure
+from gpcbench.report.stability import LoopCurve, stability_figure
 
 __all__ = ["FORMATS", "Report", "RunRecord", "build_figures", "controller_figure",
            "default_out", "load_run", "load_runs", "overview_figure", "parse_formats",
-           "run_label", "write_report"]
+           "run_label", "save_figure", "stability_figure", "write_report", "write_stability_figure"]
 
 #: Figure formats ``--format`` accepts.
 FORMATS = ("png", "svg", "pdf")
@@ -57,7 +60,8 @@ class Report:
     metrics_csv : Path
         One row per run.
     figures : dict of str to list of Path
-        Saved files per figure (``overview``, ``controller``), in the order of ``formats``.
+        Saved files per figure (``overview``, ``controller``, and ``stability`` for an analysed run),
+        in the order of ``formats``.
     runs : list of RunRecord
         The runs, as loaded.
     """
@@ -85,6 +89,45 @@ def parse_formats(formats: str | Iterable[str]) -> tuple[str, ...]:
         raise ConfigError(f"--format {shown}: expected a comma-separated list of "
                           f"{', '.join(FORMATS)}")
     return out
+
+
+def save_figure(fig: Figure, path: str | Path) -> Path:
+    """Save a figure atomically in the format its suffix names (one of :data:`FORMATS`).
+
+    Raises
+    ------
+    ConfigError
+        The suffix is not a known format.
+    """
+    path = Path(path)
+    fmt = path.suffix.lower().lstrip(".")
+    if fmt not in FORMATS:
+        raise ConfigError(f"{path}: expected a figure file ending in {', '.join('.' + f for f in FORMATS)}")
+    # No creation date in SVG/PDF: the same run gives the same file.
+    meta = {"Date": None} if fmt in ("svg", "pdf") else {}
+    with replacing(path) as tmp:
+        fig.savefig(tmp, format=fmt, dpi=PNG_DPI, metadata=meta)
+    return path
+
+
+def write_stability_figure(record: dict, label: str, path: str | Path) -> Path:
+    """Draw the Bode/Nyquist figure of one loop record (``gpcbench analyze --figure``) and save it.
+
+    Parameters
+    ----------
+    record : dict
+        :meth:`gpcbench.analysis.LoopAnalysis.record`, as a run's ``loop.json`` holds it.
+    label : str
+        What the loop is (the config's name or the run's label).
+    path : str or Path
+        Output file; its suffix picks the format.
+
+    Returns
+    -------
+    Path
+    """
+    fig = stability_figure([LoopCurve(label, record)], f"{label}: linearized loop broken at the drive inputs")
+    return save_figure(fig, path)
 
 
 def default_out(run_dirs: Sequence[str | Path], reports_root: str | Path = "reports") -> Path:
@@ -146,14 +189,7 @@ def write_report(
                           f"({exc.strerror or exc})") from None
     saved: dict[str, list[Path]] = {}
     for stem, fig in build_figures(runs).items():
-        saved[stem] = []
-        for fmt in fmts:
-            path = out_dir / f"{stem}.{fmt}"
-            # No creation date in SVG/PDF: the same run gives the same file.
-            meta = {"Date": None} if fmt in ("svg", "pdf") else {}
-            with replacing(path) as tmp:
-                fig.savefig(tmp, format=fmt, dpi=PNG_DPI, metadata=meta)
-            saved[stem].append(path)
+        saved[stem] = [save_figure(fig, out_dir / f"{stem}.{fmt}") for fmt in fmts]
     csv_path = write_metrics_csv(out_dir / "metrics.csv", runs)
     index = write_markdown(out_dir / "report.md", runs, saved, csv_path)
     return Report(out=out_dir, index=index, metrics_csv=csv_path, figures=saved, runs=runs)

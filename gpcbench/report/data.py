@@ -1,8 +1,9 @@
 """Loading logged runs for reports: run.mcap and metrics.json into plain arrays.
 
 A report reads nothing but ``run.mcap`` (time series, the resolved ``config.yaml`` attachment,
-the ``gpcbench.run`` metadata and the ``/log`` events) and ``metrics.json`` of each run, so any
-old run can be re-plotted (DESIGN.md, "Figures are made from run.mcap"). The config is read as
+the ``gpcbench.run`` metadata and the ``/log`` events), ``metrics.json`` and, when the run was
+analysed, ``loop.json`` (the linearized loop) of each run, so any old run can be re-plotted
+(DESIGN.md, "Figures are made from run.mcap"). The config is read as
 plain YAML, not validated against today's schema, so a run written by an older gpcbench still
 reports.
 """
@@ -88,6 +89,9 @@ class RunRecord:
         The ``/log`` messages (``foxglove.Log``).
     meta : dict of str to str
         The ``gpcbench.run`` metadata record (run_id, controller, seed, git_commit, ...).
+    loop : dict or None
+        ``loop.json``, the linearized loop of a run made with ``--analyze``
+        (:meth:`gpcbench.analysis.LoopAnalysis.record`); None without one.
     """
 
     run_dir: Path
@@ -114,6 +118,7 @@ class RunRecord:
     stages: dict[str, np.ndarray] = field(default_factory=dict)
     events: list[dict] = field(default_factory=list)
     meta: dict[str, str] = field(default_factory=dict)
+    loop: dict | None = None
 
     @property
     def status(self) -> str:
@@ -223,8 +228,8 @@ def _mcap_path(path: Path) -> Path:
     raise RunLogError(f"{path}: no such run directory")
 
 
-def _read_metrics(run_dir: Path) -> dict:
-    path = run_dir / "metrics.json"
+def _read_metrics(run_dir: Path, name: str = "metrics.json") -> dict:
+    path = run_dir / name
     if not path.exists() and not path.is_symlink():
         return {}
     text = read_text_bounded(path, MAX_JSON_BYTES, "JSON", RunLogError)
@@ -365,6 +370,7 @@ def load_run(path: str | Path) -> RunRecord:
         stages=stages,
         events=list(data.events),
         meta=dict(meta),
+        loop=_read_metrics(run_dir, "loop.json") or None,
     )
 
 

@@ -4,11 +4,12 @@ Everything here takes :class:`~gpcbench.report.data.RunRecord` objects and retur
 :class:`matplotlib.figure.Figure` objects built without pyplot (no global figure manager and
 no backend switch, so a notebook's own backend is left alone; ``savefig`` renders with Agg):
 :func:`overview_figure` (:mod:`~gpcbench.report.overview`) and :func:`controller_figure`
-(:mod:`~gpcbench.report.controller`), with the shared look in :mod:`~gpcbench.report.style`.
+(:mod:`~gpcbench.report.controller`) and, for analysed runs, :func:`~gpcbench.report.stability.stability_figure`,
+with the shared look in :mod:`~gpcbench.report.style`.
 
 Axes carry a label (``Axes.get_label()``) naming their content (``path``, ``position_error``,
 ``rotation``, ``rotation_error``, ``drive1`` .. ``drive4``, ``internal_force``, ``step_time``,
-``stages``, ``cost``) so tests and users can find them.
+``stages``, ``cost``, ``bode_magnitude``, ``bode_phase``, ``nyquist``) so tests and users can find them.
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ from matplotlib.figure import Figure
 from gpcbench.report.controller import controller_figure
 from gpcbench.report.data import RunRecord
 from gpcbench.report.overview import overview_figure
-from gpcbench.report.style import DRIVE_COLORS, RUN_COLORS, TRANSIENT_S
+from gpcbench.report.stability import LoopCurve, stability_figure
+from gpcbench.report.style import DRIVE_COLORS, RUN_COLORS, TRANSIENT_S, _color, _linestyle
 
 __all__ = ["DRIVE_COLORS", "RUN_COLORS", "TRANSIENT_S", "build_figures", "controller_figure", "overview_figure"]
 
@@ -36,6 +38,16 @@ def build_figures(runs: Sequence[RunRecord]) -> dict[str, Figure]:
     Returns
     -------
     dict of str to Figure
-        ``overview`` (paper Fig. 5/6 layout) and ``controller`` (timing and cost).
+        ``overview`` (paper Fig. 5/6 layout), ``controller`` (timing and cost) and, when a run
+        was analysed (``gpcbench run --analyze``: its ``loop.json``), ``stability`` (Bode and
+        Nyquist of the loop broken at the drives, one colour per analysed run).
     """
-    return {"overview": overview_figure(runs), "controller": controller_figure(runs)}
+    figures = {"overview": overview_figure(runs), "controller": controller_figure(runs)}
+    analysed = [(i, r) for i, r in enumerate(runs) if r.loop is not None]
+    if analysed:
+        loops = [LoopCurve(r.label, r.loop or {}, color=_color(runs, i), linestyle=_linestyle(runs, i))
+                 for i, r in analysed]
+        title = (f"{loops[0].label}: linearized loop broken at the drive inputs" if len(loops) == 1
+                 else f"{len(loops)} linearized loops broken at the drive inputs")
+        figures["stability"] = stability_figure(loops, title)
+    return figures
