@@ -7,7 +7,8 @@ Each command is one module of :mod:`gpcbench.cli` (``run``, ``validate``, ``sche
 - 1: the run failed or was stopped (safety stop, SIGINT/SIGTERM: ``gpcbench: interrupted``), the
   figures could not be drawn, or the machine failed (disk full, read-only file system, out of
   memory: one line naming the file);
-- 2: bad input (config, sweep file, option, run directory), nothing written.
+- 2: bad input (config, sweep file, option, run directory), nothing written; a usage error (unknown
+  option or command, missing argument, bad option value) is one line too, naming the option.
 
 A library error is one line on stderr (``--debug`` shows the traceback); this is handled once,
 here, for every command, and file-derived text in it is shown with its control characters escaped.
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import signal
 import sys
+from collections.abc import Sequence
 from types import FrameType
 from typing import Annotated, Any
 
@@ -29,10 +31,46 @@ from gpcbench.cli import analyze, plan, replay, report, run, schema, sweep, vali
 from gpcbench.errors import ConfigError, GpcbenchError, RunLogError
 
 _state = {"debug": False}
+#: Typer vendors click: its usage errors derive from these (found through the public BadParameter).
+_CLICK_EXCEPTION = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException")
+_USAGE_ERROR = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")
 
 
 class _App(TyperGroup):
     """The top-level group: maps a :class:`~gpcbench.errors.GpcbenchError` to one line and an exit code."""
+
+    def main(self, args: Sequence[str] | None = None, prog_name: str | None = None,
+             complete_var: str | None = None, standalone_mode: bool = True, windows_expand_args: bool = True,
+             **extra: Any) -> Any:
+        """Run the command line; a usage error (unknown option or command, missing argument, bad value) is one line.
+
+        click would print a usage block, a hint and the error over four lines for every subcommand;
+        here, for all of them at once, it is ``gpcbench: error: <command>: <what was wrong>
+        (see '<command> --help')`` on stderr, exit code 2. ``--help`` is untouched.
+        """
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False,
+                              windows_expand_args=windows_expand_args, **extra)
+        except _CLICK_EXCEPTION as exc:
+            if not standalone_mode:
+                raise
+            if type(exc).__name__ == "NoArgsIsHelpError":  # a bare group: its help, as before
+                typer.echo(exc.format_message(), err=True)
+                sys.exit(exc.exit_code)
+            ctx = getattr(exc, "ctx", None)
+            where = f"{ctx.command_path}: " if ctx is not None else ""
+            hint = f" (see '{ctx.command_path} --help')" if isinstance(exc, _USAGE_ERROR) and ctx else ""
+            text = " ".join(line.strip() for line in _message(exc).splitlines() if line.strip())
+            typer.echo(f"gpcbench: error: {where}{text[:1].lower() + text[1:]}".rstrip(".") + hint, err=True)
+            sys.exit(exc.exit_code)
+        except typer.Abort:
+            if not standalone_mode:
+                raise
+            typer.echo("gpcbench: interrupted", err=True)
+            sys.exit(1)
+        if not standalone_mode:
+            return rv
+        sys.exit(rv if isinstance(rv, int) else 0)
 
     def invoke(self, ctx: Any) -> Any:  # Any: click.Context, or typer's vendored copy of it
         try:
@@ -53,6 +91,16 @@ class _App(TyperGroup):
             if _state["debug"]:
                 raise
             _fail("out of memory", 1)
+
+
+def _message(exc: Any) -> str:
+    """Return the text of a click exception, a missing argument named as ``--help`` shows it (RUN_DIR, CONFIG)."""
+    param = getattr(exc, "param", None)
+    if type(exc).__name__ == "MissingParameter" and param is not None:
+        if getattr(param, "param_type_name", "") == "argument":
+            return f"missing argument {(getattr(param, 'metavar', None) or param.name or '?').upper()}"
+        return f"missing option {'/'.join(getattr(param, 'opts', None) or [param.name or '?'])}"
+    return str(exc.format_message())
 
 
 def _fail(message: str, code: int, prefix: str = "gpcbench: error: ") -> None:
