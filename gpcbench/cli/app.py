@@ -32,8 +32,8 @@ from gpcbench.errors import ConfigError, GpcbenchError, RunLogError
 
 _state = {"debug": False}
 #: Typer vendors click: its usage errors derive from these (found through the public BadParameter).
-_CLICK_EXCEPTION = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException")
-_USAGE_ERROR = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")
+_CLICK_EXCEPTION: type[Exception] = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException")
+_USAGE_ERROR: type[Exception] = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")
 
 
 class _App(TyperGroup):
@@ -55,14 +55,14 @@ class _App(TyperGroup):
             if not standalone_mode:
                 raise
             if type(exc).__name__ == "NoArgsIsHelpError":  # a bare group: its help, as before
-                typer.echo(exc.format_message(), err=True)
-                sys.exit(exc.exit_code)
+                typer.echo(_message(exc), err=True)
+                sys.exit(int(getattr(exc, "exit_code", 2)))
             ctx = getattr(exc, "ctx", None)
             where = f"{ctx.command_path}: " if ctx is not None else ""
             hint = f" (see '{ctx.command_path} --help')" if isinstance(exc, _USAGE_ERROR) and ctx else ""
             text = " ".join(line.strip() for line in _message(exc).splitlines() if line.strip())
             typer.echo(f"gpcbench: error: {where}{text[:1].lower() + text[1:]}".rstrip(".") + hint, err=True)
-            sys.exit(exc.exit_code)
+            sys.exit(int(getattr(exc, "exit_code", 2)))
         except typer.Abort:
             if not standalone_mode:
                 raise
