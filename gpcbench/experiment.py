@@ -211,6 +211,7 @@ def run_experiment(
     sink: Callable[[str, int, bytes], None] | None = None,
     pace: float = 0.0,
     analyze: bool = False,
+    report_progress: Callable[[str, int, int], None] | None = None,
 ) -> RunResult:
     """Run one closed-loop experiment and write its run directory.
 
@@ -239,6 +240,9 @@ def run_experiment(
         Linearize the loop after the run and fill the ``stability`` metrics and their warnings
         (GPC only; the default, as ``gpcbench run``; sweeps turn it on only for a gate on a
         ``stability.*`` key).
+    report_progress : callable, optional
+        ``report_progress(figure, done, total)`` while the report is drawn
+        (:func:`gpcbench.report.write_report`'s ``progress``).
 
     Returns
     -------
@@ -316,7 +320,7 @@ def run_experiment(
             try:
                 from gpcbench.report import write_report  # matplotlib: imported only when drawing
 
-                write_report([temp], out=temp / "figures")
+                write_report([temp], out=temp / "figures", progress=report_progress)
             except KeyboardInterrupt:  # a second signal while drawing: the figures written so far are whole
                 status, reason = "interrupted", "interrupted by signal while drawing the figures"
             except Exception as exc:  # a plotting problem (or a full disk) must not lose the run

@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 
 from gpcbench.cli.options import SetOption, load_experiment
+from gpcbench.cli.progress import bar
 
 
 def plan(
@@ -17,6 +18,7 @@ def plan(
     out: Annotated[Path, typer.Option("--out", help="Parent folder of the plan directory.")] = Path("runs"),
     set_: SetOption = None,
     name: Annotated[str | None, typer.Option("--name", help="Name (default: the config's name).")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
 ) -> None:
     """Plan a quadratically-optimal trajectory (paper §3.3) and write trajectory.csv, plan.mcap, figures."""
     from gpcbench.errors import ConfigError
@@ -28,7 +30,8 @@ def plan(
         cfg = load_experiment(config, set_)
     if cfg.plan is None:
         raise ConfigError(f"{config}: no plan section (add e.g. {PLAN_EXAMPLE})")
-    result = run_plan(cfg, out, name=name, argv=sys.argv)
+    with bar(cfg.name, 3, quiet) as shown:
+        result = run_plan(cfg, out, name=name, argv=sys.argv, on_stage=shown.stage if shown else None)
     s = result.summary
     typer.echo(f"plan directory: {result.plan_dir}")
     typer.echo(f"terminal miss {s['terminal']['position_miss_mm']:.3g} mm, "

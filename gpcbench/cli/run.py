@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated, Any
@@ -11,6 +11,7 @@ from typing import Annotated, Any
 import typer
 
 from gpcbench.cli.options import SetOption, StopFlag, load_experiment
+from gpcbench.cli.progress import bar
 from gpcbench.cli.replay import HostOption, PortOption, WaitOption
 
 
@@ -48,10 +49,12 @@ def run(
     with StopFlag() as stop, _live(live, host, port) as server:
         if server is not None and wait_for_client and not server.wait_for_client(stop):
             raise typer.Exit(1)
-        with _progress(cfg.name, n_steps, quiet) as progress:
-            result = run_experiment(cfg, out, name=name, argv=sys.argv, progress=progress, should_stop=stop,
+        with bar(cfg.name, n_steps, quiet) as bar_:
+            result = run_experiment(cfg, out, name=name, argv=sys.argv,
+                                    progress=bar_.samples(n_steps) if bar_ else None, should_stop=stop,
                                     report=report, sink=server.publish if server is not None else None,
-                                    pace=speed if server is not None else 0.0, analyze=analyze)
+                                    pace=speed if server is not None else 0.0, analyze=analyze,
+                                    report_progress=bar_.stage if bar_ else None)
         if server is not None and not stop():
             typer.echo("live: run finished; serving until the viewer disconnects (Ctrl-C ends)", err=True)
             server.wait_for_clients_to_leave(stop)
@@ -95,27 +98,6 @@ def _live(live: bool, host: str, port: int) -> Iterator[Any]:
         typer.echo(f"live: {server.url}", err=True)
         typer.echo(server.hint, err=True)
         yield server
-
-
-@contextmanager
-def _progress(label: str, n_steps: int, quiet: bool) -> Iterator[Callable[[Any], None] | None]:
-    """Show a Rich progress bar on stderr; yield its per-sample callback (None when quiet)."""
-    if quiet:
-        yield None
-        return
-    from rich.console import Console
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-
-    columns = (TextColumn("[bold]{task.description}"), BarColumn(),
-               TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(), TimeRemainingColumn())
-    with Progress(*columns, console=Console(stderr=True), transient=True) as bar:
-        task = bar.add_task(label, total=n_steps)
-
-        def progress(rec: Any) -> None:
-            if rec.k % 25 == 0 or rec.k == n_steps - 1:
-                bar.update(task, completed=rec.k + 1)
-
-        yield progress
 
 
 def _metrics_table(metrics: dict[str, Any], title: str) -> Any:

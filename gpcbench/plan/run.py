@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import shutil
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -233,7 +234,8 @@ def _write_mcap(path: Path, cfg: ExperimentConfig, result: PlanResult, samples: 
 
 
 def run_plan(cfg: ExperimentConfig, out: str | Path = "runs", *, name: str | None = None,
-             argv: list[str] | None = None, figures: bool = True) -> PlanRun:
+             argv: list[str] | None = None, figures: bool = True,
+             on_stage: Callable[[str, int, int], None] | None = None) -> PlanRun:
     """Plan ``cfg.plan`` and write its plan directory.
 
     Parameters
@@ -248,6 +250,9 @@ def run_plan(cfg: ExperimentConfig, out: str | Path = "runs", *, name: str | Non
         Command line recorded in plan.json.
     figures : bool, optional
         Draw ``figures/`` (default True).
+    on_stage : callable, optional
+        ``on_stage(stage, done, total)`` as each stage starts (planning, writing, drawing) and
+        with ``done == total`` at the end (a progress bar).
 
     Returns
     -------
@@ -269,10 +274,18 @@ def run_plan(cfg: ExperimentConfig, out: str | Path = "runs", *, name: str | Non
     sha = cfg.sha256()
     base_name = f"{rundir.utc_stamp()}_{run_name}-plan_{sha[:8]}"
     temp = rundir.make_temp_dir(out)
+    stages = ["planning", "writing trajectory.csv, plan.mcap", *(["drawing figures"] if figures else [])]
+
+    def stage(i: int) -> None:
+        if on_stage is not None:
+            on_stage(stages[i] if i < len(stages) else "done", i, len(stages))
+
     try:
+        stage(0)
         t0 = time.perf_counter()
         result = build_plan(cfg)
         wall = time.perf_counter() - t0
+        stage(1)
         samples = result.with_hold(cfg.plan.hold)
         extra = drive_columns(build_robot(cfg), samples["pos"], samples["actuator"])
         write_trajectory_csv(temp / "trajectory.csv", samples["t"], samples["pos"],
@@ -296,7 +309,9 @@ def run_plan(cfg: ExperimentConfig, out: str | Path = "runs", *, name: str | Non
         if figures:
             from gpcbench.plan.figures import write_plan_figures
 
+            stage(2)
             write_plan_figures(temp, temp / "figures")
+        stage(len(stages))
     except BaseException:
         shutil.rmtree(temp, ignore_errors=True)
         raise

@@ -24,7 +24,7 @@ Report the run directory shipped with the tests into a temporary folder:
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,7 +34,7 @@ from gpcbench._files import replacing
 from gpcbench.errors import ConfigError
 from gpcbench.report.data import RunRecord, load_run, load_runs, run_label
 from gpcbench.report.document import write_markdown, write_metrics_csv
-from gpcbench.report.figures import build_figures, controller_figure, overview_figure
+from gpcbench.report.figures import build_figures, controller_figure, figure_builders, overview_figure
 from gpcbench.report.stability import LoopCurve, stability_figure
 
 __all__ = ["FORMATS", "Report", "RunRecord", "build_figures", "controller_figure",
@@ -153,6 +153,7 @@ def write_report(
     run_dirs: Sequence[str | Path],
     out: str | Path | None = None,
     formats: str | Iterable[str] = ("png",),
+    progress: Callable[[str, int, int], None] | None = None,
 ) -> Report:
     """Draw the figures of one or several runs and write report.md and metrics.csv.
 
@@ -166,6 +167,9 @@ def write_report(
         report there are replaced.
     formats : str or iterable of str
         Figure formats, from :data:`FORMATS` (``"png,svg"`` works too).
+    progress : callable, optional
+        Called as ``progress(figure_stem, done, total)`` before each figure is drawn, and with
+        ``done == total`` at the end (a progress bar; drawing takes about a second per figure).
 
     Returns
     -------
@@ -188,8 +192,14 @@ def write_report(
         raise ConfigError(f"--out {out_dir}: cannot create the report folder "
                           f"({exc.strerror or exc})") from None
     saved: dict[str, list[Path]] = {}
-    for stem, fig in build_figures(runs).items():
+    builders = figure_builders(runs)
+    for i, (stem, build) in enumerate(builders.items()):
+        if progress is not None:
+            progress(stem, i, len(builders))
+        fig = build()
         saved[stem] = [save_figure(fig, out_dir / f"{stem}.{fmt}") for fmt in fmts]
+    if progress is not None:
+        progress("report.md", len(builders), len(builders))
     csv_path = write_metrics_csv(out_dir / "metrics.csv", runs)
     index = write_markdown(out_dir / "report.md", runs, saved, csv_path)
     return Report(out=out_dir, index=index, metrics_csv=csv_path, figures=saved, runs=runs)

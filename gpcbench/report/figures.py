@@ -14,7 +14,7 @@ Axes carry a label (``Axes.get_label()``) naming their content (``path``, ``posi
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from matplotlib.figure import Figure
 
@@ -24,11 +24,42 @@ from gpcbench.report.overview import overview_figure
 from gpcbench.report.stability import LoopCurve, stability_figure
 from gpcbench.report.style import DRIVE_COLORS, RUN_COLORS, TRANSIENT_S, _color, _linestyle
 
-__all__ = ["DRIVE_COLORS", "RUN_COLORS", "TRANSIENT_S", "build_figures", "controller_figure", "overview_figure"]
+__all__ = ["DRIVE_COLORS", "RUN_COLORS", "TRANSIENT_S", "build_figures", "controller_figure", "figure_builders",
+           "overview_figure"]
+
+
+def figure_builders(runs: Sequence[RunRecord]) -> dict[str, Callable[[], Figure]]:
+    """Every report figure, by file stem, as a function drawing it (so a caller can report progress).
+
+    Parameters
+    ----------
+    runs : sequence of RunRecord
+        One run or several.
+
+    Returns
+    -------
+    dict of str to callable
+        ``overview`` (paper Fig. 5/6 layout), ``controller`` (timing and cost) and, when a run
+        was analysed (``gpcbench run --analyze``: its ``loop.json``), ``stability`` (Bode and
+        Nyquist of the loop broken at the drives, one colour per analysed run).
+    """
+    builders: dict[str, Callable[[], Figure]] = {"overview": lambda: overview_figure(runs),
+                                                 "controller": lambda: controller_figure(runs)}
+    analysed = [(i, r) for i, r in enumerate(runs) if r.loop is not None]
+    if analysed:
+        def stability() -> Figure:
+            loops = [LoopCurve(r.label, r.loop or {}, color=_color(runs, i), linestyle=_linestyle(runs, i))
+                     for i, r in analysed]
+            title = (f"{loops[0].label}: linearized loop broken at the drive inputs" if len(loops) == 1
+                     else f"{len(loops)} linearized loops broken at the drive inputs")
+            return stability_figure(loops, title)
+
+        builders["stability"] = stability
+    return builders
 
 
 def build_figures(runs: Sequence[RunRecord]) -> dict[str, Figure]:
-    """Every report figure, by file stem, without saving anything.
+    """Every report figure, by file stem, without saving anything (see :func:`figure_builders`).
 
     Parameters
     ----------
@@ -38,16 +69,5 @@ def build_figures(runs: Sequence[RunRecord]) -> dict[str, Figure]:
     Returns
     -------
     dict of str to Figure
-        ``overview`` (paper Fig. 5/6 layout), ``controller`` (timing and cost) and, when a run
-        was analysed (``gpcbench run --analyze``: its ``loop.json``), ``stability`` (Bode and
-        Nyquist of the loop broken at the drives, one colour per analysed run).
     """
-    figures = {"overview": overview_figure(runs), "controller": controller_figure(runs)}
-    analysed = [(i, r) for i, r in enumerate(runs) if r.loop is not None]
-    if analysed:
-        loops = [LoopCurve(r.label, r.loop or {}, color=_color(runs, i), linestyle=_linestyle(runs, i))
-                 for i, r in analysed]
-        title = (f"{loops[0].label}: linearized loop broken at the drive inputs" if len(loops) == 1
-                 else f"{len(loops)} linearized loops broken at the drive inputs")
-        figures["stability"] = stability_figure(loops, title)
-    return figures
+    return {stem: build() for stem, build in figure_builders(runs).items()}
