@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from support.figures import text_outside
 from typer.testing import CliRunner
 
 from gpcbench.cli import app
@@ -508,39 +509,12 @@ def _family_runs(golden, n):
     return runs
 
 
-def _text_outside(fig):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.text import Text
-
-    canvas = FigureCanvasAgg(fig)
-    canvas.draw()
-    renderer = canvas.get_renderer()
-    box = fig.bbox
-    # matplotlib keeps labels of ticks beyond the view limits; they are never drawn
-    undrawn = set()
-    for ax in fig.axes:
-        for axis in (ax.xaxis, ax.yaxis):
-            lo, hi = sorted(axis.get_view_interval())
-            span = hi - lo
-            for tick in axis.get_major_ticks() + axis.get_minor_ticks():
-                if not lo - 1e-9 * span <= tick.get_loc() <= hi + 1e-9 * span:
-                    undrawn |= {id(tick.label1), id(tick.label2)}
-    outside = []
-    for text in fig.findobj(Text):
-        if not text.get_visible() or not text.get_text().strip() or id(text) in undrawn:
-            continue
-        ext = text.get_window_extent(renderer)
-        if ext.x0 < box.x0 - 1 or ext.x1 > box.x1 + 1 or ext.y0 < box.y0 - 1 or ext.y1 > box.y1 + 1:
-            outside.append(text.get_text()[:60])
-    return outside
-
-
 @pytest.mark.parametrize("n", [1, 3, 8])
 def test_every_text_of_every_figure_is_inside_the_figure(golden, n):
     runs = _family_runs(golden, n) if n > 1 else [with_changes(
         golden, label=golden.label + " [20261215-143530_paper-incremental-with-a-rather-long-run-name]")]
     for name, fig in build_figures(runs).items():
-        assert not _text_outside(fig), (name, _text_outside(fig))
+        assert not text_outside(fig), (name, text_outside(fig))
         if n > 1:
             legend = fig.legends[0]
             assert [t.get_text().replace("\n", " ") for t in legend.get_texts()] == [r.label for r in runs]

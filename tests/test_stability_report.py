@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from support.figures import text_outside
 from typer.testing import CliRunner
 
 import gpcbench
@@ -61,8 +62,6 @@ def test_the_stability_figure_draws_every_drive_and_locus(incremental) -> None:
 
 
 def test_an_analysed_run_gets_the_stability_figure_in_its_report(incremental, tmp_path) -> None:
-    from tests.test_report import _text_outside  # the one fit check
-
     run_dir = tmp_path / "run"
     shutil.copytree(GOLDEN, run_dir)
     (run_dir / "loop.json").write_text(json.dumps(incremental.record()), encoding="utf-8")
@@ -71,7 +70,7 @@ def test_an_analysed_run_gets_the_stability_figure_in_its_report(incremental, tm
     assert "stability.png" in report.index.read_text(encoding="utf-8")
     runs = [load_run(run_dir), load_run(GOLDEN)]
     figs = build_figures(runs)
-    assert "stability" in figs and not _text_outside(figs["stability"])
+    assert "stability" in figs and not text_outside(figs["stability"])
     assert "stability" not in build_figures([load_run(GOLDEN)])
     (run_dir / "loop.json").write_text('{"dt": 0.02}', encoding="utf-8")
     with pytest.raises(RunLogError, match="loop.json is not a loop record"):

@@ -33,6 +33,12 @@ def _figure(**kwargs):
     return Figure(layout="constrained", **kwargs)
 
 
+def _fit_suptitle(fig, text: str) -> None:
+    from gpcbench.report.style import fit_text  # the one text wrapping of every figure
+
+    fit_text(fig, fig.suptitle(text, fontsize="medium"))
+
+
 def plan_title(variant: str, order: int, schedule: str, dt: float) -> str:
     """Figure title naming the variant, the model order and the horizons."""
     schedule = schedule.replace(" -> ", " → ")
@@ -102,7 +108,7 @@ def plot_differences(t: ArrayLike, pos: ArrayLike, start: ArrayLike, end: ArrayL
         ax_pos.text(0.99, 0.06, f"miss at N_max: {miss[0]:.2g} mm, {miss[1]:.2g} mrad",
                     transform=ax_pos.transAxes, ha="right", va="bottom", fontsize="small",
                     bbox={"boxstyle": "round", "fc": "white", "ec": "0.7"})
-    fig.suptitle("Planned differences" + (f": {title}" if title else ""), fontsize="medium")
+    _fit_suptitle(fig, "Planned differences" + (f": {title}" if title else ""))
     return fig
 
 
@@ -186,7 +192,7 @@ def plot_path(t: ArrayLike, pos: ArrayLike, forces: ArrayLike, start: ArrayLike,
     ax_force.set_ylabel("drive force [N]")
     ax_force.grid(True, alpha=0.3)
     ax_force.legend(loc="best", fontsize="small", ncols=2)
-    fig.suptitle("Planned trajectory" + (f": {title}" if title else ""), fontsize="medium")
+    _fit_suptitle(fig, "Planned trajectory" + (f": {title}" if title else ""))
     return fig
 
 

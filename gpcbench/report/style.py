@@ -18,7 +18,7 @@ from matplotlib.lines import Line2D
 
 from gpcbench.report.data import RunRecord
 
-__all__ = ["DRIVE_COLORS", "FAMILY_COLORS", "MAX_LINE_POINTS", "OTHER_COLORS", "RUN_COLORS", "TRANSIENT_S"]
+__all__ = ["DRIVE_COLORS", "FAMILY_COLORS", "MAX_LINE_POINTS", "OTHER_COLORS", "RUN_COLORS", "TRANSIENT_S", "fit_text"]
 
 #: One palette per controller family (``RunRecord.controller``), so that a family has its colour
 #: in every figure of every report: the k-th run of a family in a report takes the k-th shade
@@ -250,13 +250,30 @@ def _figure_legend(fig: Figure, runs: Sequence[RunRecord]) -> None:
 
 def _suptitle(fig: Figure, text: str, fontsize: float = 12) -> None:
     """Set the figure title, its lines wrapped where one would be wider than the figure."""
-    title = fig.suptitle(text, fontsize=fontsize)
-    width = title.get_window_extent(_renderer(fig)).width
-    room = 0.96 * fig.bbox.width
-    if width > room:
+    fit_text(fig, fig.suptitle(text, fontsize=fontsize))
+
+
+def fit_text(fig: Figure, artist: Any, fraction: float = 0.96) -> None:
+    """Wrap a text artist's lines where one would be wider than `fraction` of the figure.
+
+    The one wrapping of figure text (report, plan and sweep figures): measured with the figure's
+    renderer, so it holds for any font size.
+
+    Parameters
+    ----------
+    fig : Figure
+    artist : matplotlib.text.Text
+        A title, suptitle or label already on `fig`.
+    fraction : float
+        Share of the figure width the text may take.
+    """
+    text = artist.get_text()
+    width = artist.get_window_extent(_renderer(fig)).width
+    room = fraction * fig.bbox.width
+    if width > room and text:
         longest = max(len(line) for line in text.splitlines())
         chars = max(20, int(longest * room / width) - 2)
-        title.set_text("\n".join(textwrap.fill(line, chars) for line in text.splitlines()))
+        artist.set_text("\n".join(textwrap.fill(line, chars, break_long_words=True) for line in text.splitlines()))
 
 
 def _renderer(fig: Figure) -> Any:

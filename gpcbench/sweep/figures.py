@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import re
+import textwrap
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +27,8 @@ _UNITS = (("_mrad", "mrad"), ("_mm", "mm"), ("_us", "µs"), ("_N", "N"), ("_s", 
 _COUNTS = {"steps", "saturated_steps", "deadline_misses"}
 _SAFE = re.compile(r"[^A-Za-z0-9._=+-]+")
 DEFAULT_METRIC = "tracking.position_rms_mm"
+#: Legend labels (series, gates) are wrapped to this many characters per line.
+LEGEND_CHARS = 34
 
 
 def metric_unit(key: str) -> str:
@@ -105,6 +108,8 @@ def sweep_figure(
     """
     from matplotlib.figure import Figure
 
+    from gpcbench.report.style import fit_text  # the one text wrapping of every figure
+
     rows = sorted(rows, key=lambda r: r["index"])
     others = [f for f in varied if f not in (field, SEED_FIELD)]
     seeds_varied = SEED_FIELD in varied and field != SEED_FIELD
@@ -121,11 +126,12 @@ def sweep_figure(
         key = ", ".join(_text(r.get(o)) if len(others) == 1 else f"{_short(o)}={_text(r.get(o))}" for o in others)
         groups.setdefault(key, []).append(r)
 
-    fig = Figure(figsize=(7.5, 4.6), dpi=110)
+    fig = Figure(figsize=(7.5, 4.6), dpi=110, layout="constrained")
     ax = fig.add_subplot()
     n_groups = len(groups)
     width = 0.6 / max(n_groups, 1) if categorical else 0.0
     missing = 0
+    drawn_at: dict[Any, float] = {}  # x of each row's marker (categorical: with its series' offset)
     for g, (label, members) in enumerate(groups.items()):
         offset = (g - (n_groups - 1) / 2) * width
         pts: list[tuple[float, float]] = []
@@ -135,6 +141,7 @@ def sweep_figure(
                 missing += 1
                 continue
             x = categories.index(_text(r.get(field))) + offset if categorical else float(r[field])
+            drawn_at[r["index"]] = x
             pts.append((x, float(y)))
         if not pts:
             continue
@@ -178,7 +185,7 @@ def sweep_figure(
     # A variant that did not complete (safety stop, failure) is no ordinary point: cross it out.
     stopped = [r for r in rows if r.get("status", "completed") != "completed" and r.get(metric) is not None]
     if stopped:
-        sx = [categories.index(_text(r.get(field))) if categorical else float(r[field]) for r in stopped]
+        sx = [drawn_at.get(r["index"], float(r[field]) if not categorical else 0.0) for r in stopped]
         reasons = sorted({str(r.get("status")) for r in stopped})
         ax.plot(sx, [float(r[metric]) for r in stopped], linestyle="none", marker="x", markersize=11,
                 color="crimson", markeredgewidth=1.8, label=f"{'/'.join(reasons)} ({len(stopped)})")
@@ -201,7 +208,10 @@ def sweep_figure(
             label=f"gate {cond.op} {cond.threshold:g}" + (f" ({where})" if where else ""),
         )
     if categorical:
-        ax.set_xticks(range(len(categories)), categories)
+        ticks = [textwrap.fill(c, LEGEND_CHARS, break_long_words=True) for c in categories]
+        long_ticks = len(categories) > 2 and max(len(c) for c in categories) > 12
+        ax.set_xticks(range(len(categories)), ticks, rotation=30 if long_ticks else 0,
+                      ha="right" if long_ticks else "center", fontsize=8 if long_ticks else None)
         ax.set_xlim(-0.5, len(categories) - 0.5)
     else:
         numbers = [float(x) for x in xs if x is not None]
@@ -227,19 +237,22 @@ def sweep_figure(
     if missing:
         notes.append(f"{missing} variants without a value")
     note = f"  ({'; '.join(notes)})" if notes else ""
-    ax.set_title(f"{heading}{metric}\nagainst {field}{note}", fontsize=10)
+    fit_text(fig, ax.set_title(f"{heading}{metric}\nagainst {field}{note}", fontsize=10), 0.6)
     ax.grid(True, which="major", alpha=0.3)
     handles, labels = ax.get_legend_handles_labels()
     if handles:
+        # Beside the axes (constrained layout makes room); long labels wrapped so the axes keep theirs.
+        legend_title = textwrap.fill(_short(others[0]), LEGEND_CHARS) if len(others) == 1 else None
         ax.legend(
+            handles,
+            [textwrap.fill(label, LEGEND_CHARS, break_long_words=True) for label in labels],
             loc="upper left",
             bbox_to_anchor=(1.02, 1.0),
             fontsize=8,
             frameon=False,
-            title=_short(others[0]) if len(others) == 1 else None,
+            title=legend_title,
             title_fontsize=8,
         )
-    # savefig(bbox_inches="tight") makes room for the legend outside the axes.
     return fig
 
 
