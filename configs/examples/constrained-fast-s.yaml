@@ -1,7 +1,8 @@
-# The constrained GPC (issue 13) on the fast S: configs/paper/incremental.yaml with the S in 1 s, which
-# needs 39.5 N on a drive, and the drives limited to 32 N (the plant clips there too) and 300 N/s.
-# The limits are constraints of the GPC solve (a dual active-set method on the QR factor, warm-started
-# from the previous sample): the controller plans within them instead of being clipped.
+# The constrained GPC (README.md, "Constrained GPC") on the fast S: configs/paper/incremental.yaml
+# with the S in 1 s, which needs 39.5 N on a drive, and the drives limited to 32 N (the plant clips
+# there too) and 300 N/s. The limits are constraints of the GPC solve (a dual active-set method on
+# the QR factor, warm-started from the previous sample): the controller plans within them instead of
+# being clipped.
 #
 #   gpcbench run configs/examples/constrained-fast-s.yaml                                   # constrained
 #   gpcbench run configs/examples/constrained-fast-s.yaml --set controller.constraints=null # clipped
@@ -14,8 +15,8 @@
 #   absolute variant (paper weights, --set controller.variant=absolute controller.input_weight=3e-5
 #   controller.control_horizon=10 controller.insensitivity_horizon=0): clipped 17.08 mm (32 samples
 #   clipped), constrained 17.36 mm with the rate limit (16.56 mm without it), 0 clipped.
-# What the physics allows within 32 N is ~16.5 mm (bounded least squares, issue 13), so the win is
-# no windup, no divergence and the limit never exceeded.
+# What the physics allows within 32 N is ~16.5 mm (bounded least squares, README.md "Constrained
+# GPC"), so the win is no windup, no divergence and the limit never exceeded.
 name: constrained-fast-s
 description: >-
   Incremental GPC on the fast S (1 s, needs 39.5 N) with the drives limited to 32 N and 300 N/s,

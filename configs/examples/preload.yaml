@@ -1,14 +1,15 @@
-# Preloaded force distribution (issue 13): the paper's incremental GPC on the S with every drive force
-# kept >= 5 N in its sign (s_i F_i >= 5 N, signs those of the nominal gravity forces at the start pose:
-# [+1, +1, +1, -1]) against screw backlash. The 4 drives move 3 DOF, so the internal force
-# n^T F (n spanning the null space of J^T) moves nothing; the input weight acts on the rest of u only
-# (controller.constraints.preload.internal_force_weight = 1e-4 relative), so tracking is unchanged.
+# Preloaded force distribution (README.md, "Constrained GPC"): the paper's incremental GPC on the S
+# with every drive force kept >= 5 N in its sign (s_i F_i >= 5 N, signs those of the nominal gravity
+# forces at the start pose: [+1, +1, +1, -1]) against screw backlash. The 4 drives move 3 DOF, so
+# the internal force n^T F (n spanning the null space of J^T) moves nothing; the input weight acts
+# on the rest of u only (controller.constraints.preload.internal_force_weight = 1e-4 relative), so
+# tracking is unchanged.
 #
 #   gpcbench run configs/examples/preload.yaml
 #   gpcbench run configs/examples/preload.yaml --set controller.constraints=null    # no preload
 #
-# Measured: smallest |F_i| over the run 11.75 / 24.38 / 5.008 / 5.000 N (without the preload drives 3
-# and 4 pass through 0.02 and 0.03 N); internal force 15.98 N RMS (0 without); peak position error
+# Measured: smallest |F_i| over the run 11.75 / 24.38 / 5.008 / 5.000 N (without the preload drives
+# 3 and 4 pass through 0.02 and 0.03 N); internal force 15.98 N RMS (0 without); peak position error
 # 0.0410 mm and RMS 0.0212 mm with and without the preload; 65 samples with the preload active.
 name: preload
 description: >-

@@ -1,13 +1,13 @@
 # The paper's Fig. 5 experiment: absolute GPC (N = 10, Nu = 10, No = 0) on the S trajectory.
 #
-# Weight scaling. The paper's lambda_u = 1e-6 has no units (gpc.md §5.5). Here everything is SI:
-# outputs in m and rad, inputs in N, and the weights are the square-root weights of the criterion
-# ||Qy (y - w)||^2 + ||Qu u||^2 with lambda_y = 1 /m. lambda_u = 1e-6 /N (the paper's number read
-# in SI) is a near-deadbeat controller that goes unstable once there is any mismatch; measured on
-# this plant, 1e-5 /N already ends in a limit cycle (internal force ~6 N, 4 mrad), and 3e-5 /N is the
-# smallest round value that is stable. The absolute algorithm penalises u itself (the force beyond
-# the gravity feed-forward), so a static mismatch leaves an offset: the paper's "steady state error
-# is evident".
+# Weight scaling. The paper's lambda_u = 1e-6 has no units (README.md, "Weights are SI"). Here
+# everything is SI: outputs in m and rad, inputs in N, and the weights are the square-root weights
+# of the criterion ||Qy (y - w)||^2 + ||Qu u||^2 with lambda_y = 1 /m. lambda_u = 1e-6 /N (the
+# paper's number read in SI) is a near-deadbeat controller that goes unstable once there is any
+# mismatch; measured on this plant, 1e-5 /N already ends in a limit cycle (internal force ~6 N, 4
+# mrad), and 3e-5 /N is the smallest round value that is stable. The absolute algorithm penalises u
+# itself (the force beyond the gravity feed-forward), so a static mismatch leaves an offset: the
+# paper's "steady state error is evident".
 name: paper-absolute
 description: >-
   Absolute GPC, N=10, Nu=10, No=0, lambda_u=3e-5 /N (SI), vertical robot, gravity model 10 % low

@@ -1,12 +1,12 @@
 # The paper's Fig. 6 experiment: incremental GPC (N = 10, Nu = 9, No = 1) on the S trajectory.
 #
-# Weight scaling. The paper's Delta-lambda_u = 1e-6 has no units (gpc.md §5.5). Here everything is
-# SI: outputs in m and rad, the GPC input u' (time derivative of the drive force) in N/s, and the
-# weights are the square-root weights of the criterion ||Qy (y - w)||^2 + ||Qu u'||^2 with
-# lambda_y = 1 /m. Measured on this plant (N = 10): lambda_u = 1e-6 s/N (the paper's number read
-# in SI) ends in a limit cycle of ~1.5 mm; 3e-6 is stable but close to it; 5e-6 tracks the S within
-# 0.05 mm; 3e-5 is smooth but lags (0.2 mm), because penalising u' = dF/dt slows the force changes
-# the trajectory needs. 5e-6 s/N is the compromise used here.
+# Weight scaling. The paper's Delta-lambda_u = 1e-6 has no units (README.md, "Weights are SI"). Here
+# everything is SI: outputs in m and rad, the GPC input u' (time derivative of the drive force) in
+# N/s, and the weights are the square-root weights of the criterion ||Qy (y - w)||^2 + ||Qu u'||^2
+# with lambda_y = 1 /m. Measured on this plant (N = 10): lambda_u = 1e-6 s/N (the paper's number
+# read in SI) ends in a limit cycle of ~1.5 mm; 3e-6 is stable but close to it; 5e-6 tracks the S
+# within 0.05 mm; 3e-5 is smooth but lags (0.2 mm), because penalising u' = dF/dt slows the force
+# changes the trajectory needs. 5e-6 s/N is the compromise used here.
 name: paper-incremental
 description: >-
   Incremental GPC, N=10, Nu=9, No=1, lambda_u=5e-6 s/N (SI), vertical robot, gravity model 10 % low

@@ -1,10 +1,10 @@
 # The paper's comparison: four independent PSD (discrete PID) loops on the drive coordinates,
 # reference through inverse kinematics, same robot, mismatch and trajectory as the GPC configs.
 #
-# Tuning (gpc.md §7): effective drive mass ~8 kg, bandwidth 4 Hz (omega T ~ 0.5), damping 0.8:
-# K_p = m omega^2 ~ 5.0e3 N/m, T_d = 2 zeta / omega ~ 0.064 s, T_i = 4 / omega ~ 0.16 s, N_f = 10.
-# No weights: PSD has no criterion. No gravity feed-forward: the integrators take up the weight,
-# as in the classical drive-by-drive structure.
+# Tuning (default_psd_gains in gpcbench/control/psd.py): effective drive mass ~8 kg, bandwidth 4 Hz
+# (omega T ~ 0.5), damping 0.8: K_p = m omega^2 ~ 5.0e3 N/m, T_d = 2 zeta / omega ~ 0.064 s,
+# T_i = 4 / omega ~ 0.16 s, N_f = 10. No weights: PSD has no criterion. No gravity feed-forward:
+# the integrators take up the weight, as in the classical drive-by-drive structure.
 name: paper-psd
 description: >-
   Per-drive PSD, K_p=5e3 N/m, T_i=0.16 s, T_d=0.064 s, N_f=10, vertical robot, same mismatch and
