@@ -10,7 +10,7 @@ from gpcbench.cli import app
 
 @pytest.mark.parametrize(("argv", "expected"), [
     (["run", "--bogus"], ["gpcbench run:", "--bogus"]),
-    (["report", "-q"], ["gpcbench report:", "-q"]),
+    (["report", "-z"], ["gpcbench report:", "-z"]),
     (["report"], ["gpcbench report:", "missing argument RUN_DIR"]),
     (["sweep", "run"], ["gpcbench sweep run:", "missing argument SWEEP_FILE"]),
     (["run", "--speed", "abc"], ["gpcbench run:", "'--speed'", "valid number"]),
