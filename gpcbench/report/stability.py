@@ -38,13 +38,14 @@ class LoopCurve:
     label : str
         Legend text (the run's label, or the config's name).
     record : mapping
-        :meth:`gpcbench.analysis.LoopAnalysis.record` (``dt``, ``plant``, ``controller``, ``stability``).
+        :meth:`gpcbench.analysis.LoopAnalysis.record` (``dt``, ``plant``, ``controller``); the
+        margins shown are recomputed from these matrices.
     color, linestyle : str, optional
         Used when several loops share the figure (one colour per run).
     """
 
     def __init__(self, label: str, record: Mapping[str, Any], color: str = "k", linestyle: str = "-") -> None:
-        from gpcbench.control.margins import loop_response  # python-control: only when a loop is drawn
+        from gpcbench.control.margins import loop_margins, loop_response  # python-control: only when drawn
 
         self.label, self.color, self.linestyle = label, color, linestyle
         try:
@@ -52,10 +53,17 @@ class LoopCurve:
             plant, controller = (tuple(np.asarray(record[part][k], dtype=float) for k in "ABCD")
                                  for part in ("plant", "controller"))
             self.response = loop_response(plant, controller, dt, lowest=1e-2)  # type: ignore[arg-type]
+            # the margins shown are computed from the same matrices as the curves (not read from
+            # the record), so the figure agrees with itself even for a record of an older gpcbench
+            margins = loop_margins(plant, controller, dt)  # type: ignore[arg-type]
         except (KeyError, TypeError, ValueError) as exc:
             raise RunLogError(f"{label}: loop.json is not a loop record ({type(exc).__name__}: {exc})") from None
         self.dt = dt
-        self.stability: dict[str, Any] = dict(record.get("stability") or {})
+        self.stability: dict[str, Any] = {
+            k: (v if math.isfinite(v) else None) for k, v in (
+                ("spectral_radius", margins.spectral_radius), ("gain_margin_dB", margins.gain_margin_dB),
+                ("phase_margin_deg", margins.phase_margin_deg), ("disk_margin", margins.disk_margin),
+                ("delay_margin_ms", 1e3 * margins.delay_margin_s))}
 
 
 def _phase_deg(values: np.ndarray) -> np.ndarray:
@@ -171,6 +179,7 @@ def _draw_nyquist(ax: Axes, loop: LoopCurve, single: bool) -> None:
         crossing = np.flatnonzero(np.diff(np.sign(np.abs(eig[:, k]) - 1.0)) != 0)
         if crossing.size:
             ax.plot(eig[crossing, k].real, eig[crossing, k].imag, "o", mfc="none", color=color, ms=7)
-            if not marked:  # one legend entry, in black, for the markers of every locus
-                ax.plot([], [], "o", mfc="none", color="k", ms=7, label="|λ| = 1: a delay turns it onto −1")
+            label = "|λ| = 1: a delay turns it onto −1"
+            if not marked and label not in ax.get_legend_handles_labels()[1]:  # one entry for every locus
+                ax.plot([], [], "o", mfc="none", color="k", ms=7, label=label)
             marked = True
