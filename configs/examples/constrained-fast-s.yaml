@@ -1,8 +1,8 @@
-# The constrained GPC (issue 13) on the fast S: configs/paper/incremental.yaml with the S in 1 s, which
-# needs 39.5 N on a drive, and the drives limited to 32 N (the plant clips there too) and 300 N/s.
-# The limits are constraints of the GPC solve (a dual active-set QP on the QR factor -- DAQP, checked
-# against the KKT conditions, Goldfarb-Idnani as fallback -- warm-started from the previous sample):
-# the controller plans within them instead of being clipped.
+# The constrained GPC (README.md, "Constrained GPC") on the fast S: configs/paper/incremental.yaml
+# with the S in 1 s, which needs 39.5 N on a drive, and the drives limited to 32 N (the plant clips
+# there too) and 300 N/s. The limits are constraints of the GPC solve (a dual active-set QP on the
+# QR factor -- DAQP, checked against the KKT conditions, Goldfarb-Idnani as fallback -- warm-started
+# from the previous sample): the controller plans within them instead of being clipped.
 #
 #   gpcbench run configs/examples/constrained-fast-s.yaml                                   # constrained
 #   gpcbench run configs/examples/constrained-fast-s.yaml --set controller.constraints=null # clipped
