@@ -57,21 +57,27 @@ class Chain:
 def exact_min_norm(N: int, order: int, distance: float) -> tuple[np.ndarray, np.ndarray]:
     """Hard-constrained discrete minimum-energy plan of a unit integrator chain, by hand.
 
-    Minimise Σ u_i² subject to y(j) = distance for j = N−k+1..N (eq. 31 with λu → 0), from
-    rest at 0, with the input held (k = 2) or its rate held (k = 3) over each sample. The
-    pulse responses are written out (not taken from gpcbench): a held input over
-    [iδ, (i+1)δ] moves y(jδ) by δ²(j − i − ½) (k = 2) or δ³((j − i)³ − (j − i − 1)³)/6
-    (k = 3). Returns the inputs (N,) and the positions y(0..N) (N+1,).
+    Minimise Σ u_i² subject to the state at N being at rest at `distance` (eq. 31's k terminal
+    quantities: y(N) = distance, ẏ(N) = 0 and, k = 3, ÿ(N) = 0; λu → 0), from rest at 0, with
+    the input held (k = 2) or its rate held (k = 3) over each sample. The pulse responses are
+    written out (not taken from gpcbench): a held input over [iδ, (i+1)δ] moves y(jδ) by
+    δ²(j − i − ½) and ẏ by δ (k = 2); a held rate moves y by δ³((j − i)³ − (j − i − 1)³)/6,
+    ẏ by δ²((j − i)² − (j − i − 1)²)/2 and ÿ by δ (k = 3). Returns the inputs (N,) and the
+    positions y(0..N) (N+1,).
     """
     j = np.arange(N + 1)[:, None]
     i = np.arange(N)[None, :]
     lag = (j - i).astype(float)
+    on = lag >= 1
     if order == 2:
-        P = np.where(lag >= 1, DT**2 * (lag - 0.5), 0.0)
+        P = np.where(on, DT**2 * (lag - 0.5), 0.0)
+        rows = [P[N], np.full(N, DT)]
     else:
-        P = np.where(lag >= 1, DT**3 * (lag**3 - (lag - 1) ** 3) / 6.0, 0.0)
-    G = P[N - order + 1 :]
-    u = G.T @ np.linalg.solve(G @ G.T, np.full(order, distance))
+        P = np.where(on, DT**3 * (lag**3 - (lag - 1) ** 3) / 6.0, 0.0)
+        last = lag[N]
+        rows = [P[N], DT**2 * (last**2 - (last - 1) ** 2) / 2.0, np.full(N, DT)]
+    G = np.array(rows)
+    u = G.T @ np.linalg.solve(G @ G.T, np.r_[distance, np.zeros(order - 1)])
     return u, P @ u
 
 
@@ -129,20 +135,21 @@ def test_chain_plan_equals_exact_discrete_min_norm(variant, shrinking):
     assert np.max(np.abs(plan.terminal_error)) < 1e-9
 
 
-def test_double_integrator_input_is_linear_except_the_last_move():
-    # Rows y(N-1) = y(N) = 1: u = λ1 r1 + λ2 r2 with r1, r2 linear in i except r1's last entry
-    # (y(N-1) does not depend on u(N-1)), so u is linear in time up to i = N-2.
+def test_double_integrator_input_is_linear_in_time():
+    # Terminal rows y(N) = 1, ẏ(N) = 0 are linear in the move index, so the minimum-norm input
+    # is linear in time over the whole motion, and the plan ends at rest.
     N = 100
     plan = plan_trajectory(Chain(), [0.0], [1.0], DT, N, 12, input_weight=1e-9)
     u = plan.u[:N, 0]
-    assert np.max(np.abs(np.diff(u[: N - 1], 2))) < 1e-9 * np.max(np.abs(u))
-    assert u[-1] == pytest.approx(0.5 * (2 * u[-2] - u[-3]), rel=0.02)
+    assert np.max(np.abs(np.diff(u, 2))) < 1e-9 * np.max(np.abs(u))
+    assert abs(plan.vel[-1, 0]) < 1e-9
 
 
-@pytest.mark.parametrize(("variant", "constant"), [("absolute", 0.67), ("incremental", 1.34)])
+@pytest.mark.parametrize(("variant", "constant"), [("absolute", 0.096), ("incremental", 0.268)])
 def test_chain_plan_approaches_the_continuous_polynomial(variant, constant):
-    # The discrete terminal rows y(N-k+1..N) shift the profile by O(δ): the deviation from
-    # 3s² − 2s³ (k = 2) or 10s³ − 15s⁴ + 6s⁵ (k = 3), s = t / (N δ), is constant / N.
+    # The terminal state at N is the continuous problem's; the held input (or rate) leaves an
+    # O(δ) deviation from 3s² − 2s³ (k = 2) or 10s³ − 15s⁴ + 6s⁵ (k = 3), s = t / (N δ):
+    # constant / N (it was 0.67 / N and 1.34 / N with the rows y(N-k+1..N)).
     devs = []
     for N in (25, 50, 100, 200):
         plan = plan_trajectory(Chain(), [0.0], [1.0], DT, N, 12, variant=variant,

@@ -162,8 +162,9 @@ class DriveConstraints:
         ----------
         P : (n_act, nu) ndarray or None
             Linear part of the input-to-force map (None: identity).
-        offset : (n_act,) ndarray
-            Forces at u = 0 [N] (e.g. F_g(y)).
+        offset : (n_act,) or (Nc, n_act) ndarray
+            Forces at u = 0 [N] (e.g. F_g(y)), held over the horizon, or one row per move
+            (e.g. F_g along a planned path; the rate rows then include its changes).
         u_prev : (nu,) ndarray
             GPC input of the previous sample (incremental variant) [N].
         f_prev : (n_act,) ndarray or None
@@ -179,15 +180,26 @@ class DriveConstraints:
         if self.incremental:
             f0 = f0 + (u_prev if P is None else P.dot(u_prev))
         # d = template − sign · f0[drive] (box rows); rate rows: template, move 0 against f_prev.
-        d = self._d_const - self._d_sign * f0[self._d_drive]
+        per_move = f0.ndim == 2
+        if per_move:
+            f0 = check_array("offset", f0, (self.nc, self.n_act))
+            d = self._d_const - self._d_sign * np.repeat(f0, len(self.kinds), axis=0).reshape(-1)
+        else:
+            d = self._d_const - self._d_sign * f0[self._d_drive]
         if self.rate_dt is not None:
             n, k = self.n_act, 2 * self.n_act
+            first = f0[0] if per_move else f0
             if f_prev is None:
                 d[k : k + 2 * n] = np.inf
             else:
-                step = f0 - f_prev
+                step = first - f_prev
                 d[k : k + n] -= step
                 d[k + n : k + 2 * n] += step
+            if per_move and self.nc > 1:
+                rows = d.reshape(self.nc, len(self.kinds), n)
+                change = f0[1:] - f0[:-1]
+                rows[1:, 2] -= change
+                rows[1:, 3] += change
         return C, d
 
     def describe(self, row: int) -> str:

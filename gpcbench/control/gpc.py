@@ -292,6 +292,24 @@ class GPCController:
         self, win: _Window, xa: Array, w: Array
     ) -> tuple[Array, float, Array, tuple[float, float, float, float, float, float]]:
         """Run the GPC pipeline on one window: (U, cost, G, clock readings of the stages)."""
+        x, A, B, (t0, t1, t2, t3) = self._discrete(xa)
+        clock = time.perf_counter
+
+        # Prediction matrices, rows No+1..N (eqs. 23-24), cut at the window's last row.
+        F, G = win.predictor.build(A, B, self._C)
+        if win.rows != F.shape[0]:
+            F, G = F[: win.rows], G[: win.rows]
+        t4 = clock()
+
+        # Square-root solve (eqs. 26-30).
+        U, cost, fallback = win.solver.solve(F, G, x, w)
+        t5 = clock()
+        if fallback:
+            self.fallback_count += 1
+        return U, cost, G, (t0, t1, t2, t3, t4, t5)
+
+    def _discrete(self, xa: Array) -> tuple[Array, Array, Array, tuple[float, float, float, float]]:
+        """Linearize, compose and discretize at the state xa: (x, A, B, clock readings)."""
         ny, nu = self.ny, self.nu
         y = xa[:ny].copy()
         ydot = xa[ny : 2 * ny].copy()
@@ -320,19 +338,42 @@ class GPCController:
             E = scipy.linalg.expm(self._aug * self.dt)
             A, B = E[: self.nx, : self.nx], E[: self.nx, self.nx :]
         t3 = clock()
+        return x, A, B, (t0, t1, t2, t3)
 
-        # Prediction matrices, rows No+1..N (eqs. 23-24), cut at the window's last row.
-        F, G = win.predictor.build(A, B, self._C)
-        if win.rows != F.shape[0]:
-            F, G = F[: win.rows], G[: win.rows]
-        t4 = clock()
+    def discrete_model(self, x_hat: ArrayLike) -> tuple[Array, Array, Array, dict[str, float]]:
+        """The discrete model of this sample: the pipeline of :meth:`step` up to eq. (15).
 
-        # Square-root solve (eqs. 26-30).
-        U, cost, fallback = win.solver.solve(F, G, x, w)
-        t5 = clock()
-        if fallback:
-            self.fallback_count += 1
-        return U, cost, G, (t0, t1, t2, t3, t4, t5)
+        Parameters
+        ----------
+        x_hat : (3·ny,) array_like
+            State [y, ẏ, ÿ] as in :meth:`step` (absolute variant: also (2·ny,)).
+
+        Returns
+        -------
+        x : (nx,) ndarray
+            The model state at `x_hat` (absolute [y, ẏ], incremental [y, ẏ, ÿ]).
+        A : (nx, nx) ndarray
+            State matrix of x(k+1) = A x(k) + B u(k) over one sample δ.
+        B : (nx, nu) ndarray
+            Input matrix (absolute: u [N]; incremental: ũ = u̇ [N/s]).
+        stage_times : dict of str to float
+            Seconds spent in ``linearization``, ``composition`` and ``discretization``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> class DoubleIntegrator:
+        ...     ny = nu = 1
+        ...     def drift(self, y, v): return np.zeros(1)
+        ...     def input_matrix(self, y): return np.eye(1)
+        ...     def to_actuator(self, u, y): return u
+        >>> x, A, B, _ = GPCController(DoubleIntegrator(), 0.1).discrete_model([0.0, 1.0])
+        >>> A.round(12).tolist(), B.round(12).tolist()
+        ([[1.0, 0.1], [0.0, 1.0]], [[0.005], [0.1]])
+        """
+        x, A, B, t = self._discrete(self._state(x_hat))
+        times = {"linearization": t[1] - t[0], "composition": t[2] - t[1], "discretization": t[3] - t[2]}
+        return x.copy(), np.array(A, dtype=float), np.array(B, dtype=float), times
 
     def step(self, x_hat: ArrayLike, w_preview: ArrayLike) -> GPCStep:
         """Compute the control action for one sample.

@@ -1,0 +1,530 @@
+"""Quadratically-optimal trajectory planning with a shrinking horizon (paper §3.3).
+
+GPC is run on the controller's model, in simulation, from a start pose at rest towards a
+constant end pose, with N = N_max and N_o = N − k (k the model order: 2 for the absolute
+model [y, ẏ], 3 for the incremental model [y, ẏ, ÿ]). Only the last k predicted outputs
+and the inputs over the whole horizon enter the criterion (paper eq. 31): a soft terminal
+constraint plus minimum input energy, "dead-beat control spread in time". The simulated
+outputs are the planned trajectory.
+
+For a linear model the optimal sequence is computed once and applied open loop
+(``shrinking=False``). For the nonlinear robot it is recomputed every sample with the model
+re-composed at the planned state and the horizon shrinking N := N_max, N_max − 1, …, N_min
+(eq. 32); see :func:`plan_schedule` for what happens after N_min.
+
+The module takes arrays and plain parameters (no config, MCAP or matplotlib).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from threadpoolctl import threadpool_limits
+
+from gpcbench._validate import check_array, check_int
+from gpcbench.control.constrained import actuator_map
+from gpcbench.control.gpc import STAGES, ControllerModel, GPCController
+from gpcbench.control.predict import Predictor
+from gpcbench.control.qp import solve_constrained
+from gpcbench.errors import SimulationError
+from gpcbench.integrate import rk4
+from gpcbench.planning.constraints import BOW_FACTOR, PREDICTION_MARGIN, PlanLimits, obstacle_rows
+from gpcbench.planning.result import PlanResult, model_order
+
+if TYPE_CHECKING:
+    from gpcbench.robot import SlidingStar
+
+__all__ = ["PlanBlocked", "plan_schedule", "plan_trajectory", "robot_dynamics"]
+
+Array = NDArray[np.float64]
+#: ``dynamics(y, ydot, u) -> yddot``: the simulated (true) model of the planner.
+Dynamics = Callable[[Array, Array, Array], ArrayLike]
+
+
+def plan_schedule(
+    max_horizon: int, min_horizon: int, order: int, shrinking: bool = True
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
+    """Horizons of every planning solve (paper eq. 32).
+
+    Parameters
+    ----------
+    max_horizon : int
+        N_max [samples], the length of the planned motion; > `min_horizon` is not required,
+        ``min_horizon <= max_horizon`` is.
+    min_horizon : int
+        N_min [samples], > `order`.
+    order : int
+        Model order k (2 or 3).
+    shrinking : bool, optional
+        True (default): one solve per sample, i = 0..N_max−1. False: one solve at i = 0.
+
+    Returns
+    -------
+    N : (n_solves,) ndarray of int
+        Prediction horizon of solve i.
+    No : (n_solves,) ndarray of int
+        Insensitivity horizon: output rows No+1.. enter the criterion.
+    last : (n_solves,) ndarray of int
+        Last output row in the criterion (``No < last <= N``).
+
+    Notes
+    -----
+    The terminal window is the k samples ending at the absolute time N_max, and it stays
+    there for every solve, so the end pose is due at step N_max:
+
+    - i = 0..N_max−N_min: N = N_max − i, N_o = N − k, rows N_o+1..N (eq. 32: N_o tracks N,
+      so the window does not move while N shrinks);
+    - i = N_max−N_min+1..N_max−1: N stays N_min, as the paper prescribes, but the window
+      stays at N_max: rows max(1, N_max−i−k+1)..N_max−i. Keeping the paper's N_o = N_min − k
+      here would push the end window to i + N_min, past N_max, so the end would be
+      approached ever more slowly and never be reached at N_max. Inputs beyond the window
+      only carry their penalty, so they are zero, and each solve is the exact tail of the
+      first one: for a linear model the shrinking plan equals the one-shot plan.
+
+    Examples
+    --------
+    >>> N, No, last = plan_schedule(6, 4, 2)
+    >>> N.tolist(), No.tolist(), last.tolist()
+    ([6, 5, 4, 4, 4, 4], [4, 3, 2, 1, 0, 0], [6, 5, 4, 3, 2, 1])
+    """
+    order = check_int("order k", order, 1)
+    min_horizon = check_int("min_horizon N_min", min_horizon, order + 1, None, f"> k = {order}")
+    max_horizon = check_int(
+        "max_horizon N_max", max_horizon, min_horizon, None, f">= min_horizon ({min_horizon})"
+    )
+    i = np.arange(max_horizon if shrinking else 1)
+    remaining = max_horizon - i
+    N = np.maximum(remaining, min_horizon)
+    No = np.maximum(remaining - order, 0)
+    return N, No, remaining
+
+
+def robot_dynamics(robot: SlidingStar, model: ControllerModel) -> Dynamics:
+    """Forward dynamics of the robot driven through the model's actuator map.
+
+    Parameters
+    ----------
+    robot : SlidingStar
+        The robot to simulate (normally the nominal one the model is built on).
+    model : ControllerModel
+        Supplies ``to_actuator(u, y)``, the drive forces F for the GPC input u.
+
+    Returns
+    -------
+    callable
+        ``dynamics(y, ydot, u) -> yddot``: ÿ from M(y) ÿ + c(y, ẏ) + G(y) = Jᵀ F with
+        F = ``model.to_actuator(u, y)`` [m/s², m/s², rad/s²].
+    """
+
+    def dynamics(y: Array, ydot: Array, u: Array) -> Array:
+        return np.asarray(robot.acceleration(y, ydot, model.to_actuator(u, y)), dtype=float)
+
+    return dynamics
+
+
+
+class PlanBlocked(SimulationError):
+    """No plan meets the limits: a planning solve had no feasible point, or the start or end
+    pose violates them.
+
+    Attributes
+    ----------
+    obstacle : int or None
+        Index of the blocking obstacle (None: the workspace or the drive limits).
+    kind : str
+        ``"obstacle"``, ``"workspace"`` or ``"drives"``.
+    step : int
+        Sample of the solve that failed.
+    """
+
+    def __init__(self, message: str, *, kind: str, obstacle: int | None = None, step: int = 0) -> None:
+        super().__init__(message)
+        self.kind, self.obstacle, self.step = kind, obstacle, step
+
+
+#: Row kinds besides the obstacle indices (k >= 0) in the constraint rows of a solve.
+WORKSPACE, DRIVES = -1, -2
+
+
+def _rk4(dyn: Dynamics, y: Array, v: Array, u0: Array, du: Array | None, dt: float,
+         substeps: int) -> tuple[Array, Array, Array]:
+    """Integrate ÿ = dyn(y, ẏ, u(τ)) over one sample, u(τ) = u0 (+ τ du), by :func:`gpcbench.integrate.rk4`.
+
+    Returns the pose and velocity at the end and the pose after each sub-step, (substeps, ny).
+    """
+    n, h = y.size, dt / substeps
+
+    def f(s: list[float], u: Array) -> list[float]:
+        acc = np.asarray(dyn(np.array(s[:n]), np.array(s[n:]), u), dtype=float)
+        return s[n:] + acc.tolist()
+
+    s = [*y.tolist(), *v.tolist()]
+    path = np.empty((substeps, n))
+    for i in range(substeps):
+        if du is None:
+            inputs = [(u0, u0, u0)]
+        else:
+            inputs = [(u0 + (i * h) * du, u0 + (i * h + 0.5 * h) * du, u0 + (i * h + h) * du)]
+        s = rk4(f, s, h, inputs)
+        path[i] = s[:n]
+    return np.array(s[:n]), np.array(s[n:]), path
+
+
+def _guess(y0: Array, y_end: Array, n: int, order: int, dt: float) -> tuple[Array, Array]:
+    """Straight-line first guess: the minimum-energy progress from start to end, and its bow [m]."""
+    s = np.arange(n + 1) / n
+    if order == 2:
+        p, dd = s * s * (3.0 - 2.0 * s), 6.0 - 12.0 * s
+    else:
+        p, dd = s**3 * (10.0 + s * (-15.0 + 6.0 * s)), s * (60.0 + s * (-180.0 + 120.0 * s))
+    d = y_end - y0
+    acc = np.abs(dd) * float(np.linalg.norm(d[:2])) / (n * dt) ** 2
+    return y0 + p[:, None] * d, acc * dt * dt / 8.0
+
+
+def _sides(limits: PlanLimits, y0: Array, y_end: Array) -> Array:
+    """Detour side of every obstacle: the normal of the straight line away from its centre."""
+    d = y_end[:2] - y0[:2]
+    length = float(np.hypot(d[0], d[1]))
+    perp = np.array([-d[1], d[0]]) / length if length > 1e-12 else np.array([0.0, 1.0])
+    sides = np.empty((len(limits.obstacles), 2))
+    for k, ob in enumerate(limits.obstacles):
+        off = float((ob.centre - y0[:2]) @ perp)
+        sides[k] = -perp if off > 1e-9 else perp
+    return sides
+
+
+def _rows(limits: PlanLimits, model: ControllerModel, X0: Array, Gb: Array, prev: Array, bow: Array,
+          sides: Array, u: Array, f_prev: Array | None, incremental: bool, dt: float
+          ) -> tuple[Array, Array, NDArray[np.intp]]:
+    """``C U <= d`` of one solve and the kind of every row (obstacle index, WORKSPACE, DRIVES).
+
+    X0 (r, nx) is the free response at steps 1..r, Gb (r, nx, M) the forced one, prev (r+1, ny)
+    the previous plan at steps 0..r (step 0: now) and bow (r+1,) its bow allowance.
+    """
+    r, M = Gb.shape[0], Gb.shape[2]
+    Cs, ds, kinds = [np.zeros((0, M))], [np.zeros(0)], [np.zeros(0, np.intp)]
+    if limits.obstacles:
+        margin = limits.margin + BOW_FACTOR * np.maximum(bow[:-1], bow[1:]) + PREDICTION_MARGIN
+        step, normal, bound, which = obstacle_rows(limits.obstacles, prev[:, :2], margin, sides)
+        # n·p[step] >= bound  <=>  −nᵀ Γ U <= nᵀ Φ x − bound
+        Cs.append(-np.einsum("qc,qcm->qm", normal, Gb[step - 1, :2]))
+        ds.append(np.einsum("qc,qc->q", normal, X0[step - 1, :2]) - bound)
+        kinds.append(which)
+    step, coord, sb = limits.workspace_rows(prev, BOW_FACTOR * bow)
+    if step.size:
+        Cs.append(sb[:, :1] * Gb[step - 1, coord])
+        ds.append(sb[:, 1] - sb[:, 0] * X0[step - 1, coord])
+        kinds.append(np.full(step.size, WORKSPACE, np.intp))
+    if limits.forces:
+        nu = u.size
+        dc = limits.drive_rows(nu, r, incremental, dt)
+        P, _ = actuator_map(model, prev[0].copy(), nu)
+        # The gravity share of move j where the force of move j is applied: absolute at step j
+        # (held over [j, j+1)), incremental at step j + 1 (u(t) reaches u_j there).
+        poses = prev[1:] if incremental else prev[:-1]
+        offsets = np.array([actuator_map(model, p.copy(), nu)[1] for p in poses])
+        C, d = dc.build(P, offsets, u, f_prev)
+        Cs.append(C)
+        ds.append(d)
+        kinds.append(np.full(d.size, DRIVES, np.intp))
+    return np.vstack(Cs), np.concatenate(ds), np.concatenate(kinds)
+
+
+def _blocked(limits: PlanLimits, kind: int, i: int, dt: float) -> PlanBlocked:
+    """The error of a solve without a feasible point; `kind` is the row that could not be met."""
+    at = f"at t = {i * dt:.2f} s"
+    if kind >= 0:
+        ob = limits.obstacles[kind]
+        return PlanBlocked(
+            f"obstacle {kind + 1} ({ob.describe()}) blocks the plan {at}: no move keeps the "
+            f"{limits.footprint * 1e3:.4g} mm footprint {limits.clearance * 1e3:.4g} mm clear of it",
+            kind="obstacle", obstacle=kind, step=i)
+    if kind == WORKSPACE:
+        return PlanBlocked(f"the workspace blocks the plan {at}: no move stays inside it and clear of the "
+                           "obstacles", kind="workspace", step=i)
+    return PlanBlocked(f"the drive limits leave no feasible move {at} (drive_force_max "
+                       f"{limits.drive_force_max} N, drive_force_rate_max {limits.drive_force_rate_max} N/s)",
+                       kind="drives", step=i)
+
+
+def plan_trajectory(
+    model: ControllerModel,
+    start: ArrayLike,
+    end: ArrayLike,
+    dt: float,
+    max_horizon: int,
+    min_horizon: int = 12,
+    *,
+    variant: str = "absolute",
+    shrinking: bool = True,
+    output_weight: ArrayLike = 1.0,
+    input_weight: ArrayLike = 1e-7,
+    dynamics: Dynamics | None = None,
+    substeps: int = 10,
+    discretization: str = "series",
+    series_order: int = 12,
+    kappa: float = 1e-8,
+    limits: PlanLimits | None = None,
+) -> PlanResult:
+    """Plan a quadratically-optimal move from `start` to `end` (paper §3.3, eqs. 31-32).
+
+    Parameters
+    ----------
+    model : ControllerModel
+        The controller's model ÿ = f(y, ẏ) + g(y) u (``ny``, ``nu``, ``drift``,
+        ``input_matrix``, ``to_actuator``), e.g. :class:`~gpcbench.control.model.RobotModel` of the
+        nominal robot.
+    start, end : (ny,) array_like
+        Start pose (at rest) and end pose [m, m, rad].
+    dt : float > 0
+        Sample time δ [s].
+    max_horizon : int
+        N_max [samples]: the move takes N_max δ seconds.
+    min_horizon : int in k+1..N_max, optional
+        N_min [samples] (default 12; the paper: k < N_min < ~20).
+    variant : {"absolute", "incremental"}, optional
+        Model [y, ẏ] with input u (k = 2, eq. 14), or [y, ẏ, ÿ] with input ũ = u̇ (k = 3,
+        eqs. 18-22).
+    shrinking : bool, optional
+        True (default): re-plan every sample with the shrinking horizon (eq. 32). False: one
+        solve on the model frozen at the start, applied open loop.
+    output_weight : float or (ny,) array_like >= 0, optional
+        λy, square-root weight of the terminal state [1/m, 1/m, 1/rad]: the pose, δ × the
+        velocity (and δ² × the acceleration, incremental) at N_max.
+    input_weight : float or (nu,) array_like > 0, optional
+        λu, square-root weight of every input of the horizon [1/N] (incremental: [s/N]);
+        default 1e-7, which against λy = 1 makes the terminal constraint effectively hard.
+    dynamics : callable, optional
+        ``dynamics(y, ydot, u) -> yddot`` simulated between samples (default: the model,
+        ``f(y, ẏ) + g(y) u``); :func:`robot_dynamics` gives M(y) ÿ + c + G = Jᵀ F.
+    substeps : int >= 1, optional
+        RK4 steps per sample (default 10); the poses after each are :attr:`PlanResult.fine_pos`.
+    discretization : {"series", "zoh"}, optional
+        Discretization of the model (eq. 15; default the truncated series).
+    series_order : int >= 1, optional
+        Series order K (default 12).
+    kappa : float > 0, optional
+        κ of the difference linearization (default 1e-8).
+    limits : PlanLimits, optional
+        Obstacles (with clearance and footprint), workspace and drive-force/rate limits, as
+        hard constraints of every solve (:mod:`~gpcbench.planning.constraints`).
+
+    Returns
+    -------
+    PlanResult
+        Planned samples, drive forces, horizons and costs.
+
+    Raises
+    ------
+    DimensionError
+        (a ``ValueError``) for wrongly shaped poses or weights.
+    ValueError
+        For non-finite poses, negative weights, or horizons outside k < N_min <= N_max.
+    PlanBlocked
+        (a :class:`~gpcbench.errors.SimulationError`) when a solve has no point meeting the limits.
+    SimulationError
+        (a ``RuntimeError``) if the model or the simulation produces non-finite values.
+
+    Notes
+    -----
+    Solve i takes the discrete model of the closed loop's pipeline at the planned state
+    (:meth:`GPCController.discrete_model <gpcbench.control.gpc.GPCController.discrete_model>`,
+    eqs. 4-15), predicts the r = N_max − i remaining samples (eqs. 23-24) and minimizes the
+    criterion of eq. 31 with the terminal window at N_max (:func:`plan_schedule`) by the
+    square-root solve of the controller (:func:`~gpcbench.control.qp.solve_constrained`: QR,
+    then the dual active-set method when `limits` has rows). The window holds the k terminal
+    quantities of the state at N_max — the pose, its velocity and (incremental) its
+    acceleration, all to rest — so the plan arrives at rest and the hold continues it
+    without a jump. Moves after the window only carry their penalty, so they are zero, and
+    each solve has the r moves that act on it (the paper's N = N_min floor changes nothing).
+
+    Between samples the model is simulated by RK4 with the input held (absolute) or
+    ramped at the rate ũ (incremental, as the ZOH of ũ in the model assumes). For a double
+    integrator with a hard terminal constraint the optimal input is linear in time and the
+    position follows 3s² − 2s³ (s = t / (N_max δ)); a triple integrator gives 10s³ − 15s⁴ +
+    6s⁵ (:func:`gpcbench.plan.progress.reference_progress`), within O(1/N_max).
+
+    With obstacles the rows are re-linearized about the previous solve's plan every sample
+    (sequential convex programming); the first solve's "previous plan" is the straight line,
+    detouring on the side away from each obstacle's centre.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> class DoubleIntegrator:
+    ...     ny = nu = 1
+    ...     def drift(self, y, v): return np.zeros(1)
+    ...     def input_matrix(self, y): return np.eye(1)
+    ...     def to_actuator(self, u, y): return u
+    >>> plan = plan_trajectory(DoubleIntegrator(), [0.0], [1.0], 0.02, 50, 5, input_weight=1e-8)
+    >>> round(float(plan.pos[-1, 0]), 9), round(float(plan.pos[25, 0]), 3), abs(plan.vel[-1, 0]) < 1e-9
+    (1.0, 0.5, True)
+    """
+    order = model_order(variant)
+    N_s, No_s, last_s = plan_schedule(max_horizon, min_horizon, order, shrinking)
+    # The closed loop's GPC pipeline (linearization, composition, discretization).
+    ctrl = GPCController(
+        model, dt, prediction_horizon=int(N_s[0]), insensitivity_horizon=int(No_s[0]),
+        output_weight=output_weight, input_weight=input_weight, variant=variant,
+        discretization=discretization, series_order=series_order, kappa=kappa,
+    )
+    y0 = check_array("start", start, (ctrl.ny,)).copy()
+    y_end = check_array("end", end, (ctrl.ny,)).copy()
+    substeps = check_int("substeps", substeps, 1)
+    if dynamics is None:
+
+        def dynamics(y: Array, ydot: Array, u: Array) -> Array:
+            return np.asarray(model.drift(y, ydot), dtype=float) + np.asarray(
+                model.input_matrix(y), dtype=float) @ u
+
+    def accel(y: Array, v: Array, u: Array) -> Array:
+        return np.asarray(dynamics(y, v, u), dtype=float)
+
+    dt, ny, nu, nx, incremental = ctrl.dt, ctrl.ny, ctrl.nu, ctrl.nx, ctrl.incremental
+    qy = np.broadcast_to(np.asarray(output_weight, dtype=float), (ny,))
+    qu = np.broadcast_to(np.asarray(input_weight, dtype=float), (nu,))
+    terms = order
+    q_term = np.concatenate([qy * dt**j for j in range(terms)])
+    target = np.concatenate([y_end] + [np.zeros(ny)] * (terms - 1))
+    eye = np.eye(nx)
+    lim = limits if limits is not None and limits.active else None
+    n, n_solves = int(last_s[0]), N_s.size
+    n_kinds = (len(lim.obstacles) if lim else 0) + 2
+    active_rows = np.zeros((n_solves, n_kinds), dtype=np.intp)
+    prev_abs, bow_abs = _guess(y0, y_end, n, order, dt)
+    sides = _sides(lim, y0, y_end) if lim else np.zeros((0, 2))
+    if lim is not None:
+        _check_ends(lim, y0, y_end)
+    # The start is held at rest by the gravity share alone: the first force step counts as a rate.
+    f_prev = actuator_map(model, y0.copy(), nu)[1] if lim is not None and lim.forces else None
+
+    pos, vel = np.empty((n + 1, ny)), np.empty((n + 1, ny))
+    fine = np.empty((n * substeps + 1, ny))
+    acc_right = np.empty((n + 1, ny))  # acceleration just after each sample
+    u_all = np.zeros((n + 1, nu))
+    du_all = np.zeros((n, nu)) if incremental else None
+    cost = np.empty(n_solves)
+    stage_times = np.zeros((n_solves, len(STAGES)))
+    y, v = y0.copy(), np.zeros(ny)
+    u = np.zeros(nu)  # GPC input; the incremental state starts at rest with ÿ = 0
+    sequence = np.zeros((0, nu))
+    clock = time.perf_counter
+    # One BLAS thread: the small QR solves are several times slower with more (DESIGN.md).
+    with threadpool_limits(limits=1, user_api="blas"):
+        for i in range(n):
+            pos[i], vel[i] = y, v
+            if incremental:
+                acc_right[i] = accel(y, v, u)
+            if i < n_solves:
+                r = int(last_s[i])
+                xa = np.concatenate([y, v, acc_right[i]] if incremental else [y, v])
+                if not np.all(np.isfinite(xa)):
+                    raise SimulationError(f"planning solve {i}: non-finite acceleration")
+                x, A, B, times = ctrl.discrete_model(xa)
+                t3 = clock()
+                Fx, Gx = Predictor(r, 0 if lim else r - 1, r, incremental, nx, nx, nu).build(A, B, eye)
+                if lim is not None:
+                    X0 = (Fx @ x).reshape(r, nx)
+                    Gb = Gx.reshape(r, nx, r * nu)
+                    prev = prev_abs[i : i + r + 1].copy()
+                    prev[0] = y
+                    C, d, kinds = _rows(lim, model, X0, Gb, prev, bow_abs[i : i + r + 1], sides, u, f_prev,
+                                        incremental, dt)
+                else:
+                    C, d, kinds = np.zeros((0, r * nu)), np.zeros(0), np.zeros(0, np.intp)
+                t4 = clock()
+                U, cost[i], info = solve_constrained(Fx[-nx:], Gx[-nx:], x, target, q_term, np.tile(qu, r), C, d)
+                t5 = clock()
+                if not (np.isfinite(cost[i]) and np.all(np.isfinite(U))):
+                    raise SimulationError(f"planning solve {i} (N = {r}) produced non-finite values")
+                if info.status != "optimal":
+                    assert lim is not None
+                    raise _blocked(lim, int(kinds[info.violated if info.violated is not None else 0]), i, dt)
+                if info.active.size:
+                    np.add.at(active_rows[i], kinds[info.active], 1)
+                stage_times[i] = [times["composition"], times["linearization"], times["discretization"],
+                                  t4 - t3, t5 - t4]
+                sequence = U.reshape(r, nu)
+                if lim is not None:
+                    X = (X0.reshape(-1) + Gx @ U).reshape(r, nx)
+                    prev_abs[i + 1 : i + r + 1] = X[:, :ny]
+                    if incremental:
+                        a_xz = X[:, 2 * ny : 2 * ny + 2]
+                    else:
+                        vel_xz = np.vstack([v[:2], X[:, ny : ny + 2]])
+                        a_xz = np.diff(vel_xz, axis=0) / dt
+                    bow = np.hypot(a_xz[:, 0], a_xz[:, 1]) * dt * dt / 8.0
+                    bow_abs[i + 1 : i + r + 1] = np.maximum(bow, np.append(bow[1:], bow[-1]))
+            move = sequence[0 if i < n_solves else i]  # one shot: the first sequence, open loop
+            if du_all is not None:
+                du_all[i] = move
+                u_all[i] = u
+                y, v, path = _rk4(dynamics, y, v, u, move, dt, substeps)
+                u = u + dt * move
+            else:
+                u_all[i] = move
+                acc_right[i] = accel(y, v, move)
+                y, v, path = _rk4(dynamics, y, v, move, None, dt, substeps)
+            fine[i * substeps : (i + 1) * substeps + 1] = np.vstack([pos[i], path])
+            if not (np.all(np.isfinite(y)) and np.all(np.isfinite(v))):
+                raise SimulationError(f"planning simulation diverged at step {i + 1}")
+            if f_prev is not None:
+                f_prev = np.asarray(model.to_actuator(u if incremental else move, y if incremental else pos[i]),
+                                    dtype=float)
+    return _result(model, accel, locals_=dict(
+        pos=pos, vel=vel, y=y, v=v, u=u, u_all=u_all, du_all=du_all, acc_right=acc_right, n=n, nu=nu, dt=dt,
+        incremental=incremental, cost=cost, stage_times=stage_times, y0=y0, y_end=y_end, N_s=N_s, No_s=No_s,
+        last_s=last_s, fine=fine, substeps=substeps, variant=ctrl.variant, shrinking=shrinking,
+        min_horizon=min_horizon, limits=lim, active_rows=active_rows))
+
+
+def _check_ends(limits: PlanLimits, y0: Array, y_end: Array) -> None:
+    """Refuse a start or end pose that no plan can leave or reach (inside an inflated obstacle)."""
+    for name, p in (("start", y0), ("end", y_end)):
+        for k, ob in enumerate(limits.obstacles):
+            gap = float(ob.distance(p[None, :2])[0]) - limits.margin
+            if gap < -1e-12:
+                raise PlanBlocked(
+                    f"obstacle {k + 1} ({ob.describe()}) covers the {name} pose: the {limits.footprint * 1e3:.4g} mm "
+                    f"footprint there is {-gap * 1e3:.3g} mm short of {limits.clearance * 1e3:.4g} mm clearance; "
+                    "no duration works", kind="obstacle", obstacle=k)
+
+
+def _result(model: ControllerModel, accel: Callable[[Array, Array, Array], Array], locals_: dict) -> PlanResult:
+    """Assemble the read-only :class:`PlanResult` from the planning loop's arrays."""
+    g = locals_
+    pos, vel, u_all, n, nu = g["pos"], g["vel"], g["u_all"], g["n"], g["nu"]
+    y, v = g["y"], g["v"]
+    pos[n], vel[n] = y, v
+    acc_right = g["acc_right"]
+    if g["incremental"]:
+        u_all[n] = g["u"]
+        acc = np.vstack([acc_right[:n], accel(y, v, g["u"])])
+    else:
+        # u is held over a sample: mean of the one-sided accelerations, zero input outside.
+        rest = np.zeros(nu)
+        acc_right[n] = accel(y, v, rest)
+        acc_left = np.array([accel(pos[i], vel[i], u_all[i - 1] if i else rest) for i in range(n + 1)])
+        acc = 0.5 * (acc_left + acc_right)
+    actuator = np.array([np.asarray(model.to_actuator(u_all[i], pos[i]), dtype=float) for i in range(n + 1)])
+    hold_actuator = np.asarray(model.to_actuator(np.zeros(nu), pos[n]), dtype=float)
+    dt = g["dt"]
+    t: Array = dt * np.arange(n + 1, dtype=float)
+    fine_t: Array = (dt / g["substeps"]) * np.arange(g["fine"].shape[0], dtype=float)
+    arrays = (t, pos, vel, acc, u_all, g["du_all"], actuator, g["cost"], g["stage_times"], g["y0"], g["y_end"],
+              g["N_s"], g["No_s"], g["last_s"], hold_actuator, fine_t, g["fine"], g["active_rows"])
+    for arr in arrays:
+        if arr is not None:
+            arr.setflags(write=False)
+    return PlanResult(
+        t=t, pos=pos, vel=vel, acc=acc, u=u_all, du=g["du_all"], actuator=actuator,
+        horizons=g["N_s"], insensitivity=g["No_s"], last_rows=g["last_s"], cost=g["cost"],
+        stage_times=g["stage_times"], start=g["y0"], end=g["y_end"], dt=dt, variant=g["variant"],
+        shrinking=bool(g["shrinking"]), min_horizon=int(g["min_horizon"]), hold_actuator=hold_actuator,
+        fine_t=fine_t, fine_pos=g["fine"], limits=g["limits"], active_rows=g["active_rows"],
+    )
