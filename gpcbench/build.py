@@ -28,7 +28,7 @@ from gpcbench.control.model import RobotModel
 from gpcbench.control.observer import KalmanObserver
 from gpcbench.control.psd import PSDController
 from gpcbench.errors import ConfigError
-from gpcbench.planning import PlanResult, drive_columns, plan_trajectory, robot_dynamics
+from gpcbench.planning import Box, Circle, PlanLimits, PlanResult, drive_columns, plan_trajectory, robot_dynamics
 from gpcbench.plant import DriveParameters, EncoderParameters, FrictionParameters, Plant
 from gpcbench.policy import GPCPolicy, PSDPolicy
 from gpcbench.robot import RobotParameters, SlidingStar
@@ -208,8 +208,17 @@ def _plan_cached(plan: PlanConfig, robot_cfg: RobotConfig, sample_time: float) -
         model, plan.start, plan.end, sample_time, plan.horizon(sample_time), plan.min_horizon,
         variant=plan.variant, shrinking=plan.shrinking, output_weight=qy,
         input_weight=plan.input_weight, dynamics=robot_dynamics(robot, model),
-        substeps=PLAN_SUBSTEPS,
+        substeps=PLAN_SUBSTEPS, limits=plan_limits(plan, robot_cfg),
     )
+
+
+def plan_limits(plan: PlanConfig, robot_cfg: RobotConfig) -> PlanLimits:
+    """The obstacles, clearance, footprint, workspace and drive limits of a plan section."""
+    obstacles = [Circle(o.center, o.radius) if o.type == "circle" else Box(o.center, o.size, o.angle)
+                 for o in plan.obstacles]
+    return PlanLimits(obstacles, clearance=plan.clearance, footprint=plan.footprint,
+                      workspace=robot_cfg.geometry.workspace, drive_force_max=plan.drive_force_max,
+                      drive_force_rate_max=plan.drive_force_rate_max)
 
 
 def build_plan(cfg: ExperimentConfig) -> PlanResult:

@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-from pydantic import Field, model_validator
+from pydantic import BeforeValidator, Field, model_validator
 
 from gpcbench._files import MAX_CSV_BYTES, read_text_bounded
 from gpcbench.config._base import (
@@ -21,10 +21,12 @@ from gpcbench.config._base import (
     Seconds,
     Vec3,
     _Model,
+    _not_bool,
 )
+from gpcbench.planning.obstacles import HUB_EDGE
 
 __all__ = [
-    "CircleConfig", "FileTrajectoryConfig", "LineConfig", "PlanConfig", "PlannedTrajectoryConfig", "PointConfig",
+    "BoxObstacleConfig", "CircleConfig", "CircleObstacleConfig", "ObstacleConfig", "FileTrajectoryConfig", "LineConfig", "PlanConfig", "PlannedTrajectoryConfig", "PointConfig",
     "SCurveConfig", "TrajectoryConfig",
 ]
 
@@ -109,6 +111,36 @@ class FileTrajectoryConfig(_TrajectoryBase):
 
 
 # --------------------------------------------------------------------------- planning
+class CircleObstacleConfig(_Model):
+    """A disc in the x-z plane the platform's footprint keeps ``plan.clearance`` away from."""
+
+    type: Literal["circle"] = "circle"
+    """Obstacle type."""
+    center: tuple[FiniteFloat, FiniteFloat]
+    """Centre (x, z) [m]."""
+    radius: PositiveFloat
+    """Radius [m]."""
+
+
+class BoxObstacleConfig(_Model):
+    """A rectangle in the x-z plane, rotated by ``angle`` about its centre."""
+
+    type: Literal["box"] = "box"
+    """Obstacle type."""
+    center: tuple[FiniteFloat, FiniteFloat]
+    """Centre (x, z) [m]."""
+    size: tuple[PositiveFloat, PositiveFloat]
+    """Width and height (w, h) along the box's own axes [m]."""
+    angle: FiniteFloat = 0.0
+    """Rotation [rad], counter-clockwise from +x toward +z."""
+
+
+ObstacleConfig = Annotated[CircleObstacleConfig | BoxObstacleConfig, Field(discriminator="type")]
+
+#: Most obstacles of one plan (each adds two rows per sample to every solve).
+MAX_OBSTACLES = 20
+
+
 class PlanConfig(_Model):
     """Quadratically-optimal trajectory planning (paper §3.3, eqs. 31-32; gpc.md §6).
 
@@ -143,6 +175,24 @@ class PlanConfig(_Model):
     move); the incremental plan lags its quintic noticeably from 1e-6 s/N up."""
     hold: NonNegSeconds = 1.0
     """Time the planned trajectory rests at the end pose after N_max samples [s]."""
+    obstacles: Annotated[tuple[ObstacleConfig, ...], Field(max_length=MAX_OBSTACLES)] = ()
+    """Convex obstacles in the x-z plane: {type: circle, center: [x, z], radius} or
+    {type: box, center: [x, z], size: [w, h], angle} [m, rad]."""
+    clearance: Annotated[float, BeforeValidator(_not_bool), Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 0.005
+    """Least distance between the platform's footprint and every obstacle [m], at every sample and
+    between samples."""
+    footprint_radius: Annotated[float, BeforeValidator(_not_bool), Field(gt=0.0, le=1.0, allow_inf_nan=False)] | None = None
+    """Radius of the platform's footprint circle around its centre [m]; default the hub's
+    half-diagonal (0.08 m hub: 0.0566 m)."""
+    drive_force_max: Annotated[float, BeforeValidator(_not_bool), Field(gt=0.0, le=1e6, allow_inf_nan=False)] | None = None
+    """|F_i| limit of the planned drive forces [N], a hard constraint of every solve (default none)."""
+    drive_force_rate_max: Annotated[float, BeforeValidator(_not_bool), Field(gt=0.0, le=1e9, allow_inf_nan=False)] | None = None
+    """|dF_i/dt| limit of the planned drive forces between samples [N/s] (default none)."""
+
+    @property
+    def footprint(self) -> float:
+        """Footprint radius [m] (``footprint_radius`` or the hub's half-diagonal)."""
+        return self.footprint_radius if self.footprint_radius is not None else HUB_EDGE / math.sqrt(2.0)
 
     @model_validator(mode="after")
     def _horizons(self) -> PlanConfig:

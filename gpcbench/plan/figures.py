@@ -109,8 +109,9 @@ def plot_differences(t: ArrayLike, pos: ArrayLike, start: ArrayLike, end: ArrayL
 def plot_path(t: ArrayLike, pos: ArrayLike, forces: ArrayLike, start: ArrayLike,
               end: ArrayLike, *, workspace: ArrayLike | None = None,
               max_force: float | None = None, duration: float | None = None, title: str = "",
-              steps: bool = False):
-    """Planned path in the x–z plane and planned drive forces (paper Fig. 8).
+              steps: bool = False, obstacles: list[dict] | None = None, footprint: float = 0.0,
+              clearance_min: float | None = None):
+    """Planned path in the x–z plane and planned drive forces (paper Fig. 8), with obstacles.
 
     Parameters
     ----------
@@ -133,21 +134,39 @@ def plot_path(t: ArrayLike, pos: ArrayLike, forces: ArrayLike, start: ArrayLike,
     steps : bool, optional
         Draw the forces as held over each sample (the absolute variant's zero-order hold)
         instead of linear between samples (the incremental variant's ramps).
+    obstacles : list of dict, optional
+        Obstacles as in the config (``{type: circle, center, radius}``,
+        ``{type: box, center, size, angle}`` [m, rad]); drawn shaded, with the footprint
+        circle at six instants and the clearance over time in a third panel.
+    footprint : float, optional
+        Footprint radius [m].
+    clearance_min : float, optional
+        Required clearance [m], drawn dashed in the clearance panel.
 
     Returns
     -------
     matplotlib.figure.Figure
         Left: z over x [mm], equal aspect, start (circle) and end (star) marked, the
-        platform's orientation ψ drawn as short ticks along the path. Right: F1..F4 over t.
+        platform's orientation ψ drawn as short ticks along the path. Right: F1..F4 over t
+        and, with obstacles, the footprint's clearance over t [mm].
     """
     t = np.asarray(t, dtype=float)
     pos = np.asarray(pos, dtype=float)
     forces = np.asarray(forces, dtype=float)
     start = np.asarray(start, dtype=float)
     end = np.asarray(end, dtype=float)
-    fig = _figure(figsize=(12.0, 5.2))
-    ax_path, ax_force = fig.subplots(1, 2, width_ratios=(1.0, 1.25))
+    if obstacles:
+        fig = _figure(figsize=(12.0, 7.0))
+        grid = fig.add_gridspec(2, 2, width_ratios=(1.0, 1.25))
+        ax_path = fig.add_subplot(grid[:, 0])
+        ax_force = fig.add_subplot(grid[0, 1])
+        ax_clear = fig.add_subplot(grid[1, 1], sharex=ax_force)
+    else:
+        fig = _figure(figsize=(12.0, 5.2))
+        ax_path, ax_force = fig.subplots(1, 2, width_ratios=(1.0, 1.25))
     x_mm, z_mm = pos[:, 0] * 1e3, pos[:, 1] * 1e3
+    if obstacles:
+        _draw_obstacles(ax_path, ax_clear, obstacles, t, pos, footprint, clearance_min, duration)
     ax_path.plot(x_mm, z_mm, color=_COLORS[0], lw=1.5, label="planned path", zorder=2)
     ax_path.plot(x_mm, z_mm, ".", color=_COLORS[0], ms=2.5, zorder=2)
     if workspace is not None:
@@ -190,6 +209,57 @@ def plot_path(t: ArrayLike, pos: ArrayLike, forces: ArrayLike, start: ArrayLike,
     return fig
 
 
+def _shape(ob: dict):
+    """The planning obstacle of one config-style dict."""
+    from gpcbench.planning import Box, Circle
+
+    if ob["type"] == "circle":
+        return Circle(ob["center"], ob["radius"])
+    return Box(ob["center"], ob["size"], ob.get("angle", 0.0))
+
+
+def _draw_obstacles(ax_path, ax_clear, obstacles: list[dict], t: np.ndarray, pos: np.ndarray,
+                    footprint: float, clearance_min: float | None, duration: float | None) -> None:
+    """Obstacles and footprints on the path axes; the clearance over time on `ax_clear`."""
+    from matplotlib.patches import Circle as CirclePatch
+    from matplotlib.patches import Polygon
+
+    from gpcbench.planning import clearance
+
+    shapes = [_shape(ob) for ob in obstacles]
+    for k, (ob, shape) in enumerate(zip(obstacles, shapes, strict=True)):
+        label = "obstacle" if k == 0 else None
+        if ob["type"] == "circle":
+            patch = CirclePatch(tuple(np.asarray(ob["center"]) * 1e3), ob["radius"] * 1e3, label=label)
+        else:
+            patch = Polygon(shape.corners() * 1e3, closed=True, label=label)
+        patch.set(facecolor="0.55", edgecolor="0.2", alpha=0.8, zorder=1)
+        ax_path.add_patch(patch)
+        cx, cz = np.asarray(ob["center"]) * 1e3
+        ax_path.annotate(str(k + 1), (cx, cz), ha="center", va="center", color="white", fontsize="small",
+                         zorder=5)
+    if footprint > 0:
+        n_mov = int(np.searchsorted(t, duration)) + 1 if duration is not None else len(t)
+        for j, i in enumerate(np.unique(np.linspace(0, n_mov - 1, 6).astype(int))):
+            ax_path.add_patch(CirclePatch((pos[i, 0] * 1e3, pos[i, 1] * 1e3), footprint * 1e3, fill=False,
+                                          ec="tab:purple", lw=0.8, ls="-", zorder=2,
+                                          label=f"footprint ({footprint * 1e3:.0f} mm) at 6 instants"
+                                          if j == 0 else None))
+    c, _ = clearance(shapes, pos[:, :2], footprint)
+    ax_clear.plot(t, c * 1e3, color="tab:purple", label="footprint clearance")
+    if clearance_min is not None:
+        ax_clear.axhline(clearance_min * 1e3, color="tab:red", ls="--", lw=1.0,
+                         label=f"required {clearance_min * 1e3:g} mm")
+    i = int(np.argmin(c))
+    ax_clear.plot(t[i], c[i] * 1e3, "v", color="tab:red", ms=7, label=f"min {c[i] * 1e3:.2f} mm at {t[i]:.2f} s")
+    ax_clear.set_ylim(bottom=0.0)
+    ax_clear.set_xlabel("time t [s]")
+    ax_clear.set_ylabel("clearance [mm]")
+    ax_clear.set_title("clearance of the footprint from the nearest obstacle (samples)")
+    ax_clear.grid(True, alpha=0.3)
+    ax_clear.legend(loc="best", fontsize="small")
+
+
 def write_plan_figures(plan_dir: str | Path, out: str | Path | None = None) -> list[Path]:
     """Draw ``differences.png`` and ``path.png`` (and SVGs) from a plan directory.
 
@@ -225,6 +295,7 @@ def write_plan_figures(plan_dir: str | Path, out: str | Path | None = None) -> l
     title = plan_title(summary["variant"], summary["model_order"],
                        summary["horizons"]["schedule"], summary["sample_time_s"])
     workspace = summary.get("path", {}).get("workspace")
+    limits = summary.get("limits", {})
     out.mkdir(parents=True, exist_ok=True)
     written = []
     figs = {
@@ -235,7 +306,10 @@ def write_plan_figures(plan_dir: str | Path, out: str | Path | None = None) -> l
         "path": plot_path(traj.t, traj.pos, forces, start, end, workspace=workspace,
                           max_force=summary["effort"]["drive_force_limit_N"],
                           duration=summary["duration_s"], title=title,
-                          steps=summary["variant"] == "absolute"),
+                          steps=summary["variant"] == "absolute",
+                          obstacles=limits.get("obstacle_shapes") or None,
+                          footprint=(limits.get("footprint_radius_mm") or 0.0) * 1e-3,
+                          clearance_min=(limits.get("clearance_mm") or 0.0) * 1e-3),
     }
     for name, fig in figs.items():
         for ext in ("png", "svg"):

@@ -26,15 +26,20 @@ from pathlib import Path
 
 import numpy as np
 
-from gpcbench.build import build_plan, build_robot
+from gpcbench.build import build_plan, build_robot, plan_limits
 from gpcbench.config import ExperimentConfig
 from gpcbench.control.gpc import STAGES
-from gpcbench.errors import ConfigError
+from gpcbench.errors import ConfigError, SimulationError
 from gpcbench.log import RunLogger, rundir, scene, topics
 from gpcbench.plan.progress import progress, reference_progress
-from gpcbench.planning import PlanResult, drive_columns
+from gpcbench.planning import PlanBlocked, PlanResult, clearance, drive_columns
 
-__all__ = ["MONOTONE_TOL", "PlanRun", "plan_summary", "run_plan"]
+__all__ = ["END_TOL_M", "END_TOL_RAD", "MONOTONE_TOL", "PlanRun", "plan_or_explain", "plan_summary", "run_plan"]
+
+#: A plan that misses the end pose by more than this (0.1 mm, 0.1 mrad) is refused as blocked.
+END_TOL_M, END_TOL_RAD = 1e-4, 1e-4
+#: The duration search of a blocked plan: factors of the duration tried, and at most N_max.
+_SEARCH_FACTORS = (1.25, 1.5, 2.0, 3.0, 4.0)
 
 #: Progress counts as monotone when no sample falls back by more than this fraction of the
 #: distance (2 µm on a 0.2 m move; the absolute plans fall back ~1e-9, the incremental ones
@@ -92,6 +97,35 @@ def _progress_stats(result: PlanResult) -> dict:
             out[f"{key}_max_deviation"] = None
             out[f"{key}_monotone"] = None
             out[f"{key}_min_step"] = None
+    return out
+
+
+def _limits_summary(result: PlanResult, forces: np.ndarray) -> dict:
+    """plan.json ``limits``: obstacles and the clearance of the path, drive limits and rates."""
+    lim = result.limits
+    rate = np.abs(np.diff(np.vstack([forces, result.hold_actuator]), axis=0)) / result.dt
+    out: dict = {
+        "drive_force_max_N": None if lim is None else lim.drive_force_max,
+        "drive_force_rate_max_N_s": None if lim is None else lim.drive_force_rate_max,
+        "drive_force_rate_peak_N_s": float(rate.max()),
+        "obstacles": [] if lim is None else [ob.describe() for ob in lim.obstacles],
+        "clearance_mm": None if lim is None else lim.clearance * 1e3,
+        "footprint_radius_mm": None if lim is None else lim.footprint * 1e3,
+        "min_clearance_mm": None,
+    }
+    if lim is not None and lim.obstacles:
+        c, k = clearance(lim.obstacles, result.fine_pos[:, :2], lim.footprint)
+        j = int(np.argmin(c))
+        c_s, _ = clearance(lim.obstacles, result.pos[:, :2], lim.footprint)
+        out.update({
+            "min_clearance_mm": float(c[j] * 1e3),
+            "min_clearance_at_s": float(result.fine_t[j]),
+            "min_clearance_at_mm": (result.fine_pos[j, :2] * 1e3).tolist(),
+            "min_clearance_obstacle": int(k[j]) + 1,
+            "min_clearance_samples_mm": float(c_s.min() * 1e3),
+            "checked_on": f"the integrator's {result.fine_t.size - 1} sub-steps "
+                          f"({(result.fine_t.size - 1) // max(result.max_horizon, 1)} per sample)",
+        })
     return out
 
 
@@ -166,6 +200,8 @@ def plan_summary(cfg: ExperimentConfig, result: PlanResult, wall_time_s: float) 
             "within_stroke": bool(np.max(np.abs(q)) <= cfg.robot.geometry.stroke),
             "max_condition_number": float(np.max(cond)),
         },
+        "limits": {**_limits_summary(result, forces),
+                   "obstacle_shapes": [ob.model_dump(mode="json") for ob in plan.obstacles]},
         "horizons": {
             "schedule": _schedule_text(result.horizons),
             "min_horizon_from_step": int(first_min[0]) if first_min.size else None,
@@ -232,6 +268,75 @@ def _write_mcap(path: Path, cfg: ExperimentConfig, result: PlanResult, samples: 
             log.log_event(n, 3, "the planned path leaves robot.geometry.workspace")
 
 
+def _missed(result: PlanResult) -> bool:
+    err = result.terminal_error
+    return bool(np.hypot(err[0], err[1]) > END_TOL_M or abs(err[2]) > END_TOL_RAD)
+
+
+def _try(cfg: ExperimentConfig, duration: float) -> PlanResult | PlanBlocked:
+    assert cfg.plan is not None
+    plan = cfg.plan.model_copy(update={"duration": duration, "max_horizon": None})
+    trial = cfg.model_copy(update={"plan": plan})
+    try:
+        result = build_plan(trial)
+    except PlanBlocked as exc:
+        return exc
+    if _missed(result):
+        return PlanBlocked("the plan does not reach the end pose", kind="obstacle")
+    return result
+
+
+def plan_or_explain(cfg: ExperimentConfig) -> PlanResult:
+    """Plan ``cfg.plan``; when no plan meets its limits, say why and the shortest duration that works.
+
+    Raises
+    ------
+    SimulationError
+        One line: the blocking obstacle (or workspace, or drive limits), and the shortest of
+        the durations 1.25, 1.5, 2, 3, 4 × ``plan.duration`` (at most
+        :data:`~gpcbench.config._base.MAX_PREDICTION_HORIZON` samples) that plans, or that
+        none does.
+    """
+    from gpcbench.config._base import MAX_PREDICTION_HORIZON
+
+    assert cfg.plan is not None
+    dt = cfg.simulation.sample_time
+    try:
+        result = build_plan(cfg)
+    except PlanBlocked as exc:
+        blocked = exc
+    else:
+        if not _missed(result):
+            return result
+        err = result.terminal_error
+        active = result.active_rows.sum(axis=0) if result.active_rows is not None else np.zeros(2)
+        limits = plan_limits(cfg.plan, cfg.robot)
+        k = int(np.argmax(active[:-2])) if active[:-2].size and active[:-2].max() > 0 else None
+        what = (f"obstacle {k + 1} ({limits.obstacles[k].describe()})" if k is not None
+                else "the drive limits" if active[-1] else "the workspace")
+        blocked = PlanBlocked(f"{what} keeps the plan from the end pose: it misses it by "
+                              f"{np.hypot(err[0], err[1]) * 1e3:.3g} mm, {abs(err[2]) * 1e3:.3g} mrad",
+                              kind="obstacle" if k is not None else "drives", obstacle=k)
+    message = f"plan.duration {cfg.plan.horizon(dt) * dt:g} s: {blocked}"
+    if "no duration works" in str(blocked):
+        raise SimulationError(message)
+    n_max = cfg.plan.horizon(dt)
+    for factor in _SEARCH_FACTORS:
+        n = int(round(n_max * factor))
+        if n > MAX_PREDICTION_HORIZON:
+            break
+        if isinstance(_try(cfg, n * dt), PlanResult):
+            lo = int(round(n_max * (_SEARCH_FACTORS[_SEARCH_FACTORS.index(factor) - 1]
+                                    if factor != _SEARCH_FACTORS[0] else 1.0)))
+            while n - lo > max(1, n // 20):  # bisect to 5 %
+                mid = (lo + n) // 2
+                lo, n = (lo, mid) if isinstance(_try(cfg, mid * dt), PlanResult) else (mid, n)
+            raise SimulationError(f"{message}; the shortest duration that plans is about {n * dt:g} s "
+                                  f"(--set plan.duration={n * dt:g})")
+    raise SimulationError(f"{message}; no duration up to {min(MAX_PREDICTION_HORIZON, int(n_max * _SEARCH_FACTORS[-1])) * dt:g} s "
+                          "plans (move the start, the end or the obstacle)")
+
+
 def run_plan(cfg: ExperimentConfig, out: str | Path = "runs", *, name: str | None = None,
              argv: list[str] | None = None, figures: bool = True) -> PlanRun:
     """Plan ``cfg.plan`` and write its plan directory.
@@ -259,7 +364,8 @@ def run_plan(cfg: ExperimentConfig, out: str | Path = "runs", *, name: str | Non
     ConfigError
         The config has no plan section, or ``out`` cannot be used.
     SimulationError
-        The planning diverged (no directory is left behind).
+        The planning diverged, or no plan meets the obstacles and limits (one line naming
+        what blocks it, :func:`plan_or_explain`); no directory is left behind.
     """
     if cfg.plan is None:
         raise ConfigError(f"the config has no plan section (add e.g. {PLAN_EXAMPLE})")
@@ -271,7 +377,7 @@ def run_plan(cfg: ExperimentConfig, out: str | Path = "runs", *, name: str | Non
     temp = rundir.make_temp_dir(out)
     try:
         t0 = time.perf_counter()
-        result = build_plan(cfg)
+        result = plan_or_explain(cfg)
         wall = time.perf_counter() - t0
         samples = result.with_hold(cfg.plan.hold)
         extra = drive_columns(build_robot(cfg), samples["pos"], samples["actuator"])

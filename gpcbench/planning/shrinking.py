@@ -491,8 +491,8 @@ def _check_ends(limits: PlanLimits, y0: Array, y_end: Array) -> None:
             if gap < -1e-12:
                 raise PlanBlocked(
                     f"obstacle {k + 1} ({ob.describe()}) covers the {name} pose: the {limits.footprint * 1e3:.4g} mm "
-                    f"footprint there is {-gap * 1e3:.3g} mm short of {limits.clearance * 1e3:.4g} mm clearance; "
-                    "no duration works", kind="obstacle", obstacle=k)
+                    f"footprint there comes {-gap * 1e3:.3g} mm inside the {limits.clearance * 1e3:.4g} mm "
+                    "clearance; no duration works", kind="obstacle", obstacle=k)
 
 
 def _result(model: ControllerModel, accel: Callable[[Array, Array, Array], Array], locals_: dict) -> PlanResult:
