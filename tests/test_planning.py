@@ -145,11 +145,11 @@ def test_double_integrator_input_is_linear_in_time():
     assert abs(plan.vel[-1, 0]) < 1e-9
 
 
-@pytest.mark.parametrize(("variant", "constant"), [("absolute", 0.096), ("incremental", 0.268)])
+@pytest.mark.parametrize(("variant", "constant"), [("absolute", 0.0962), ("incremental", 0.2695)])
 def test_chain_plan_approaches_the_continuous_polynomial(variant, constant):
     # The terminal state at N is the continuous problem's; the held input (or rate) leaves an
-    # O(δ) deviation from 3s² − 2s³ (k = 2) or 10s³ − 15s⁴ + 6s⁵ (k = 3), s = t / (N δ):
-    # constant / N (it was 0.67 / N and 1.34 / N with the rows y(N-k+1..N)).
+    # O(δ²) deviation from 3s² − 2s³ (k = 2) or 10s³ − 15s⁴ + 6s⁵ (k = 3), s = t / (N δ):
+    # constant / N² (it was 0.67 / N and 1.34 / N with the rows y(N-k+1..N)).
     devs = []
     for N in (25, 50, 100, 200):
         plan = plan_trajectory(Chain(), [0.0], [1.0], DT, N, 12, variant=variant,
@@ -158,7 +158,7 @@ def test_chain_plan_approaches_the_continuous_polynomial(variant, constant):
         devs.append(np.max(np.abs(plan.pos[:, 0] - reference_progress(s, plan.order))))
     devs = np.array(devs)
     assert np.all(np.diff(devs) < 0)
-    np.testing.assert_allclose(devs * np.array([25, 50, 100, 200]), constant, rtol=0.05)
+    np.testing.assert_allclose(devs * np.array([25, 50, 100, 200]) ** 2, constant, rtol=0.05)
     assert devs[-1] < 0.01
 
 

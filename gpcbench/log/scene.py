@@ -48,6 +48,7 @@ _GUIDE_COLOR = (0.55, 0.55, 0.55, 1.0)
 _WORKSPACE_COLOR = (0.25, 0.55, 1.0, 0.8)
 _REFERENCE_COLOR = (0.2, 0.8, 1.0, 0.9)
 _PLATFORM_COLOR = (1.0, 0.6, 0.1, 1.0)
+_OBSTACLE_COLOR = (1.0, 0.25, 0.2, 1.0)
 _REF_NOW_COLOR = (1.0, 1.0, 1.0, 1.0)
 _NAN_FORCE_COLOR = (0.5, 0.5, 0.5, 1.0)
 
@@ -147,6 +148,7 @@ def static_scene(
     *,
     workspace: float = WORKSPACE_HALF_WIDTH,
     hub_size: float = 0.08,
+    obstacles=(),
 ) -> dict:
     """``foxglove.SceneUpdate`` with the parts of the scene that never change.
 
@@ -166,6 +168,9 @@ def static_scene(
         Half-width of the square workspace outline [m].
     hub_size : float > 0, optional
         Edge of the cube drawn at the platform centre [m].
+    obstacles : sequence of (m, 2) array_like, optional
+        Outlines (x, z) [m] of planning obstacles, drawn as closed red loops (entity
+        ``obstacles``, frame ``world``; none by default).
 
     Returns
     -------
@@ -205,6 +210,9 @@ def static_scene(
                 WORLD_FRAME,
                 lines=[_line(LINE_STRIP, _points(path.tolist()), _REFERENCE_COLOR)],
             ),
+            *([_entity(time, "obstacles", WORLD_FRAME, lines=[
+                _line(LINE_LOOP, _points(np.asarray(o, dtype=float).tolist()), _OBSTACLE_COLOR, thickness=3.0)
+                for o in obstacles])] if len(obstacles) else []),
             _entity(
                 time,
                 "platform",

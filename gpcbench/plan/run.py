@@ -223,6 +223,19 @@ def plan_summary(cfg: ExperimentConfig, result: PlanResult, wall_time_s: float) 
 PLAN_TOPICS = ("/reference", "/state", "/control/drive_force", "/controller/stats", "/tf", "/robot/scene", "/log")
 
 
+def _outlines(result: PlanResult) -> list[np.ndarray]:
+    """(m, 2) outline of every obstacle of the plan [m] (circles as 48-gons)."""
+    out = []
+    for ob in () if result.limits is None else result.limits.obstacles:
+        corners = getattr(ob, "corners", None)
+        if callable(corners):
+            out.append(corners())
+        else:
+            a = np.linspace(0.0, 2.0 * np.pi, 48, endpoint=False)
+            out.append(ob.centre + ob.radius * np.column_stack([np.cos(a), np.sin(a)]))
+    return out
+
+
 def _write_mcap(path: Path, cfg: ExperimentConfig, result: PlanResult, samples: dict,
                 extra: dict, run_meta: dict[str, str], config_yaml: str, summary: dict) -> None:
     """plan.mcap: the planned samples on the run topics (see the module docstring)."""
@@ -252,7 +265,8 @@ def _write_mcap(path: Path, cfg: ExperimentConfig, result: PlanResult, samples: 
             log.log("/tf", k, topics.transform(t_ns, y[0], y[1], y[2]))
             if k == 0:
                 log.log("/robot/scene", k, scene.static_scene(t_ns, a, b, geo.arm_length,
-                                                              geo.stroke, pos[:, :2]))
+                                                              geo.stroke, pos[:, :2],
+                                                              obstacles=_outlines(result)))
             log.log("/robot/scene", k, topics.robot_scene(t_ns, q[k], a, b, f, limit, y[:2]))
             if k == summary["horizons"]["min_horizon_from_step"] and result.shrinking:
                 log.log_event(k, 2, f"horizon reached N_min = {result.min_horizon} at "

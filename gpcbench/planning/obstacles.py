@@ -178,8 +178,8 @@ def segment_closest(obstacle: Obstacle, a: ArrayLike, b: ArrayLike, iterations: 
     a, b : (m, 2) array_like
         Segment ends [m].
     iterations : int, optional
-        Golden-section steps on the (convex) distance along each segment (default 40:
-        the parameter to 1e-8 of the segment).
+        Ternary-search steps on the (convex) distance along each segment, after a 17-point
+        grid (default 40: the parameter to 1e-8 of the segment).
 
     Returns
     -------
@@ -197,30 +197,26 @@ def segment_closest(obstacle: Obstacle, a: ArrayLike, b: ArrayLike, iterations: 
     A, B = _points(a), _points(b)
     if A.shape != B.shape:
         raise ValueError(f"a and b: expected the same shape, got {A.shape} and {B.shape}")
-    lo, hi = np.zeros(A.shape[0]), np.ones(A.shape[0])
-    g = (math.sqrt(5.0) - 1.0) / 2.0
     D = B - A
+    m = A.shape[0]
 
     def f(s: Array) -> Array:
         return obstacle.distance(A + s[:, None] * D)
 
-    x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
-    f1, f2 = f(x1), f(x2)
+    # Coarse grid, then a ternary search on the bracket of the best grid point (the signed
+    # distance of a convex set is convex along a segment).
+    grid = np.linspace(0.0, 1.0, 17)
+    vals = np.stack([f(np.full(m, g)) for g in grid])
+    j = np.argmin(vals, axis=0)
+    lo, hi = grid[np.maximum(j - 1, 0)], grid[np.minimum(j + 1, grid.size - 1)]
     for _ in range(iterations):
-        left = f1 < f2
+        x1, x2 = lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0
+        left = f(x1) < f(x2)
         hi = np.where(left, x2, hi)
         lo = np.where(left, lo, x1)
-        x2n = np.where(left, x1, lo + g * (hi - lo))
-        x1n = np.where(left, hi - g * (hi - lo), x2)
-        f2 = np.where(left, f1, f(x2n))
-        f1 = np.where(left, f(x1n), f2)
-        x1, x2 = x1n, x2n
-    s = np.clip(0.5 * (lo + hi), 0.0, 1.0)
-    cand = np.stack([np.zeros_like(s), s, np.ones_like(s)])
-    dist = np.stack([f(c) for c in cand])
-    best = np.argmin(dist, axis=0)
-    s_best = cand[best, np.arange(s.size)]
-    return np.asarray(A + s_best[:, None] * D, dtype=float), np.asarray(dist.min(axis=0), dtype=float)
+    s_best = 0.5 * (lo + hi)
+    best = f(s_best)
+    return np.asarray(A + s_best[:, None] * D, dtype=float), np.asarray(best, dtype=float)
 
 
 def clearance(obstacles: list[Obstacle] | tuple[Obstacle, ...], points: ArrayLike,

@@ -146,6 +146,9 @@ class PlanBlocked(SimulationError):
         self.kind, self.obstacle, self.step = kind, obstacle, step
 
 
+#: Time scale [s] of the terminal velocity and acceleration rows: with λy = 1, λu = 1e-7 the plan
+#: ends below 1e-7 m/s (1 s left ~1.5e-6 m/s on the incremental obstacle example).
+TERMINAL_TIME = 10.0
 #: Row kinds besides the obstacle indices (k >= 0) in the constraint rows of a solve.
 WORKSPACE, DRIVES = -1, -2
 
@@ -294,8 +297,9 @@ def plan_trajectory(
         True (default): re-plan every sample with the shrinking horizon (eq. 32). False: one
         solve on the model frozen at the start, applied open loop.
     output_weight : float or (ny,) array_like >= 0, optional
-        λy, square-root weight of the terminal state [1/m, 1/m, 1/rad]: the pose, δ × the
-        velocity (and δ² × the acceleration, incremental) at N_max.
+        λy, square-root weight of the terminal state at N_max: the pose [1/m, 1/m, 1/rad];
+        the velocity and (incremental) the acceleration are weighted by
+        :data:`TERMINAL_TIME` λy and :data:`TERMINAL_TIME`² λy.
     input_weight : float or (nu,) array_like > 0, optional
         λu, square-root weight of every input of the horizon [1/N] (incremental: [s/N]);
         default 1e-7, which against λy = 1 makes the terminal constraint effectively hard.
@@ -389,7 +393,8 @@ def plan_trajectory(
     qy = np.broadcast_to(np.asarray(output_weight, dtype=float), (ny,))
     qu = np.broadcast_to(np.asarray(input_weight, dtype=float), (nu,))
     terms = order
-    q_term = np.concatenate([qy * dt**j for j in range(terms)])
+    # λy on the pose, TERMINAL_TIME λy on the velocity, TERMINAL_TIME² λy on the acceleration at N_max.
+    q_term = np.concatenate([qy * TERMINAL_TIME**j for j in range(terms)])
     target = np.concatenate([y_end] + [np.zeros(ny)] * (terms - 1))
     eye = np.eye(nx)
     lim = limits if limits is not None and limits.active else None
@@ -413,6 +418,7 @@ def plan_trajectory(
     y, v = y0.copy(), np.zeros(ny)
     u = np.zeros(nu)  # GPC input; the incremental state starts at rest with ÿ = 0
     sequence = np.zeros((0, nu))
+    solved_at = 0
     clock = time.perf_counter
     # One BLAS thread: the small QR solves are several times slower with more (DESIGN.md).
     with threadpool_limits(limits=1, user_api="blas"):
@@ -421,7 +427,7 @@ def plan_trajectory(
             if incremental:
                 acc_right[i] = accel(y, v, u)
             if i < n_solves:
-                r = int(last_s[i])
+                r, solved_at = int(last_s[i]), i
                 xa = np.concatenate([y, v, acc_right[i]] if incremental else [y, v])
                 if not np.all(np.isfinite(xa)):
                     raise SimulationError(f"planning solve {i}: non-finite acceleration")
@@ -460,7 +466,7 @@ def plan_trajectory(
                         a_xz = np.diff(vel_xz, axis=0) / dt
                     bow = np.hypot(a_xz[:, 0], a_xz[:, 1]) * dt * dt / 8.0
                     bow_abs[i + 1 : i + r + 1] = np.maximum(bow, np.append(bow[1:], bow[-1]))
-            move = sequence[0 if i < n_solves else i]  # one shot: the first sequence, open loop
+            move = sequence[i - solved_at]  # one shot: the first sequence, open loop
             if du_all is not None:
                 du_all[i] = move
                 u_all[i] = u
