@@ -564,6 +564,33 @@ def bench_osqp(variant: str, N: int, steps: int, tight: bool) -> dict:
 # --------------------------------------------------------------------------- other scripts
 
 
+def bench_planning(repeats: int) -> dict:
+    """The 2.5 s plan of configs/examples/plan.yaml's move with two obstacles, and without them.
+
+    Alternated in one process, best of `repeats` each (planning is deterministic: the spread is
+    the machine's other tenants); issue 16's target is the ratio with / without <= 3.
+    """
+    from gpcbench.build import _plan_cached
+    from gpcbench.config import ExperimentConfig
+
+    cfg = ExperimentConfig.model_validate({"plan": {
+        "start": [-0.08, -0.06, 0.0], "end": [0.08, 0.06, 0.05], "duration": 2.5,
+        "obstacles": [{"type": "circle", "center": [0.0, 0.0], "radius": 0.02},
+                      {"type": "box", "center": [0.05, -0.06], "size": [0.03, 0.02], "angle": 0.5}]}})
+    assert cfg.plan is not None
+    free = cfg.plan.model_copy(update={"obstacles": ()})
+    times: dict[str, list[float]] = {"obstacles": [], "free": []}
+    for _ in range(repeats):
+        for key, plan in (("obstacles", cfg.plan), ("free", free)):
+            _plan_cached.cache_clear()
+            t0 = time.perf_counter()
+            _plan_cached(plan, cfg.robot, cfg.simulation.sample_time)
+            times[key].append(time.perf_counter() - t0)
+    best = {k: min(v) for k, v in times.items()}
+    return {"plan_2_5s_two_obstacles_s": best["obstacles"], "plan_2_5s_free_s": best["free"],
+            "ratio": best["obstacles"] / best["free"], "repeats": repeats}
+
+
 def bench_script(name: str, args: list[str], timeout: float) -> dict:
     """Run benchmarks/<name> with --json into a temp file; {"skipped": why} when absent or failing."""
     path = ROOT / "benchmarks" / name
@@ -643,6 +670,8 @@ def targets(res: dict) -> list[dict]:
         c = res["cold"]
         add("gpcbench run, cold, with figures (best run)", c["run_s_best"], "<=", 3, "s", c["run_s_median"])
         add("gpcbench --help, cold (best run)", c["help_s_best"], "<=", 0.5, "s", c["help_s_median"])
+    if "planning" in res:
+        add("plan 2.5 s with two obstacles / without: ratio (best runs)", res["planning"]["ratio"], "<=", 3, "x")
     if "memory" in res:
         add(f"peak RSS, {res['memory']['simulated_s']:g} s simulated run", res["memory"]["peak_rss_mb"],
             "<=", 200, "MB")
@@ -770,6 +799,8 @@ def main(argv: list[str] | None = None) -> int:
         res["cold"] = bench_cold(1 if args.quick else 5)
     if "memory" not in skip:
         res["memory"] = bench_memory(args.memory_duration)
+    if "planning" not in skip:
+        res["planning"] = bench_planning(1 if args.quick else 3)
     if "sweep" not in skip:
         res["sweep"] = bench_script("bench_sweep.py", [], timeout=900)
     if "report" not in skip:

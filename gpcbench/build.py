@@ -213,7 +213,7 @@ def _plan_cached(plan: PlanConfig, robot_cfg: RobotConfig, sample_time: float) -
 
 
 def plan_limits(plan: PlanConfig, robot_cfg: RobotConfig) -> PlanLimits:
-    """The obstacles, clearance, footprint, workspace and drive limits of a plan section."""
+    """Build the obstacles, clearance, footprint, workspace and drive limits of a plan section."""
     obstacles = [Circle(o.center, o.radius) if o.type == "circle" else Box(o.center, o.size, o.angle)
                  for o in plan.obstacles]
     return PlanLimits(obstacles, clearance=plan.clearance, footprint=plan.footprint,

@@ -140,3 +140,18 @@ def test_bad_obstacle_config_is_one_line(tmp_path, override, match):
     assert res.exit_code == 2
     line = res.output.strip()
     assert "\n" not in line and "plan-obstacle.yaml" in line and match in line
+
+
+def test_tracked_obstacle_plan_keeps_clearance_minus_tracking_error():
+    # Measured: true clearance 5.09 mm, peak tracking error 0.146 mm (bound 4.85 mm).
+    from gpcbench.build import build_plan
+    from gpcbench.config.load import load_config
+    from gpcbench.experiment import simulate_experiment
+
+    cfg = load_config(ROOT / "configs/examples/plan-obstacle-track.yaml")
+    res = simulate_experiment(cfg)
+    lim = build_plan(cfg).limits
+    true = np.asarray(res.states)[:, :2]
+    err = np.hypot(*(true - np.asarray(res.reference)[:, :2]).T).max()
+    c_true, _ = clearance(lim.obstacles, true, lim.footprint)
+    assert c_true.min() >= lim.clearance - err

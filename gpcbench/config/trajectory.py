@@ -26,7 +26,8 @@ from gpcbench.config._base import (
 from gpcbench.planning.obstacles import HUB_EDGE
 
 __all__ = [
-    "BoxObstacleConfig", "CircleConfig", "CircleObstacleConfig", "ObstacleConfig", "FileTrajectoryConfig", "LineConfig", "PlanConfig", "PlannedTrajectoryConfig", "PointConfig",
+    "BoxObstacleConfig", "CircleConfig", "CircleObstacleConfig", "ObstacleConfig", "FileTrajectoryConfig",
+    "LineConfig", "PlanConfig", "PlannedTrajectoryConfig", "PointConfig",
     "SCurveConfig", "TrajectoryConfig",
 ]
 
@@ -111,6 +112,10 @@ class FileTrajectoryConfig(_TrajectoryBase):
 
 
 # --------------------------------------------------------------------------- planning
+def _bounded(lo_open: float, hi: float):  # noqa: ANN202 - a pydantic annotation
+    return Annotated[float, BeforeValidator(_not_bool), Field(gt=lo_open, le=hi, allow_inf_nan=False)]
+
+
 class CircleObstacleConfig(_Model):
     """A disc in the x-z plane the platform's footprint keeps ``plan.clearance`` away from."""
 
@@ -181,12 +186,12 @@ class PlanConfig(_Model):
     clearance: Annotated[float, BeforeValidator(_not_bool), Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 0.005
     """Least distance between the platform's footprint and every obstacle [m], at every sample and
     between samples."""
-    footprint_radius: Annotated[float, BeforeValidator(_not_bool), Field(gt=0.0, le=1.0, allow_inf_nan=False)] | None = None
+    footprint_radius: _bounded(0.0, 1.0) | None = None  # type: ignore[valid-type]
     """Radius of the platform's footprint circle around its centre [m]; default the hub's
     half-diagonal (0.08 m hub: 0.0566 m)."""
-    drive_force_max: Annotated[float, BeforeValidator(_not_bool), Field(gt=0.0, le=1e6, allow_inf_nan=False)] | None = None
+    drive_force_max: _bounded(0.0, 1e6) | None = None  # type: ignore[valid-type]
     """|F_i| limit of the planned drive forces [N], a hard constraint of every solve (default none)."""
-    drive_force_rate_max: Annotated[float, BeforeValidator(_not_bool), Field(gt=0.0, le=1e9, allow_inf_nan=False)] | None = None
+    drive_force_rate_max: _bounded(0.0, 1e9) | None = None  # type: ignore[valid-type]
     """|dF_i/dt| limit of the planned drive forces between samples [N/s] (default none)."""
 
     @property

@@ -341,7 +341,7 @@ class GPCController:
         return x, A, B, (t0, t1, t2, t3)
 
     def discrete_model(self, x_hat: ArrayLike) -> tuple[Array, Array, Array, dict[str, float]]:
-        """The discrete model of this sample: the pipeline of :meth:`step` up to eq. (15).
+        """Return the discrete model of this sample: the pipeline of :meth:`step` up to eq. (15).
 
         Parameters
         ----------

@@ -210,7 +210,7 @@ def plot_path(t: ArrayLike, pos: ArrayLike, forces: ArrayLike, start: ArrayLike,
 
 
 def _shape(ob: dict):
-    """The planning obstacle of one config-style dict."""
+    """Build the planning obstacle of one config-style dict."""
     from gpcbench.planning import Box, Circle
 
     if ob["type"] == "circle":
@@ -229,6 +229,7 @@ def _draw_obstacles(ax_path, ax_clear, obstacles: list[dict], t: np.ndarray, pos
     shapes = [_shape(ob) for ob in obstacles]
     for k, (ob, shape) in enumerate(zip(obstacles, shapes, strict=True)):
         label = "obstacle" if k == 0 else None
+        patch: CirclePatch | Polygon
         if ob["type"] == "circle":
             patch = CirclePatch(tuple(np.asarray(ob["center"]) * 1e3), ob["radius"] * 1e3, label=label)
         else:

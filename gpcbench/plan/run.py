@@ -232,7 +232,8 @@ def _outlines(result: PlanResult) -> list[np.ndarray]:
             out.append(corners())
         else:
             a = np.linspace(0.0, 2.0 * np.pi, 48, endpoint=False)
-            out.append(ob.centre + ob.radius * np.column_stack([np.cos(a), np.sin(a)]))
+            radius = float(ob.radius)  # type: ignore[attr-defined]
+            out.append(ob.centre + radius * np.column_stack([np.cos(a), np.sin(a)]))
     return out
 
 
@@ -347,7 +348,8 @@ def plan_or_explain(cfg: ExperimentConfig) -> PlanResult:
                 lo, n = (lo, mid) if isinstance(_try(cfg, mid * dt), PlanResult) else (mid, n)
             raise SimulationError(f"{message}; the shortest duration that plans is about {n * dt:g} s "
                                   f"(--set plan.duration={n * dt:g})")
-    raise SimulationError(f"{message}; no duration up to {min(MAX_PREDICTION_HORIZON, int(n_max * _SEARCH_FACTORS[-1])) * dt:g} s "
+    longest = min(MAX_PREDICTION_HORIZON, int(n_max * _SEARCH_FACTORS[-1])) * dt
+    raise SimulationError(f"{message}; no duration up to {longest:g} s "
                           "plans (move the start, the end or the obstacle)")
 
 

@@ -108,17 +108,17 @@ class PlanLimits:
 
     @property
     def margin(self) -> float:
-        """footprint + clearance [m]."""
+        """Footprint + clearance [m]."""
         return float(self.footprint + self.clearance)
 
     def drive_rows(self, nu: int, moves: int, incremental: bool, dt: float) -> DriveConstraints:
-        """The drive-force and rate rows of a solve with `moves` moves."""
+        """Return the drive-force and rate rows of a solve with `moves` moves."""
         fmax = np.inf if self.drive_force_max is None else self.drive_force_max - FORCE_MARGIN
         return DriveConstraints(n_act=nu, nu=nu, control_horizon=moves, incremental=incremental, dt=dt,
                                 lower=np.full(nu, -fmax), upper=np.full(nu, fmax),
                                 rate=self.drive_force_rate_max)
 
-    def workspace_rows(self, prev: Array, bow: Array) -> tuple[Array, Array, Array]:
+    def workspace_rows(self, prev: Array, bow: Array) -> tuple[NDArray[np.intp], NDArray[np.intp], Array]:
         """Workspace rows on the poses of steps 1..r.
 
         Parameters
@@ -146,7 +146,7 @@ class PlanLimits:
 
 
 def obstacle_rows(obstacles: Sequence[Obstacle], prev: Array, margin: Array,
-                  sides: Array) -> tuple[Array, Array, Array, Array]:
+                  sides: Array) -> tuple[NDArray[np.intp], Array, Array, NDArray[np.intp]]:
     """Separating half-planes of every segment of the previous plan from every obstacle.
 
     Parameters
@@ -174,7 +174,8 @@ def obstacle_rows(obstacles: Sequence[Obstacle], prev: Array, margin: Array,
     r = prev.shape[0] - 1
     steps, normals, bounds, which = [], [], [], []
     for k, ob in enumerate(obstacles):
-        point, dist = segment_closest(ob, prev[:-1], prev[1:])
+        # Any normal gives a safe half-plane; the search only has to find a good one.
+        point, dist = segment_closest(ob, prev[:-1], prev[1:], iterations=16, grid=9)
         away = point - ob.project(point)
         length = np.hypot(away[:, 0], away[:, 1])
         inside = dist <= 1e-9

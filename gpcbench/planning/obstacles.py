@@ -14,6 +14,7 @@ The module takes arrays and plain parameters (no config, I/O or plotting).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -105,8 +106,10 @@ class Circle:
 
 @dataclass(frozen=True)
 class Box:
-    """A rectangle: ``center`` (x, z) [m], ``size`` (w, h) [m] > 0 along its own axes, rotated
-    by ``angle`` [rad] counter-clockwise (from +x toward +z).
+    """A rectangle in the x–z plane.
+
+    ``center`` (x, z) [m], ``size`` (w, h) [m] > 0 along its own axes, rotated by ``angle``
+    [rad] counter-clockwise (from +x toward +z).
 
     Examples
     --------
@@ -168,7 +171,7 @@ class Box:
         return self._c.copy()
 
 
-def segment_closest(obstacle: Obstacle, a: ArrayLike, b: ArrayLike, iterations: int = 40) -> tuple[Array, Array]:
+def segment_closest(obstacle: Obstacle, a: ArrayLike, b: ArrayLike, iterations: int = 40, grid: int = 17) -> tuple[Array, Array]:
     """Point of each segment [a_i, b_i] closest to a convex obstacle, and its signed distance.
 
     Parameters
@@ -205,10 +208,10 @@ def segment_closest(obstacle: Obstacle, a: ArrayLike, b: ArrayLike, iterations: 
 
     # Coarse grid, then a ternary search on the bracket of the best grid point (the signed
     # distance of a convex set is convex along a segment).
-    grid = np.linspace(0.0, 1.0, 17)
-    vals = np.stack([f(np.full(m, g)) for g in grid])
+    grid_s = np.linspace(0.0, 1.0, grid)
+    vals = np.stack([f(np.full(m, g)) for g in grid_s])
     j = np.argmin(vals, axis=0)
-    lo, hi = grid[np.maximum(j - 1, 0)], grid[np.minimum(j + 1, grid.size - 1)]
+    lo, hi = grid_s[np.maximum(j - 1, 0)], grid_s[np.minimum(j + 1, grid - 1)]
     for _ in range(iterations):
         x1, x2 = lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0
         left = f(x1) < f(x2)
@@ -219,7 +222,7 @@ def segment_closest(obstacle: Obstacle, a: ArrayLike, b: ArrayLike, iterations: 
     return np.asarray(A + s_best[:, None] * D, dtype=float), np.asarray(best, dtype=float)
 
 
-def clearance(obstacles: list[Obstacle] | tuple[Obstacle, ...], points: ArrayLike,
+def clearance(obstacles: Sequence[Obstacle], points: ArrayLike,
               footprint: float = 0.0) -> tuple[Array, NDArray[np.intp]]:
     """Clearance of a footprint circle around each point from the nearest obstacle.
 
@@ -248,6 +251,7 @@ def clearance(obstacles: list[Obstacle] | tuple[Obstacle, ...], points: ArrayLik
     if not obstacles:
         raise ValueError("obstacles: expected at least one obstacle")
     r = check_real("footprint", footprint, lo=0.0, unit="m")
-    d = np.stack([ob.distance(points) for ob in obstacles])
+    p = _points(points)
+    d = np.stack([ob.distance(p) for ob in obstacles])
     k = np.argmin(d, axis=0)
     return np.asarray(d[k, np.arange(d.shape[1])] - r, dtype=float), np.asarray(k, dtype=np.intp)

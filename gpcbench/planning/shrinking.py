@@ -128,8 +128,9 @@ def robot_dynamics(robot: SlidingStar, model: ControllerModel) -> Dynamics:
 
 
 class PlanBlocked(SimulationError):
-    """No plan meets the limits: a planning solve had no feasible point, or the start or end
-    pose violates them.
+    """No plan meets the limits.
+
+    A planning solve had no feasible point, or the start or end pose violates the limits.
 
     Attributes
     ----------
@@ -210,7 +211,9 @@ def _rows(limits: PlanLimits, model: ControllerModel, X0: Array, Gb: Array, prev
     the previous plan at steps 0..r (step 0: now) and bow (r+1,) its bow allowance.
     """
     r, M = Gb.shape[0], Gb.shape[2]
-    Cs, ds, kinds = [np.zeros((0, M))], [np.zeros(0)], [np.zeros(0, np.intp)]
+    Cs: list[Array] = [np.zeros((0, M))]
+    ds: list[Array] = [np.zeros(0)]
+    kinds: list[NDArray[np.intp]] = [np.zeros(0, np.intp)]
     if limits.obstacles:
         margin = limits.margin + BOW_FACTOR * np.maximum(bow[:-1], bow[1:]) + PREDICTION_MARGIN
         step, normal, bound, which = obstacle_rows(limits.obstacles, prev[:, :2], margin, sides)
@@ -218,11 +221,11 @@ def _rows(limits: PlanLimits, model: ControllerModel, X0: Array, Gb: Array, prev
         Cs.append(-np.einsum("qc,qcm->qm", normal, Gb[step - 1, :2]))
         ds.append(np.einsum("qc,qc->q", normal, X0[step - 1, :2]) - bound)
         kinds.append(which)
-    step, coord, sb = limits.workspace_rows(prev, BOW_FACTOR * bow)
-    if step.size:
-        Cs.append(sb[:, :1] * Gb[step - 1, coord])
-        ds.append(sb[:, 1] - sb[:, 0] * X0[step - 1, coord])
-        kinds.append(np.full(step.size, WORKSPACE, np.intp))
+    wstep, coord, sb = limits.workspace_rows(prev, BOW_FACTOR * bow)
+    if wstep.size:
+        Cs.append(sb[:, :1] * Gb[wstep - 1, coord])
+        ds.append(sb[:, 1] - sb[:, 0] * X0[wstep - 1, coord])
+        kinds.append(np.full(wstep.size, WORKSPACE, np.intp))
     if limits.forces:
         nu = u.size
         dc = limits.drive_rows(nu, r, incremental, dt)
@@ -239,7 +242,7 @@ def _rows(limits: PlanLimits, model: ControllerModel, X0: Array, Gb: Array, prev
 
 
 def _blocked(limits: PlanLimits, kind: int, i: int, dt: float) -> PlanBlocked:
-    """The error of a solve without a feasible point; `kind` is the row that could not be met."""
+    """Describe a solve without a feasible point; `kind` is the row that could not be met."""
     at = f"at t = {i * dt:.2f} s"
     if kind >= 0:
         ob = limits.obstacles[kind]
