@@ -27,10 +27,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gpcbench._validate import check_array, check_real
-from gpcbench.control.constrained import DriveConstraints
+from gpcbench.control.constrained import DriveConstraints, actuator_map
+from gpcbench.control.gpc import ControllerModel
+from gpcbench.errors import SimulationError
 from gpcbench.planning.obstacles import Obstacle, segment_closest
 
-__all__ = ["BOW_FACTOR", "PlanLimits", "obstacle_rows"]
+__all__ = ["BOW_FACTOR", "PlanBlocked", "PlanLimits", "blocked", "check_ends", "obstacle_rows", "solve_rows"]
 
 Array = NDArray[np.float64]
 
@@ -193,3 +195,95 @@ def obstacle_rows(obstacles: Sequence[Obstacle], prev: Array, margin: Array,
         return np.zeros(0, np.intp), np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.intp)
     return (np.concatenate(steps).astype(np.intp), np.concatenate(normals), np.concatenate(bounds),
             np.concatenate(which).astype(np.intp))
+
+
+class PlanBlocked(SimulationError):
+    """No plan meets the limits.
+
+    A planning solve had no feasible point, or the start or end pose violates the limits.
+
+    Attributes
+    ----------
+    obstacle : int or None
+        Index of the blocking obstacle (None: the workspace or the drive limits).
+    kind : str
+        ``"obstacle"``, ``"workspace"`` or ``"drives"``.
+    step : int
+        Sample of the solve that failed.
+    """
+
+    def __init__(self, message: str, *, kind: str, obstacle: int | None = None, step: int = 0) -> None:
+        super().__init__(message)
+        self.kind, self.obstacle, self.step = kind, obstacle, step
+
+
+#: Row kinds besides the obstacle indices (k >= 0) in the constraint rows of a solve.
+WORKSPACE, DRIVES = -1, -2
+
+
+def solve_rows(limits: PlanLimits, model: ControllerModel, X0: Array, Gb: Array, prev: Array, bow: Array,
+          sides: Array, u: Array, f_prev: Array | None, incremental: bool, dt: float
+          ) -> tuple[Array, Array, NDArray[np.intp]]:
+    """Return ``C U <= d`` of one solve and the kind of every row (obstacle index, WORKSPACE, DRIVES).
+
+    X0 (r, nx) is the free response at steps 1..r, Gb (r, nx, M) the forced one, prev (r+1, ny)
+    the previous plan at steps 0..r (step 0: now) and bow (r+1,) its bow allowance.
+    """
+    r, M = Gb.shape[0], Gb.shape[2]
+    Cs: list[Array] = [np.zeros((0, M))]
+    ds: list[Array] = [np.zeros(0)]
+    kinds: list[NDArray[np.intp]] = [np.zeros(0, np.intp)]
+    if limits.obstacles:
+        margin = limits.margin + BOW_FACTOR * np.maximum(bow[:-1], bow[1:]) + PREDICTION_MARGIN
+        step, normal, bound, which = obstacle_rows(limits.obstacles, prev[:, :2], margin, sides)
+        # n·p[step] >= bound  <=>  −nᵀ Γ U <= nᵀ Φ x − bound
+        Cs.append(-np.einsum("qc,qcm->qm", normal, Gb[step - 1, :2]))
+        ds.append(np.einsum("qc,qc->q", normal, X0[step - 1, :2]) - bound)
+        kinds.append(which)
+    wstep, coord, sb = limits.workspace_rows(prev, BOW_FACTOR * bow)
+    if wstep.size:
+        Cs.append(sb[:, :1] * Gb[wstep - 1, coord])
+        ds.append(sb[:, 1] - sb[:, 0] * X0[wstep - 1, coord])
+        kinds.append(np.full(wstep.size, WORKSPACE, np.intp))
+    if limits.forces:
+        nu = u.size
+        dc = limits.drive_rows(nu, r, incremental, dt)
+        P, _ = actuator_map(model, prev[0].copy(), nu)
+        # The gravity share of move j where the force of move j is applied: absolute at step j
+        # (held over [j, j+1)), incremental at step j + 1 (u(t) reaches u_j there).
+        poses = prev[1:] if incremental else prev[:-1]
+        offsets = np.array([actuator_map(model, p.copy(), nu)[1] for p in poses])
+        C, d = dc.build(P, offsets, u, f_prev)
+        Cs.append(C)
+        ds.append(d)
+        kinds.append(np.full(d.size, DRIVES, np.intp))
+    return np.vstack(Cs), np.concatenate(ds), np.concatenate(kinds)
+
+
+def blocked(limits: PlanLimits, kind: int, i: int, dt: float) -> PlanBlocked:
+    """Describe a solve without a feasible point; `kind` is the row that could not be met."""
+    at = f"at t = {i * dt:.2f} s"
+    if kind >= 0:
+        ob = limits.obstacles[kind]
+        return PlanBlocked(
+            f"obstacle {kind + 1} ({ob.describe()}) blocks the plan {at}: no move keeps the "
+            f"{limits.footprint * 1e3:.4g} mm footprint {limits.clearance * 1e3:.4g} mm clear of it",
+            kind="obstacle", obstacle=kind, step=i)
+    if kind == WORKSPACE:
+        return PlanBlocked(f"the workspace blocks the plan {at}: no move stays inside it and clear of the "
+                           "obstacles", kind="workspace", step=i)
+    return PlanBlocked(f"the drive limits leave no feasible move {at} (drive_force_max "
+                       f"{limits.drive_force_max} N, drive_force_rate_max {limits.drive_force_rate_max} N/s)",
+                       kind="drives", step=i)
+
+
+def check_ends(limits: PlanLimits, y0: Array, y_end: Array) -> None:
+    """Refuse a start or end pose that no plan can leave or reach (inside an inflated obstacle)."""
+    for name, p in (("start", y0), ("end", y_end)):
+        for k, ob in enumerate(limits.obstacles):
+            gap = float(ob.distance(p[None, :2])[0]) - limits.margin
+            if gap < -1e-12:
+                raise PlanBlocked(
+                    f"obstacle {k + 1} ({ob.describe()}) covers the {name} pose: the {limits.footprint * 1e3:.4g} mm "
+                    f"footprint there comes {-gap * 1e3:.3g} mm inside the {limits.clearance * 1e3:.4g} mm "
+                    "clearance; no duration works", kind="obstacle", obstacle=k)

@@ -171,7 +171,8 @@ class Box:
         return self._c.copy()
 
 
-def segment_closest(obstacle: Obstacle, a: ArrayLike, b: ArrayLike, iterations: int = 40, grid: int = 17) -> tuple[Array, Array]:
+def segment_closest(obstacle: Obstacle, a: ArrayLike, b: ArrayLike, iterations: int = 40,
+                    grid: int = 17) -> tuple[Array, Array]:
     """Point of each segment [a_i, b_i] closest to a convex obstacle, and its signed distance.
 
     Parameters
@@ -181,8 +182,10 @@ def segment_closest(obstacle: Obstacle, a: ArrayLike, b: ArrayLike, iterations: 
     a, b : (m, 2) array_like
         Segment ends [m].
     iterations : int, optional
-        Ternary-search steps on the (convex) distance along each segment, after a 17-point
-        grid (default 40: the parameter to 1e-8 of the segment).
+        Ternary-search steps on the (convex) distance along each segment, after the grid
+        (default 40: the parameter to 1e-7 of the segment).
+    grid : int >= 2, optional
+        Points of the coarse grid along each segment (default 17).
 
     Returns
     -------

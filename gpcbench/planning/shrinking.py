@@ -32,7 +32,7 @@ from gpcbench.control.predict import Predictor
 from gpcbench.control.qp import solve_constrained
 from gpcbench.errors import SimulationError
 from gpcbench.integrate import rk4
-from gpcbench.planning.constraints import BOW_FACTOR, PREDICTION_MARGIN, PlanLimits, obstacle_rows
+from gpcbench.planning.constraints import PlanBlocked, PlanLimits, blocked, check_ends, solve_rows
 from gpcbench.planning.result import PlanResult, model_order
 
 if TYPE_CHECKING:
@@ -127,33 +127,9 @@ def robot_dynamics(robot: SlidingStar, model: ControllerModel) -> Dynamics:
 
 
 
-class PlanBlocked(SimulationError):
-    """No plan meets the limits.
-
-    A planning solve had no feasible point, or the start or end pose violates the limits.
-
-    Attributes
-    ----------
-    obstacle : int or None
-        Index of the blocking obstacle (None: the workspace or the drive limits).
-    kind : str
-        ``"obstacle"``, ``"workspace"`` or ``"drives"``.
-    step : int
-        Sample of the solve that failed.
-    """
-
-    def __init__(self, message: str, *, kind: str, obstacle: int | None = None, step: int = 0) -> None:
-        super().__init__(message)
-        self.kind, self.obstacle, self.step = kind, obstacle, step
-
-
 #: Time scale [s] of the terminal velocity and acceleration rows: with λy = 1, λu = 1e-7 the plan
 #: ends below 1e-7 m/s (1 s left ~1.5e-6 m/s on the incremental obstacle example).
 TERMINAL_TIME = 10.0
-#: Row kinds besides the obstacle indices (k >= 0) in the constraint rows of a solve.
-WORKSPACE, DRIVES = -1, -2
-
-
 def _rk4(dyn: Dynamics, y: Array, v: Array, u0: Array, du: Array | None, dt: float,
          substeps: int) -> tuple[Array, Array, Array]:
     """Integrate ÿ = dyn(y, ẏ, u(τ)) over one sample, u(τ) = u0 (+ τ du), by :func:`gpcbench.integrate.rk4`.
@@ -202,60 +178,7 @@ def _sides(limits: PlanLimits, y0: Array, y_end: Array) -> Array:
     return sides
 
 
-def _rows(limits: PlanLimits, model: ControllerModel, X0: Array, Gb: Array, prev: Array, bow: Array,
-          sides: Array, u: Array, f_prev: Array | None, incremental: bool, dt: float
-          ) -> tuple[Array, Array, NDArray[np.intp]]:
-    """``C U <= d`` of one solve and the kind of every row (obstacle index, WORKSPACE, DRIVES).
 
-    X0 (r, nx) is the free response at steps 1..r, Gb (r, nx, M) the forced one, prev (r+1, ny)
-    the previous plan at steps 0..r (step 0: now) and bow (r+1,) its bow allowance.
-    """
-    r, M = Gb.shape[0], Gb.shape[2]
-    Cs: list[Array] = [np.zeros((0, M))]
-    ds: list[Array] = [np.zeros(0)]
-    kinds: list[NDArray[np.intp]] = [np.zeros(0, np.intp)]
-    if limits.obstacles:
-        margin = limits.margin + BOW_FACTOR * np.maximum(bow[:-1], bow[1:]) + PREDICTION_MARGIN
-        step, normal, bound, which = obstacle_rows(limits.obstacles, prev[:, :2], margin, sides)
-        # n·p[step] >= bound  <=>  −nᵀ Γ U <= nᵀ Φ x − bound
-        Cs.append(-np.einsum("qc,qcm->qm", normal, Gb[step - 1, :2]))
-        ds.append(np.einsum("qc,qc->q", normal, X0[step - 1, :2]) - bound)
-        kinds.append(which)
-    wstep, coord, sb = limits.workspace_rows(prev, BOW_FACTOR * bow)
-    if wstep.size:
-        Cs.append(sb[:, :1] * Gb[wstep - 1, coord])
-        ds.append(sb[:, 1] - sb[:, 0] * X0[wstep - 1, coord])
-        kinds.append(np.full(wstep.size, WORKSPACE, np.intp))
-    if limits.forces:
-        nu = u.size
-        dc = limits.drive_rows(nu, r, incremental, dt)
-        P, _ = actuator_map(model, prev[0].copy(), nu)
-        # The gravity share of move j where the force of move j is applied: absolute at step j
-        # (held over [j, j+1)), incremental at step j + 1 (u(t) reaches u_j there).
-        poses = prev[1:] if incremental else prev[:-1]
-        offsets = np.array([actuator_map(model, p.copy(), nu)[1] for p in poses])
-        C, d = dc.build(P, offsets, u, f_prev)
-        Cs.append(C)
-        ds.append(d)
-        kinds.append(np.full(d.size, DRIVES, np.intp))
-    return np.vstack(Cs), np.concatenate(ds), np.concatenate(kinds)
-
-
-def _blocked(limits: PlanLimits, kind: int, i: int, dt: float) -> PlanBlocked:
-    """Describe a solve without a feasible point; `kind` is the row that could not be met."""
-    at = f"at t = {i * dt:.2f} s"
-    if kind >= 0:
-        ob = limits.obstacles[kind]
-        return PlanBlocked(
-            f"obstacle {kind + 1} ({ob.describe()}) blocks the plan {at}: no move keeps the "
-            f"{limits.footprint * 1e3:.4g} mm footprint {limits.clearance * 1e3:.4g} mm clear of it",
-            kind="obstacle", obstacle=kind, step=i)
-    if kind == WORKSPACE:
-        return PlanBlocked(f"the workspace blocks the plan {at}: no move stays inside it and clear of the "
-                           "obstacles", kind="workspace", step=i)
-    return PlanBlocked(f"the drive limits leave no feasible move {at} (drive_force_max "
-                       f"{limits.drive_force_max} N, drive_force_rate_max {limits.drive_force_rate_max} N/s)",
-                       kind="drives", step=i)
 
 
 def plan_trajectory(
@@ -407,7 +330,7 @@ def plan_trajectory(
     prev_abs, bow_abs = _guess(y0, y_end, n, order, dt)
     sides = _sides(lim, y0, y_end) if lim else np.zeros((0, 2))
     if lim is not None:
-        _check_ends(lim, y0, y_end)
+        check_ends(lim, y0, y_end)
     # The start is held at rest by the gravity share alone: the first force step counts as a rate.
     f_prev = actuator_map(model, y0.copy(), nu)[1] if lim is not None and lim.forces else None
 
@@ -442,7 +365,7 @@ def plan_trajectory(
                     Gb = Gx.reshape(r, nx, r * nu)
                     prev = prev_abs[i : i + r + 1].copy()
                     prev[0] = y
-                    C, d, kinds = _rows(lim, model, X0, Gb, prev, bow_abs[i : i + r + 1], sides, u, f_prev,
+                    C, d, kinds = solve_rows(lim, model, X0, Gb, prev, bow_abs[i : i + r + 1], sides, u, f_prev,
                                         incremental, dt)
                 else:
                     C, d, kinds = np.zeros((0, r * nu)), np.zeros(0), np.zeros(0, np.intp)
@@ -453,7 +376,7 @@ def plan_trajectory(
                     raise SimulationError(f"planning solve {i} (N = {r}) produced non-finite values")
                 if info.status != "optimal":
                     assert lim is not None
-                    raise _blocked(lim, int(kinds[info.violated if info.violated is not None else 0]), i, dt)
+                    raise blocked(lim, int(kinds[info.violated if info.violated is not None else 0]), i, dt)
                 if info.active.size:
                     np.add.at(active_rows[i], kinds[info.active], 1)
                 stage_times[i] = [times["composition"], times["linearization"], times["discretization"],
@@ -490,18 +413,6 @@ def plan_trajectory(
         incremental=incremental, cost=cost, stage_times=stage_times, y0=y0, y_end=y_end, N_s=N_s, No_s=No_s,
         last_s=last_s, fine=fine, substeps=substeps, variant=ctrl.variant, shrinking=shrinking,
         min_horizon=min_horizon, limits=lim, active_rows=active_rows))
-
-
-def _check_ends(limits: PlanLimits, y0: Array, y_end: Array) -> None:
-    """Refuse a start or end pose that no plan can leave or reach (inside an inflated obstacle)."""
-    for name, p in (("start", y0), ("end", y_end)):
-        for k, ob in enumerate(limits.obstacles):
-            gap = float(ob.distance(p[None, :2])[0]) - limits.margin
-            if gap < -1e-12:
-                raise PlanBlocked(
-                    f"obstacle {k + 1} ({ob.describe()}) covers the {name} pose: the {limits.footprint * 1e3:.4g} mm "
-                    f"footprint there comes {-gap * 1e3:.3g} mm inside the {limits.clearance * 1e3:.4g} mm "
-                    "clearance; no duration works", kind="obstacle", obstacle=k)
 
 
 def _result(model: ControllerModel, accel: Callable[[Array, Array, Array], Array], locals_: dict) -> PlanResult:
