@@ -249,7 +249,7 @@ def clearance(obstacles: Sequence[Obstacle], points: ArrayLike,
     --------
     >>> c, k = clearance([Circle((0.0, 0.0), 0.01), Circle((0.1, 0.0), 0.01)], [[0.08, 0.0]], 0.005)
     >>> c.round(6).tolist(), k.tolist()
-    [0.005], [1]
+    ([0.005], [1])
     """
     if not obstacles:
         raise ValueError("obstacles: expected at least one obstacle")

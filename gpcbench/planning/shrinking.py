@@ -292,7 +292,7 @@ def plan_trajectory(
     ...     def input_matrix(self, y): return np.eye(1)
     ...     def to_actuator(self, u, y): return u
     >>> plan = plan_trajectory(DoubleIntegrator(), [0.0], [1.0], 0.02, 50, 5, input_weight=1e-8)
-    >>> round(float(plan.pos[-1, 0]), 9), round(float(plan.pos[25, 0]), 3), abs(plan.vel[-1, 0]) < 1e-9
+    >>> round(float(plan.pos[-1, 0]), 9), round(float(plan.pos[25, 0]), 3), bool(abs(plan.vel[-1, 0]) < 1e-9)
     (1.0, 0.5, True)
     """
     order = model_order(variant)
