@@ -305,6 +305,32 @@ class GPCController:
 
         U and ŷ may be buffers of the window, overwritten by its next solve.
         """
+        x, A, B, (t0, t1, t2, t3) = self._discrete(xa)
+        clock = time.perf_counter
+
+        # The square-root Riccati recursion predicts stage by stage inside the solve (its
+        # prediction stage takes no time); it leaves an ill-conditioned criterion to the QR.
+        ric = win.riccati
+        if ric is not None and not dense and ric.solve(kernel(), A, B, self._C, x, w):
+            return ric.U, ric.cost, ric.predicted, (t0, t1, t2, t3, t3, clock())
+
+        # Prediction matrices, rows No+1..N (eqs. 23-24), cut at the window's last row.
+        F, G = win.predictor.build(A, B, self._C)
+        if win.rows != F.shape[0]:
+            F, G = F[: win.rows], G[: win.rows]
+        t4 = clock()
+
+        # Square-root solve (eqs. 26-30).
+        U, cost, fallback = win.solver.solve(F, G, x, w)
+        predicted = G.dot(U)
+        predicted += win.solver.free
+        t5 = clock()
+        if fallback:
+            self.fallback_count += 1
+        return U, cost, predicted, (t0, t1, t2, t3, t4, t5)
+
+    def _discrete(self, xa: Array) -> tuple[Array, Array, Array, tuple[float, float, float, float]]:
+        """Linearize, compose and discretize at the state xa: (x, A, B, clock readings)."""
         ny, nu = self.ny, self.nu
         y = xa[:ny].copy()
         ydot = xa[ny : 2 * ny].copy()
@@ -333,27 +359,42 @@ class GPCController:
             E = scipy.linalg.expm(self._aug * self.dt)
             A, B = E[: self.nx, : self.nx], E[: self.nx, self.nx :]
         t3 = clock()
+        return x, A, B, (t0, t1, t2, t3)
 
-        # The square-root Riccati recursion predicts stage by stage inside the solve (its
-        # prediction stage takes no time); it leaves an ill-conditioned criterion to the QR.
-        ric = win.riccati
-        if ric is not None and not dense and ric.solve(kernel(), A, B, self._C, x, w):
-            return ric.U, ric.cost, ric.predicted, (t0, t1, t2, t3, t3, clock())
+    def discrete_model(self, x_hat: ArrayLike) -> tuple[Array, Array, Array, dict[str, float]]:
+        """Return the discrete model of this sample: the pipeline of :meth:`step` up to eq. (15).
 
-        # Prediction matrices, rows No+1..N (eqs. 23-24), cut at the window's last row.
-        F, G = win.predictor.build(A, B, self._C)
-        if win.rows != F.shape[0]:
-            F, G = F[: win.rows], G[: win.rows]
-        t4 = clock()
+        Parameters
+        ----------
+        x_hat : (3·ny,) array_like
+            State [y, ẏ, ÿ] as in :meth:`step` (absolute variant: also (2·ny,)).
 
-        # Square-root solve (eqs. 26-30).
-        U, cost, fallback = win.solver.solve(F, G, x, w)
-        predicted = G.dot(U)
-        predicted += win.solver.free
-        t5 = clock()
-        if fallback:
-            self.fallback_count += 1
-        return U, cost, predicted, (t0, t1, t2, t3, t4, t5)
+        Returns
+        -------
+        x : (nx,) ndarray
+            The model state at `x_hat` (absolute [y, ẏ], incremental [y, ẏ, ÿ]).
+        A : (nx, nx) ndarray
+            State matrix of x(k+1) = A x(k) + B u(k) over one sample δ.
+        B : (nx, nu) ndarray
+            Input matrix (absolute: u [N]; incremental: ũ = u̇ [N/s]).
+        stage_times : dict of str to float
+            Seconds spent in ``linearization``, ``composition`` and ``discretization``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> class DoubleIntegrator:
+        ...     ny = nu = 1
+        ...     def drift(self, y, v): return np.zeros(1)
+        ...     def input_matrix(self, y): return np.eye(1)
+        ...     def to_actuator(self, u, y): return u
+        >>> x, A, B, _ = GPCController(DoubleIntegrator(), 0.1).discrete_model([0.0, 1.0])
+        >>> A.round(12).tolist(), B.round(12).tolist()
+        ([[1.0, 0.1], [0.0, 1.0]], [[0.005], [0.1]])
+        """
+        x, A, B, t = self._discrete(self._state(x_hat))
+        times = {"linearization": t[1] - t[0], "composition": t[2] - t[1], "discretization": t[3] - t[2]}
+        return x.copy(), np.array(A, dtype=float), np.array(B, dtype=float), times
 
     def step(self, x_hat: ArrayLike, w_preview: ArrayLike) -> GPCStep:
         """Compute the control action for one sample.

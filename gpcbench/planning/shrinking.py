@@ -17,61 +17,32 @@ The module takes arrays and plain parameters (no config, MCAP or matplotlib).
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from threadpoolctl import threadpool_limits
 
-from gpcbench._validate import check_array, check_choice, check_int, check_real
-from gpcbench.control.gpc import STAGES, VARIANTS, ControllerModel, GPCController
+from gpcbench._validate import check_array, check_int
+from gpcbench.control.constrained import actuator_map
+from gpcbench.control.gpc import STAGES, ControllerModel, GPCController
+from gpcbench.control.predict import Predictor
+from gpcbench.control.qp import solve_constrained
 from gpcbench.errors import SimulationError
 from gpcbench.integrate import rk4
+from gpcbench.planning.constraints import PlanBlocked, PlanLimits, blocked, check_ends, solve_rows
+from gpcbench.planning.result import PlanResult, model_order
 
 if TYPE_CHECKING:
     from gpcbench.robot import SlidingStar
 
-__all__ = [
-    "STAGES",
-    "PlanResult",
-    "drive_columns",
-    "model_order",
-    "plan_schedule",
-    "plan_trajectory",
-    "robot_dynamics",
-]
+__all__ = ["PlanBlocked", "plan_schedule", "plan_trajectory", "robot_dynamics"]
 
 Array = NDArray[np.float64]
 #: ``dynamics(y, ydot, u) -> yddot``: the simulated (true) model of the planner.
 Dynamics = Callable[[Array, Array, Array], ArrayLike]
-
-
-def model_order(variant: str) -> int:
-    """Model order k of a GPC variant: 2 (absolute, [y, ẏ]) or 3 (incremental, [y, ẏ, ÿ]).
-
-    Parameters
-    ----------
-    variant : {"absolute", "incremental"}
-        GPC variant.
-
-    Returns
-    -------
-    int
-        k, the number of terminal output rows kept in the criterion (paper eq. 31).
-
-    Raises
-    ------
-    ValueError
-        For an unknown variant.
-
-    Examples
-    --------
-    >>> model_order("incremental")
-    3
-    """
-    return 2 if check_choice("variant", variant, VARIANTS) == "absolute" else 3
 
 
 def plan_schedule(
@@ -155,130 +126,59 @@ def robot_dynamics(robot: SlidingStar, model: ControllerModel) -> Dynamics:
     return dynamics
 
 
-@dataclass(frozen=True)
-class PlanResult:
-    """A planned trajectory: the simulated outputs of the planning GPC.
 
-    Attributes
-    ----------
-    t : (n+1,) ndarray
-        Sample times 0, δ, …, N_max δ [s] (n = N_max).
-    pos, vel, acc : (n+1, ny) ndarray
-        Planned pose [m, m, rad], velocity and acceleration at the samples. Absolute
-        variant: the input is held over a sample, so the acceleration jumps at the samples;
-        ``acc`` is the mean of its two one-sided values (zero input before t = 0 and after
-        t_n). Incremental variant: the input is continuous and so is ``acc``.
-    u : (n+1, nu) ndarray
-        GPC input at the samples (drive forces above the gravity share, [N]). Absolute: the
-        value held over [t_i, t_i+1); ``u[n] = 0`` (the hold). Incremental: u(t_i), linear
-        in between.
-    du : (n, nu) ndarray or None
-        Incremental variant: the input rate ũ = u̇ held over each sample [N/s]; else None.
-    actuator : (n+1, n_act) ndarray
-        Actuator command ``model.to_actuator(u[i], pos[i])``, the planned drive forces [N].
-    horizons, insensitivity, last_rows : (n_solves,) ndarray of int
-        N, N_o and the last output row of every solve (:func:`plan_schedule`).
-    cost : (n_solves,) ndarray
-        Criterion at the optimum of every solve.
-    stage_times : (n_solves, 5) ndarray
-        Seconds per stage (:data:`STAGES`) of every solve.
-    start, end : (ny,) ndarray
-        Start and end pose.
-    dt : float
-        Sample time δ [s].
-    variant : str
-        "absolute" or "incremental".
-    shrinking : bool
-        Whether the horizon shrank (eq. 32) or one sequence was applied open loop.
-    min_horizon : int
-        N_min [samples].
-    hold_actuator : (n_act,) ndarray
-        Actuator command that holds the final pose at rest, ``model.to_actuator(0, pos[n])``.
-    """
-
-    t: Array
-    pos: Array
-    vel: Array
-    acc: Array
-    u: Array
-    du: Array | None
-    actuator: Array
-    horizons: NDArray[np.intp]
-    insensitivity: NDArray[np.intp]
-    last_rows: NDArray[np.intp]
-    cost: Array
-    stage_times: Array
-    start: Array
-    end: Array
-    dt: float
-    variant: str
-    shrinking: bool
-    min_horizon: int
-    hold_actuator: Array
-
-    @property
-    def order(self) -> int:
-        """Model order k."""
-        return model_order(self.variant)
-
-    @property
-    def max_horizon(self) -> int:
-        """N_max [samples], the number of planned moves."""
-        return int(self.t.size - 1)
-
-    @property
-    def duration(self) -> float:
-        """Planned motion time N_max δ [s]."""
-        return float(self.t[-1])
-
-    @property
-    def terminal_error(self) -> Array:
-        """``pos[-1] - end`` at step N_max, (ny,) [m, m, rad]."""
-        return np.asarray(self.pos[-1] - self.end, dtype=float)
-
-    def with_hold(self, hold: float) -> dict[str, Array]:
-        """Return the planned samples followed by a rest at the final pose.
-
-        Parameters
-        ----------
-        hold : float >= 0
-            Rest time after N_max δ [s], rounded to whole samples.
-
-        Returns
-        -------
-        dict of str to ndarray
-            ``t`` (m,), ``pos``, ``vel``, ``acc`` (m, ny) and ``actuator`` (m, n_act) with
-            m = N_max + 1 + round(hold / δ): the rest samples repeat ``pos[-1]`` with zero
-            velocity and acceleration and the holding command :attr:`hold_actuator`.
-        """
-        m = int(round(check_real("hold", hold, lo=0.0, unit="s") / self.dt))
-        t = self.dt * np.arange(self.t.size + m)
-        rest = np.zeros((m, self.pos.shape[1]))
-        return {
-            "t": t,
-            "pos": np.vstack([self.pos, np.tile(self.pos[-1], (m, 1))]),
-            "vel": np.vstack([self.vel, rest]),
-            "acc": np.vstack([self.acc, rest]),
-            "actuator": np.vstack([self.actuator, np.tile(self.hold_actuator, (m, 1))]),
-        }
-
-
+#: Time scale [s] of the terminal velocity and acceleration rows: with λy = 1, λu = 1e-7 the plan
+#: ends below 1e-7 m/s (1 s left ~1.5e-6 m/s on the incremental obstacle example).
+TERMINAL_TIME = 10.0
 def _rk4(dyn: Dynamics, y: Array, v: Array, u0: Array, du: Array | None, dt: float,
-         substeps: int) -> tuple[Array, Array]:
-    """Integrate ÿ = dyn(y, ẏ, u(τ)) over one sample, u(τ) = u0 (+ τ du), by :func:`gpcbench.integrate.rk4`."""
+         substeps: int) -> tuple[Array, Array, Array]:
+    """Integrate ÿ = dyn(y, ẏ, u(τ)) over one sample, u(τ) = u0 (+ τ du), by :func:`gpcbench.integrate.rk4`.
+
+    Returns the pose and velocity at the end and the pose after each sub-step, (substeps, ny).
+    """
     n, h = y.size, dt / substeps
 
     def f(s: list[float], u: Array) -> list[float]:
         acc = np.asarray(dyn(np.array(s[:n]), np.array(s[n:]), u), dtype=float)
         return s[n:] + acc.tolist()
 
-    if du is None:
-        inputs = [(u0, u0, u0)] * substeps
+    s = [*y.tolist(), *v.tolist()]
+    path = np.empty((substeps, n))
+    for i in range(substeps):
+        if du is None:
+            inputs = [(u0, u0, u0)]
+        else:
+            inputs = [(u0 + (i * h) * du, u0 + (i * h + 0.5 * h) * du, u0 + (i * h + h) * du)]
+        s = rk4(f, s, h, inputs)
+        path[i] = s[:n]
+    return np.array(s[:n]), np.array(s[n:]), path
+
+
+def _guess(y0: Array, y_end: Array, n: int, order: int, dt: float) -> tuple[Array, Array]:
+    """Straight-line first guess: the minimum-energy progress from start to end, and its bow [m]."""
+    s = np.arange(n + 1) / n
+    if order == 2:
+        p, dd = s * s * (3.0 - 2.0 * s), 6.0 - 12.0 * s
     else:
-        inputs = [(u0 + (i * h) * du, u0 + (i * h + 0.5 * h) * du, u0 + (i * h + h) * du)
-                  for i in range(substeps)]
-    s = rk4(f, [*y.tolist(), *v.tolist()], h, inputs)
-    return np.array(s[:n]), np.array(s[n:])
+        p, dd = s**3 * (10.0 + s * (-15.0 + 6.0 * s)), s * (60.0 + s * (-180.0 + 120.0 * s))
+    d = y_end - y0
+    acc = np.abs(dd) * float(np.linalg.norm(d[:2])) / (n * dt) ** 2
+    return y0 + p[:, None] * d, acc * dt * dt / 8.0
+
+
+def _sides(limits: PlanLimits, y0: Array, y_end: Array) -> Array:
+    """Detour side of every obstacle: the normal of the straight line away from its centre."""
+    d = y_end[:2] - y0[:2]
+    length = float(np.hypot(d[0], d[1]))
+    perp = np.array([-d[1], d[0]]) / length if length > 1e-12 else np.array([0.0, 1.0])
+    sides = np.empty((len(limits.obstacles), 2))
+    for k, ob in enumerate(limits.obstacles):
+        off = float((ob.centre - y0[:2]) @ perp)
+        sides[k] = -perp if off > 1e-9 else perp
+    return sides
+
+
+
 
 
 def plan_trajectory(
@@ -298,6 +198,7 @@ def plan_trajectory(
     discretization: str = "series",
     series_order: int = 12,
     kappa: float = 1e-8,
+    limits: PlanLimits | None = None,
 ) -> PlanResult:
     """Plan a quadratically-optimal move from `start` to `end` (paper §3.3, eqs. 31-32).
 
@@ -322,21 +223,26 @@ def plan_trajectory(
         True (default): re-plan every sample with the shrinking horizon (eq. 32). False: one
         solve on the model frozen at the start, applied open loop.
     output_weight : float or (ny,) array_like >= 0, optional
-        λy, square-root weight of the k terminal output differences [1/m, 1/m, 1/rad].
-    input_weight : float or (nu,) array_like >= 0, optional
+        λy, square-root weight of the terminal state at N_max: the pose [1/m, 1/m, 1/rad];
+        the velocity and (incremental) the acceleration are weighted by
+        :data:`TERMINAL_TIME` λy and :data:`TERMINAL_TIME`² λy.
+    input_weight : float or (nu,) array_like > 0, optional
         λu, square-root weight of every input of the horizon [1/N] (incremental: [s/N]);
         default 1e-7, which against λy = 1 makes the terminal constraint effectively hard.
     dynamics : callable, optional
         ``dynamics(y, ydot, u) -> yddot`` simulated between samples (default: the model,
         ``f(y, ẏ) + g(y) u``); :func:`robot_dynamics` gives M(y) ÿ + c + G = Jᵀ F.
     substeps : int >= 1, optional
-        RK4 steps per sample (default 10).
+        RK4 steps per sample (default 10); the poses after each are :attr:`PlanResult.fine_pos`.
     discretization : {"series", "zoh"}, optional
         Discretization of the model (eq. 15; default the truncated series).
     series_order : int >= 1, optional
         Series order K (default 12).
     kappa : float > 0, optional
         κ of the difference linearization (default 1e-8).
+    limits : PlanLimits, optional
+        Obstacles (with clearance and footprint), workspace and drive-force/rate limits, as
+        hard constraints of every solve (:mod:`~gpcbench.planning.constraints`).
 
     Returns
     -------
@@ -349,22 +255,33 @@ def plan_trajectory(
         (a ``ValueError``) for wrongly shaped poses or weights.
     ValueError
         For non-finite poses, negative weights, or horizons outside k < N_min <= N_max.
+    PlanBlocked
+        (a :class:`~gpcbench.errors.SimulationError`) when a solve has no point meeting the limits.
     SimulationError
         (a ``RuntimeError``) if the model or the simulation produces non-finite values.
 
     Notes
     -----
-    Solve i is :meth:`GPCController.solve <gpcbench.control.gpc.GPCController.solve>` of one
-    controller, the closed loop's pipeline (eqs. 4-30), on the window (N, N_o, last) of
-    :func:`plan_schedule` with w = end and N moves (eq. 31); the first move is applied
-    (shrinking) or the whole sequence (one shot).
+    Solve i takes the discrete model of the closed loop's pipeline at the planned state
+    (:meth:`GPCController.discrete_model <gpcbench.control.gpc.GPCController.discrete_model>`,
+    eqs. 4-15), predicts the r = N_max − i remaining samples (eqs. 23-24) and minimizes the
+    criterion of eq. 31 with the terminal window at N_max (:func:`plan_schedule`) by the
+    square-root solve of the controller (:func:`~gpcbench.control.qp.solve_constrained`: QR,
+    then the dual active-set method when `limits` has rows). The window holds the k terminal
+    quantities of the state at N_max — the pose, its velocity and (incremental) its
+    acceleration, all to rest — so the plan arrives at rest and the hold continues it
+    without a jump. Moves after the window only carry their penalty, so they are zero, and
+    each solve has the r moves that act on it (the paper's N = N_min floor changes nothing).
 
     Between samples the model is simulated by RK4 with the input held (absolute) or
     ramped at the rate ũ (incremental, as the ZOH of ũ in the model assumes). For a double
     integrator with a hard terminal constraint the optimal input is linear in time and the
     position follows 3s² − 2s³ (s = t / (N_max δ)); a triple integrator gives 10s³ − 15s⁴ +
-    6s⁵ (:func:`gpcbench.plan.progress.reference_progress`). In discrete time the terminal
-    rows are y(N−k+1..N), which leaves an O(1/N_max) deviation from these polynomials.
+    6s⁵ (:func:`gpcbench.plan.progress.reference_progress`), within O(1/N_max).
+
+    With obstacles the rows are re-linearized about the previous solve's plan every sample
+    (sequential convex programming); the first solve's "previous plan" is the straight line,
+    detouring on the side away from each obstacle's centre.
 
     Examples
     --------
@@ -375,11 +292,12 @@ def plan_trajectory(
     ...     def input_matrix(self, y): return np.eye(1)
     ...     def to_actuator(self, u, y): return u
     >>> plan = plan_trajectory(DoubleIntegrator(), [0.0], [1.0], 0.02, 50, 5, input_weight=1e-8)
-    >>> round(float(plan.pos[-1, 0]), 9), round(float(plan.pos[25, 0]), 3)
-    (1.0, 0.511)
+    >>> round(float(plan.pos[-1, 0]), 9), round(float(plan.pos[25, 0]), 3), bool(abs(plan.vel[-1, 0]) < 1e-9)
+    (1.0, 0.5, True)
     """
-    N_s, No_s, last_s = plan_schedule(max_horizon, min_horizon, model_order(variant), shrinking)
-    # The closed loop's GPC pipeline; its own window is the first solve's (N_max, N_max − k).
+    order = model_order(variant)
+    N_s, No_s, last_s = plan_schedule(max_horizon, min_horizon, order, shrinking)
+    # The closed loop's GPC pipeline (linearization, composition, discretization).
     ctrl = GPCController(
         model, dt, prediction_horizon=int(N_s[0]), insensitivity_horizon=int(No_s[0]),
         output_weight=output_weight, input_weight=input_weight, variant=variant,
@@ -397,9 +315,27 @@ def plan_trajectory(
     def accel(y: Array, v: Array, u: Array) -> Array:
         return np.asarray(dynamics(y, v, u), dtype=float)
 
-    dt, ny, nu, incremental = ctrl.dt, ctrl.ny, ctrl.nu, ctrl.incremental
+    dt, ny, nu, nx, incremental = ctrl.dt, ctrl.ny, ctrl.nu, ctrl.nx, ctrl.incremental
+    qy = np.broadcast_to(np.asarray(output_weight, dtype=float), (ny,))
+    qu = np.broadcast_to(np.asarray(input_weight, dtype=float), (nu,))
+    terms = order
+    # λy on the pose, TERMINAL_TIME λy on the velocity, TERMINAL_TIME² λy on the acceleration at N_max.
+    q_term = np.concatenate([qy * TERMINAL_TIME**j for j in range(terms)])
+    target = np.concatenate([y_end] + [np.zeros(ny)] * (terms - 1))
+    eye = np.eye(nx)
+    lim = limits if limits is not None and limits.active else None
     n, n_solves = int(last_s[0]), N_s.size
+    n_kinds = (len(lim.obstacles) if lim else 0) + 2
+    active_rows = np.zeros((n_solves, n_kinds), dtype=np.intp)
+    prev_abs, bow_abs = _guess(y0, y_end, n, order, dt)
+    sides = _sides(lim, y0, y_end) if lim else np.zeros((0, 2))
+    if lim is not None:
+        check_ends(lim, y0, y_end)
+    # The start is held at rest by the gravity share alone: the first force step counts as a rate.
+    f_prev = actuator_map(model, y0.copy(), nu)[1] if lim is not None and lim.forces else None
+
     pos, vel = np.empty((n + 1, ny)), np.empty((n + 1, ny))
+    fine = np.empty((n * substeps + 1, ny))
     acc_right = np.empty((n + 1, ny))  # acceleration just after each sample
     u_all = np.zeros((n + 1, nu))
     du_all = np.zeros((n, nu)) if incremental else None
@@ -408,6 +344,8 @@ def plan_trajectory(
     y, v = y0.copy(), np.zeros(ny)
     u = np.zeros(nu)  # GPC input; the incremental state starts at rest with ÿ = 0
     sequence = np.zeros((0, nu))
+    solved_at = 0
+    clock = time.perf_counter
     # One BLAS thread: the small QR solves are several times slower with more (DESIGN.md).
     with threadpool_limits(limits=1, user_api="blas"):
         for i in range(n):
@@ -415,79 +353,98 @@ def plan_trajectory(
             if incremental:
                 acc_right[i] = accel(y, v, u)
             if i < n_solves:
-                N, No, last = int(N_s[i]), int(No_s[i]), int(last_s[i])
-                # [y, ẏ] or [y, ẏ, ÿ] with ÿ of the simulated dynamics; criterion rows
-                # No+1..last: the terminal window ends at N_max (plan_schedule).
-                x = np.concatenate([y, v, acc_right[i]] if incremental else [y, v])
-                try:
-                    if not np.all(np.isfinite(x)):
-                        raise SimulationError("non-finite acceleration")
-                    sol = ctrl.solve(x, np.tile(y_end, last - No), window=(N, No, last))
-                except SimulationError as exc:
-                    raise SimulationError(f"planning solve {i} (N = {N}) produced non-finite values") from exc
-                cost[i] = sol.cost
-                stage_times[i] = [sol.stage_times[name] for name in STAGES]
-                sequence = sol.sequence
-            move = sequence[0 if i < n_solves else i]  # one shot: the first sequence, open loop
+                r, solved_at = int(last_s[i]), i
+                xa = np.concatenate([y, v, acc_right[i]] if incremental else [y, v])
+                if not np.all(np.isfinite(xa)):
+                    raise SimulationError(f"planning solve {i}: non-finite acceleration")
+                x, A, B, times = ctrl.discrete_model(xa)
+                t3 = clock()
+                Fx, Gx = Predictor(r, 0 if lim else r - 1, r, incremental, nx, nx, nu).build(A, B, eye)
+                if lim is not None:
+                    X0 = (Fx @ x).reshape(r, nx)
+                    Gb = Gx.reshape(r, nx, r * nu)
+                    prev = prev_abs[i : i + r + 1].copy()
+                    prev[0] = y
+                    C, d, kinds = solve_rows(lim, model, X0, Gb, prev, bow_abs[i : i + r + 1], sides, u, f_prev,
+                                        incremental, dt)
+                else:
+                    C, d, kinds = np.zeros((0, r * nu)), np.zeros(0), np.zeros(0, np.intp)
+                t4 = clock()
+                U, cost[i], info = solve_constrained(Fx[-nx:], Gx[-nx:], x, target, q_term, np.tile(qu, r), C, d)
+                t5 = clock()
+                if not (np.isfinite(cost[i]) and np.all(np.isfinite(U))):
+                    raise SimulationError(f"planning solve {i} (N = {r}) produced non-finite values")
+                if info.status != "optimal":
+                    assert lim is not None
+                    raise blocked(lim, int(kinds[info.violated if info.violated is not None else 0]), i, dt)
+                if info.active.size:
+                    np.add.at(active_rows[i], kinds[info.active], 1)
+                stage_times[i] = [times["composition"], times["linearization"], times["discretization"],
+                                  t4 - t3, t5 - t4]
+                sequence = U.reshape(r, nu)
+                if lim is not None:
+                    X = (X0.reshape(-1) + Gx @ U).reshape(r, nx)
+                    prev_abs[i + 1 : i + r + 1] = X[:, :ny]
+                    if incremental:
+                        a_xz = X[:, 2 * ny : 2 * ny + 2]
+                    else:
+                        vel_xz = np.vstack([v[:2], X[:, ny : ny + 2]])
+                        a_xz = np.diff(vel_xz, axis=0) / dt
+                    bow = np.hypot(a_xz[:, 0], a_xz[:, 1]) * dt * dt / 8.0
+                    bow_abs[i + 1 : i + r + 1] = np.maximum(bow, np.append(bow[1:], bow[-1]))
+            move = sequence[i - solved_at]  # one shot: the first sequence, open loop
             if du_all is not None:
                 du_all[i] = move
                 u_all[i] = u
-                y, v = _rk4(dynamics, y, v, u, move, dt, substeps)
+                y, v, path = _rk4(dynamics, y, v, u, move, dt, substeps)
                 u = u + dt * move
             else:
                 u_all[i] = move
                 acc_right[i] = accel(y, v, move)
-                y, v = _rk4(dynamics, y, v, move, None, dt, substeps)
+                y, v, path = _rk4(dynamics, y, v, move, None, dt, substeps)
+            fine[i * substeps : (i + 1) * substeps + 1] = np.vstack([pos[i], path])
             if not (np.all(np.isfinite(y)) and np.all(np.isfinite(v))):
                 raise SimulationError(f"planning simulation diverged at step {i + 1}")
+            if f_prev is not None:
+                f_prev = np.asarray(model.to_actuator(u if incremental else move, y if incremental else pos[i]),
+                                    dtype=float)
+    return _result(model, accel, locals_=dict(
+        pos=pos, vel=vel, y=y, v=v, u=u, u_all=u_all, du_all=du_all, acc_right=acc_right, n=n, nu=nu, dt=dt,
+        incremental=incremental, cost=cost, stage_times=stage_times, y0=y0, y_end=y_end, N_s=N_s, No_s=No_s,
+        last_s=last_s, fine=fine, substeps=substeps, variant=ctrl.variant, shrinking=shrinking,
+        min_horizon=min_horizon, limits=lim, active_rows=active_rows))
 
+
+def _result(model: ControllerModel, accel: Callable[[Array, Array, Array], Array], locals_: dict) -> PlanResult:
+    """Assemble the read-only :class:`PlanResult` from the planning loop's arrays."""
+    g = locals_
+    pos, vel, u_all, n, nu = g["pos"], g["vel"], g["u_all"], g["n"], g["nu"]
+    y, v = g["y"], g["v"]
     pos[n], vel[n] = y, v
-    if incremental:
-        u_all[n] = u
-        acc = np.vstack([acc_right[:n], accel(y, v, u)])
+    acc_right = g["acc_right"]
+    if g["incremental"]:
+        u_all[n] = g["u"]
+        acc = np.vstack([acc_right[:n], accel(y, v, g["u"])])
     else:
         # u is held over a sample: mean of the one-sided accelerations, zero input outside.
         rest = np.zeros(nu)
         acc_right[n] = accel(y, v, rest)
         acc_left = np.array([accel(pos[i], vel[i], u_all[i - 1] if i else rest) for i in range(n + 1)])
         acc = 0.5 * (acc_left + acc_right)
-    actuator = np.array([np.asarray(model.to_actuator(u_all[i], pos[i]), dtype=float)
-                         for i in range(n + 1)])
+    actuator = np.array([np.asarray(model.to_actuator(u_all[i], pos[i]), dtype=float) for i in range(n + 1)])
     hold_actuator = np.asarray(model.to_actuator(np.zeros(nu), pos[n]), dtype=float)
+    dt = g["dt"]
     t: Array = dt * np.arange(n + 1, dtype=float)
-    for arr in (t, pos, vel, acc, u_all, du_all, actuator, cost, stage_times, y0, y_end, N_s, No_s,
-                last_s, hold_actuator):
+    fine_t: Array = (dt / g["substeps"]) * np.arange(g["fine"].shape[0], dtype=float)
+    arrays = (t, pos, vel, acc, u_all, g["du_all"], actuator, g["cost"], g["stage_times"], g["y0"], g["y_end"],
+              g["N_s"], g["No_s"], g["last_s"], hold_actuator, fine_t, g["fine"], g["active_rows"])
+    for arr in arrays:
         if arr is not None:
             arr.setflags(write=False)
     return PlanResult(
-        t=t, pos=pos, vel=vel, acc=acc, u=u_all, du=du_all, actuator=actuator,
-        horizons=N_s, insensitivity=No_s, last_rows=last_s, cost=cost, stage_times=stage_times,
-        start=y0, end=y_end, dt=dt, variant=ctrl.variant, shrinking=bool(shrinking),
-        min_horizon=int(min_horizon), hold_actuator=hold_actuator,
+        t=t, pos=pos, vel=vel, acc=acc, u=u_all, du=g["du_all"], actuator=actuator,
+        horizons=g["N_s"], insensitivity=g["No_s"], last_rows=g["last_s"], cost=g["cost"],
+        stage_times=g["stage_times"], start=g["y0"], end=g["y_end"], dt=dt, variant=g["variant"],
+        shrinking=bool(g["shrinking"]), min_horizon=int(g["min_horizon"]), hold_actuator=hold_actuator,
+        fine_t=fine_t, fine_pos=g["fine"], limits=g["limits"], active_rows=g["active_rows"],
     )
-
-
-def drive_columns(robot: SlidingStar, pos: ArrayLike, actuator: ArrayLike) -> dict[str, Array]:
-    """Extra trajectory-file columns: drive positions and planned drive forces.
-
-    Parameters
-    ----------
-    robot : SlidingStar
-        Robot whose inverse kinematics gives the drive positions.
-    pos : (m, 3) array_like
-        Planned poses [m, m, rad].
-    actuator : (m, 4) array_like
-        Planned drive forces [N].
-
-    Returns
-    -------
-    dict of str to (m,) ndarray
-        ``q1..q4`` [m] then ``F1..F4`` [N], in that order (the columns of trajectory.csv
-        after the standard ones).
-    """
-    p = check_array("pos", pos, (None, 3))
-    forces = check_array("actuator", actuator, (p.shape[0], 4))
-    q = np.array([robot.inverse_kinematics(row) for row in p]).reshape(-1, 4)
-    cols = {f"q{j + 1}": q[:, j] for j in range(4)}
-    cols.update({f"F{j + 1}": forces[:, j] for j in range(4)})
-    return cols
