@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Protocol, runtime_checkable
 
 import numpy as np
 import scipy.linalg
@@ -23,6 +22,7 @@ from gpcbench.control.compose import StateSpace
 from gpcbench.control.constrained import DriveConstraints
 from gpcbench.control.discretize import DEFAULT_SERIES_ORDER, METHODS, SeriesEvaluator
 from gpcbench.control.linearize import batch_of, difference_coefficients, evaluator, tangent_linearization
+from gpcbench.control.model import ControllerModel
 from gpcbench.control.predict import check_horizons
 from gpcbench.control.riccati import WindowSolver, compile_kernel, kernel
 from gpcbench.control.solve import expand_weight
@@ -61,34 +61,6 @@ Array = NDArray[np.float64]
 
 
 # --------------------------------------------------------------------------- controller
-
-
-@runtime_checkable
-class ControllerModel(Protocol):
-    """The controller's view of the robot: ÿ = f(y, ẏ) + g(y) u (paper eq. 1).
-
-    Attributes
-    ----------
-    ny : int
-        Number of outputs = degrees of freedom (3 for the Sliding Star).
-    nu : int
-        Number of GPC inputs (4 drive forces or 3 generalized forces).
-    """
-
-    ny: int
-    nu: int
-
-    def drift(self, y: Array, ydot: Array) -> Array:
-        """f(y, ẏ), shape (ny,) [m/s², rad/s²], with f(y, 0) = 0 (eqs. 3, 7)."""
-        ...
-
-    def input_matrix(self, y: Array) -> Array:
-        """g(y), shape (ny, nu)."""
-        ...
-
-    def to_actuator(self, u: Array, y: Array) -> Array:
-        """Map the GPC input u (nu,) to the actuator command (n_act,), e.g. u + F_g(y) (eq. 3)."""
-        ...
 
 
 class GPCController:

@@ -11,13 +11,13 @@ linearization gives a1 = 0 (eq. 12). Two readings of the input are supported
 * ``generalized``: u is a generalized force (3), g = M^-1, and the drive forces
   are the minimum-norm distribution F = (J^T)^+ (u + G).
 
-This module implements the ``ControllerModel`` protocol of :mod:`gpcbench.control.gpc`.
+This module defines the ``ControllerModel`` protocol the GPC works with, and implements it.
 It holds the *nominal* robot; the plant has its own.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,9 +25,37 @@ from numpy.typing import NDArray
 from gpcbench._validate import check_array, check_choice
 from gpcbench.robot import SlidingStar
 
-__all__ = ["RobotModel"]
+__all__ = ["ControllerModel", "RobotModel"]
 
 Array = NDArray[np.float64]
+
+
+@runtime_checkable
+class ControllerModel(Protocol):
+    """The controller's view of the robot: ÿ = f(y, ẏ) + g(y) u (paper eq. 1).
+
+    Attributes
+    ----------
+    ny : int
+        Number of outputs = degrees of freedom (3 for the Sliding Star).
+    nu : int
+        Number of GPC inputs (4 drive forces or 3 generalized forces).
+    """
+
+    ny: int
+    nu: int
+
+    def drift(self, y: Array, ydot: Array) -> Array:
+        """f(y, ẏ), shape (ny,) [m/s², rad/s²], with f(y, 0) = 0 (eqs. 3, 7)."""
+        ...
+
+    def input_matrix(self, y: Array) -> Array:
+        """g(y), shape (ny, nu)."""
+        ...
+
+    def to_actuator(self, u: Array, y: Array) -> Array:
+        """Map the GPC input u (nu,) to the actuator command (n_act,), e.g. u + F_g(y) (eq. 3)."""
+        ...
 
 
 class RobotModel:

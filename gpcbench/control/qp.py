@@ -37,6 +37,8 @@ IntArray = NDArray[np.intp]
 
 #: A constraint row counts as satisfied when ``cᵢᵀ U − dᵢ <= FEAS_TOL · max(1, |dᵢ|)``.
 FEAS_TOL = 1e-12
+#: Largest violation (relative to max(1, |dᵢ|)) of any row in an answer called optimal.
+ACCEPT_TOL = 1e-9
 
 
 @dataclass
@@ -274,6 +276,15 @@ class ActiveSetQP:
                 lam = np.maximum(ws.lam, 0.0).tolist()
             else:
                 res = float(np.abs(resid).max())
+        if status == "optimal":
+            # The rounding allowance above grows with the active rows' residual; on an
+            # ill-conditioned working set that residual can be anything, so the answer is only
+            # called optimal if every row holds to ACCEPT_TOL, whatever the allowance was.
+            excess = C.dot(U)
+            excess -= d
+            excess -= ACCEPT_TOL * np.maximum(np.abs(d), 1.0)
+            if (excess > 0.0).any():
+                status, violated = "infeasible", int(excess.argmax())
         info = QPInfo(np.asarray(W, dtype=np.intp), 2.0 * np.asarray(lam, dtype=float), iterations, status,
                       violated)
         return U, z, info
