@@ -206,6 +206,7 @@ def run_experiment(
     sink: Callable[[str, int, bytes], None] | None = None,
     pace: float = 0.0,
     analyze: bool = False,
+    log_time: str = "wall",
 ) -> RunResult:
     """Run one closed-loop experiment and write its run directory.
 
@@ -234,6 +235,10 @@ def run_experiment(
         Linearize the loop after the run and fill the ``stability`` metrics and their warnings
         (GPC only; the default, as ``gpcbench run``; sweeps turn it on only for a gate on a
         ``stability.*`` key).
+    log_time : {"wall", "sim"}, optional
+        run.mcap log times: ``"wall"`` (default) from the run's wall-clock start (kept in
+        meta.json as ``log_time_start_ns``), ``"sim"`` simulated time from 0 (files of two runs
+        of one config then differ only in measured timings).
 
     Returns
     -------
@@ -249,6 +254,8 @@ def run_experiment(
     >>> res.status, sorted(p.name for p in res.run_dir.iterdir())
     ('completed', ['config.yaml', 'meta.json', 'metrics.json', 'run.mcap'])
     """
+    if log_time not in ("wall", "sim"):
+        raise ValueError(f"log_time must be 'wall' or 'sim', got {log_time!r}")
     run_name = rundir.check_run_name(name or cfg.name)
     controller = controller_label(cfg)
     sha = cfg.sha256()
@@ -259,6 +266,7 @@ def run_experiment(
         meta = rundir.base_meta(seed=cfg.simulation.seed, argv=argv, config_sha256=sha, name=run_name,
                                 controller=controller)
         meta["run_id"] = base_name
+        meta["log_time_start_ns"] = time.time_ns() if log_time == "wall" else 0
         (temp / "config.yaml").write_text(config_yaml, encoding="utf-8")
         rundir.write_json(temp / "meta.json", meta)
 
@@ -272,8 +280,9 @@ def run_experiment(
             run_meta = {"run_id": base_name, "controller": controller, "seed": str(cfg.simulation.seed),
                         "config_sha256": sha, "git_commit": str(meta["git"]["commit"]),
                         "gpcbench_version": str(meta["gpcbench_version"]), "name": run_name}
+            config_attachment = {"config.yaml": ("application/yaml", config_yaml.encode())}
             with RunLogger(temp / "run.mcap", sample_time=exp.dt, metadata=run_meta, sink=sink,
-                           attachments={"config.yaml": ("application/yaml", config_yaml.encode())}) as logger:
+                           start_ns=meta["log_time_start_ns"], attachments=config_attachment) as logger:
                 geo = cfg.robot.geometry
                 recorder = McapRecorder(logger, ref_xz, guide_half_distance_x=geo.guide_half_distance_x,
                                         guide_half_distance_z=geo.guide_half_distance_z, arm_length=geo.arm_length,

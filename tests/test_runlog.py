@@ -122,14 +122,25 @@ def test_log_times_are_integer_multiples_of_the_sample_time(run_file, tmp_path):
     times = [m.log_time for _, _, m in raw_messages(tmp_path / "dt.mcap")]
     seqs = [m.sequence for _, _, m in raw_messages(tmp_path / "dt.mcap")]
     assert times == [0, 100_000_000, 300_000_000, 10**6 * 100_000_000]
-    assert seqs == [0, 1, 3, 10**6]
+    assert seqs == [1, 2, 3, 4]  # the SDK writer numbers a channel's messages
     assert all(m.publish_time == m.log_time for _, _, m in raw_messages(tmp_path / "dt.mcap"))
+    # A wall-clock start shifts every log time by the same integer.
+    start = 1_765_000_000_123_456_789
+    with RunLogger(tmp_path / "wall.mcap", sample_time=0.1, metadata={}, start_ns=start) as log:
+        for k in (0, 1, 3):
+            log.log("/tracking/error", k, {"t": k * 0.1})
+    times = [m.log_time for _, _, m in raw_messages(tmp_path / "wall.mcap")]
+    assert times == [start, start + 100_000_000, start + 300_000_000]
+    assert read_run(tmp_path / "wall.mcap").metadata["gpcbench.run"]["log_time_start_ns"] == str(start)
+    with pytest.raises(ValueError, match="start_ns"):
+        RunLogger(tmp_path / "bad.mcap", sample_time=0.1, metadata={}, start_ns=-1)
 
 
 def test_metadata_attachments_and_events(run_file):
     path, _ = run_file
     run = read_run(path)
-    assert run.metadata == {"gpcbench.run": {"sample_time_ns": str(DT_NS), **METADATA}}
+    assert run.metadata == {"gpcbench.run": {"sample_time_ns": str(DT_NS), "log_time_start_ns": "0",
+                                             "topics": ",".join(TOPICS), **METADATA}}
     assert run.attachments == {"config.yaml": CONFIG}
     assert run.events == [
         {

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -12,6 +13,13 @@ import typer
 
 from gpcbench.cli.options import SetOption, StopFlag, load_experiment
 from gpcbench.cli.replay import HostOption, PortOption, WaitOption
+
+
+class LogTime(StrEnum):
+    """``--log-time``: where run.mcap's log times start."""
+
+    wall = "wall"
+    sim = "sim"
 
 
 def run(
@@ -36,6 +44,9 @@ def run(
     analyze: Annotated[
         bool, typer.Option("--analyze/--no-analyze", help="Also compute the loop's stability margins (GPC; ~1 s).")
     ] = False,
+    log_time: Annotated[
+        LogTime, typer.Option("--log-time", help="run.mcap log times: wall-clock from the start, or sim time from 0.")
+    ] = LogTime.wall,
 ) -> None:
     """Run one closed-loop experiment and write its run directory."""
     from gpcbench._text import printable
@@ -51,7 +62,8 @@ def run(
         with _progress(cfg.name, n_steps, quiet) as progress:
             result = run_experiment(cfg, out, name=name, argv=sys.argv, progress=progress, should_stop=stop,
                                     report=report, sink=server.publish if server is not None else None,
-                                    pace=speed if server is not None else 0.0, analyze=analyze)
+                                    pace=speed if server is not None else 0.0, analyze=analyze,
+                                    log_time=log_time.value)
         if server is not None and not stop():
             typer.echo("live: run finished; serving until the viewer disconnects (Ctrl-C ends)", err=True)
             server.wait_for_clients_to_leave(stop)

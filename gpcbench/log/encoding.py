@@ -2,52 +2,46 @@
 
 ``NaN`` and ``±Infinity`` are not JSON, and JavaScript readers such as Foxglove reject them,
 so every non-finite float is written as ``null`` (:func:`gpcbench.log.read_run` maps it back
-to NaN). The writer (:mod:`gpcbench.log.writer`) and the message templates of
-:mod:`gpcbench.log.scene` both encode through this module, so a message has one byte form.
+to NaN). Every message has one byte form, written by orjson (a C encoder: shortest
+round-trip floats, ``null`` for a non-finite one): :func:`encode_message` for a message given
+as a dict, and :class:`MessageTemplates` for the per-sample messages, whose numbers are
+encoded in one orjson call and spliced into templates made from the same dict builders.
 
 Examples
 --------
 >>> encode_message({"t": 0.5, "x": float("nan"), "q": [1.0, float("inf")]})
 b'{"t":0.5,"x":null,"q":[1.0,null]}'
->>> json_number(0.25), json_number(float("-inf")), json_number(3)
-('0.25', 'null', '3')
+>>> shape = lambda t, x: {"t": t, "pose": {"x": x, "frame": "world"}}
+>>> templates = MessageTemplates([(shape, 2), (shape, 2)])
+>>> templates.format([0.5, 1e-05, 1.0, float("nan")])
+[b'{"t":0.5,"pose":{"x":0.00001,"frame":"world"}}', b'{"t":1.0,"pose":{"x":null,"frame":"world"}}']
 """
 
 from __future__ import annotations
 
-import json
-import math
+import operator
+import re
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
+import orjson
 
-__all__ = ["encode_message", "json_number"]
+__all__ = ["MessageTemplates", "encode_message"]
+
 
 
 def _to_builtin(obj: Any) -> Any:
-    # Only called for what json cannot encode itself (np.float64 is a float and never gets here).
+    # orjson's own numpy support writes a float32 with float32's shortest digits, which read
+    # back as a different float64; tolist()/item() give the float64 value, as stdlib json did.
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     if isinstance(obj, np.generic):
         return obj.item()
-    raise TypeError(f"Object of type {type(obj).__name__} is not JSON serializable")
+    raise TypeError(f"Type is not JSON serializable: {type(obj).__name__}")
 
-
-def _finite(obj: Any) -> Any:
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_finite(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _finite(obj.tolist())
-    if isinstance(obj, np.generic):
-        return _finite(obj.item())
-    return obj
-
-
-_ENCODER = json.JSONEncoder(allow_nan=False, separators=(",", ":"), default=_to_builtin)
+#: Between two messages in a joined template: a newline never occurs in compact JSON.
+_SEPARATOR = b"\n"
 
 
 def encode_message(message: Any) -> bytes:
@@ -63,29 +57,80 @@ def encode_message(message: Any) -> bytes:
     bytes
         UTF-8 JSON that strict parsers (JavaScript ``JSON.parse``) accept.
 
-    Notes
-    -----
-    The common all-finite message is encoded in one pass by the C encoder
-    (``allow_nan=False``); only a message holding a non-finite float is walked in Python, to
-    replace those values, and encoded again.
+    Raises
+    ------
+    TypeError
+        A value JSON cannot hold (a set, an object, an integer beyond 64 bits).
     """
     try:
-        return _ENCODER.encode(message).encode()
-    except ValueError:
-        return _ENCODER.encode(_finite(message)).encode()
+        return orjson.dumps(message, default=_to_builtin)
+    except orjson.JSONEncodeError as exc:
+        raise TypeError(str(exc)) from None
 
 
-def json_number(value: float) -> str:
-    """Return what :func:`encode_message` writes for one number (``null`` if not finite).
+class MessageTemplates:
+    """Several messages of fixed shape encoded at once: their numbers in one orjson call.
+
+    Each message is given by a shape function ``shape(*numbers) -> dict`` and its count of
+    numbers. The shape is encoded once by :func:`encode_message` with placeholders where its
+    numbers go, so the template is made by the builder itself and cannot drift from it;
+    :meth:`format` then writes all the numbers of all the messages in one orjson call and
+    splices them in, which gives the bytes of ``encode_message(shape(*numbers))`` for each
+    message (tests/test_fast_path.py checks it).
 
     Parameters
     ----------
-    value : float or int
-        The number.
-
-    Returns
-    -------
-    str
-        ``repr`` of the number (as the JSON encoder writes it), or ``null``.
+    shapes : sequence of (callable, int)
+        Per message, its shape function and how many numbers it takes.
     """
-    return repr(value) if math.isfinite(value) else "null"
+
+    def __init__(self, shapes: Sequence[tuple[Callable[..., Any], int]]) -> None:
+        texts, order, offset = [], [], 0
+        for shape, n in shapes:
+            text = encode_message(shape(*(f"@{i}@" for i in range(n))))
+            used = [int(i) for i in re.findall(rb'"@(\d+)@"', text)]
+            if sorted(set(used)) != list(range(n)):
+                raise AssertionError(f"{getattr(shape, '__name__', shape)}: placeholders "
+                                     f"{sorted(set(used))}, expected 0..{n - 1}")
+            texts.append(text)
+            order += [offset + i for i in used]
+            offset += n
+        self.count = offset
+        """Numbers :meth:`format` takes."""
+        self.messages = len(texts)
+        """Messages :meth:`format` returns."""
+        # The fixed text between the numbers, with a slot after each piece for the next number:
+        # format() fills the slots in one slice assignment and joins (both in C).
+        pieces = re.split(rb'"@\d+@"', _SEPARATOR.join(texts))
+        self._buffer: list[bytes] = [b""] * (2 * len(pieces) - 1)
+        self._buffer[::2] = pieces
+        # The number of each slot in order of appearance (a number may appear twice).
+        pick = operator.itemgetter(*order) if order else (lambda _: ())
+        self._pick: Callable[[list[bytes]], tuple] = (
+            (lambda numbers: (pick(numbers),)) if len(order) == 1 else pick)
+
+    def format(self, numbers: Sequence[Any]) -> list[bytes]:
+        """Return the encoded messages with `numbers` (floats, ints, bools, None) in their fields.
+
+        Parameters
+        ----------
+        numbers : sequence
+            :attr:`count` scalars, the first message's numbers first.
+
+        Returns
+        -------
+        list of bytes
+            One encoded message per shape.
+
+        Raises
+        ------
+        ValueError
+            `numbers` is not :attr:`count` scalars.
+        """
+        body = orjson.dumps(numbers, default=_to_builtin)[1:-1]
+        parts = body.split(b",") if body else []
+        if len(parts) != self.count or b"[" in body or b"{" in body or b'"' in body:
+            raise ValueError(f"expected {self.count} numbers (no lists or strings), got {body[:80]!r}")
+        buffer = self._buffer
+        buffer[1::2] = self._pick(parts)
+        return b"".join(buffer).split(_SEPARATOR)

@@ -154,11 +154,15 @@ def read_run(path: str | Path, topics: Iterable[str] | None = None) -> RunData:
     del summary
 
     present = set(channel_topics.values())
+    # A topic the file was written for but has no message on has no channel (the writer
+    # declares a channel with its first message): it reads back as empty columns.
+    declared = set(filter(None, metadata.get("gpcbench.run", {}).get("topics", "").split(",")))
+    declared &= set(TOPICS)
     if topics is None:
-        wanted = present - set(DEFAULT_SKIPPED_TOPICS) - {"/log"}
+        wanted = (present | declared) - set(DEFAULT_SKIPPED_TOPICS) - {"/log"}
     else:
         wanted = set(topics)
-        missing = sorted(wanted - present)
+        missing = sorted(wanted - present - declared)
         if missing:
             raise RunLogError(f"{path}: no channel for topic(s) {', '.join(missing)}; "
                               f"the file has {', '.join(sorted(present))}")
@@ -184,6 +188,9 @@ def read_run(path: str | Path, topics: Iterable[str] | None = None) -> RunData:
         if topic in wanted and columns is not None:
             data.topics[topic] = columns
             data.log_time_ns[topic] = np.array(times, dtype=np.int64)
+    for topic in sorted(wanted - set(data.topics)):  # declared, without a message
+        data.topics[topic] = _empty_columns(_schema(topic).get("properties", {}), "")
+        data.log_time_ns[topic] = np.empty(0, dtype=np.int64)
     return data
 
 

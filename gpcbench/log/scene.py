@@ -10,11 +10,11 @@ The functions return JSON-ready dicts shaped like Foxglove's published JSON sche
 :mod:`gpcbench.log.foxglove_schemas` holds their JSON Schemas. Nothing here does I/O.
 
 The two messages of every step (the transform and the moving part of the scene) are also
-given already encoded (:func:`frame_transform_json`, :func:`dynamic_scene_json`), formatted
-from a template instead of walking ~200 dict entries through the JSON encoder (about 8x
-cheaper; the scene is the largest message of a step). The template is not written by hand:
-it is generated at import from the same builder that makes the dict form, by encoding it
-with placeholders where the numbers go, so the two forms cannot drift apart.
+given as their flat numbers and shape (``*_numbers``, ``*_shape``), from which
+:class:`gpcbench.log.encoding.MessageTemplates` encodes them without walking ~200 dict
+entries through the JSON encoder (the scene is the largest message of a step); the template
+is generated from the same shape that makes the dict form, so the two forms cannot drift
+apart (:func:`frame_transform_json`, :func:`dynamic_scene_json`).
 
 Frames: ``world`` (fixed; guides, workspace, reference path, carriages) and ``platform``
 (moves with the platform; ``/tf`` publishes world → platform every step). Entities with the
@@ -25,14 +25,11 @@ same ``id`` on ``/robot/scene`` replace each other, so the per-step entities (``
 from __future__ import annotations
 
 import math
-import operator
-import re
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-from gpcbench.log.encoding import encode_message, json_number
+from gpcbench.log.encoding import MessageTemplates
 
 WORLD_FRAME = "world"
 PLATFORM_FRAME = "platform"
@@ -75,9 +72,13 @@ def platform_rotation(psi: float) -> tuple[float, float, float, float]:
     return (0.0, -math.sin(half), 0.0, math.cos(half))
 
 
-def _frame_transform_message(sec: Any, nsec: Any, x: Any, z: Any, qx: Any, qy: Any, qz: Any,
-                             qw: Any) -> dict:
-    # The one definition of /tf; its arguments are numbers, or placeholders (_Template).
+def frame_transform_shape(sec: Any, nsec: Any, x: Any, z: Any, qx: Any, qy: Any, qz: Any,
+                          qw: Any) -> dict:
+    """Return ``/tf`` from its numbers (:func:`frame_transform_numbers`), or placeholders.
+
+    The one definition of the message; :class:`~gpcbench.log.encoding.MessageTemplates`
+    calls it with placeholders to make its template.
+    """
     return {
         "timestamp": {"sec": sec, "nsec": nsec},
         "parent_frame_id": WORLD_FRAME,
@@ -87,8 +88,13 @@ def _frame_transform_message(sec: Any, nsec: Any, x: Any, z: Any, qx: Any, qy: A
     }
 
 
-def _frame_transform_values(t_ns: int, x: float, z: float, psi: float) -> list:
-    return [*_stamp(t_ns), float(x), float(z), *platform_rotation(psi)]
+#: Numbers of one ``/tf`` message (:func:`frame_transform_numbers`).
+FRAME_TRANSFORM_NUMBERS = 8
+
+
+def frame_transform_numbers(t_ns: int, x: float, z: float, psi: float) -> tuple:
+    """Return the numbers of :func:`frame_transform`, flat, for :func:`frame_transform_shape`."""
+    return (*_stamp(t_ns), float(x), float(z), *platform_rotation(psi))
 
 
 def frame_transform(t_ns: int, x: float, z: float, psi: float) -> dict:
@@ -113,7 +119,7 @@ def frame_transform(t_ns: int, x: float, z: float, psi: float) -> dict:
     >>> frame_transform(1_500_000_000, 0.01, 0.02, 0.0)["timestamp"]
     {'sec': 1, 'nsec': 500000000}
     """
-    return _frame_transform_message(*_frame_transform_values(t_ns, x, z, psi))
+    return frame_transform_shape(*frame_transform_numbers(t_ns, x, z, psi))
 
 
 def frame_transform_json(t_ns: int, x: float, z: float, psi: float) -> bytes:
@@ -134,7 +140,7 @@ def frame_transform_json(t_ns: int, x: float, z: float, psi: float) -> bytes:
     >>> frame_transform_json(0, 0.0, 0.0, 0.0)[:40]
     b'{"timestamp":{"sec":0,"nsec":0},"parent_'
     """
-    return _FRAME_TRANSFORM.format(_frame_transform_values(t_ns, x, z, psi))
+    return _FRAME_TRANSFORM.format(frame_transform_numbers(t_ns, x, z, psi))[0]
 
 
 def static_scene(
@@ -243,7 +249,7 @@ def _carriage_xz(q, a: float, b: float) -> list[tuple[float, float]]:
 
 def _floats(values, n: int, name: str) -> list[float]:
     # Plain Python floats: cheaper than numpy round trips for a handful of numbers per step.
-    out = [float(v) for v in values]
+    out = values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
     if len(out) != n:
         raise ValueError(f"{name} must have {n} elements, got {len(out)}")
     return out
@@ -253,17 +259,24 @@ def force_color(force: float, max_force: float) -> tuple[float, float, float, fl
     """RGBA from green (no force) to red (|force| >= max_force); grey for a non-finite force."""
     if not max_force > 0:
         raise ValueError(f"max_force must be > 0, got {max_force}")
-    ratio = abs(float(force)) / float(max_force)
-    if not math.isfinite(ratio):
-        return _NAN_FORCE_COLOR
-    ratio = min(ratio, 1.0)
-    return (ratio, 1.0 - ratio, 0.0, 1.0)
+    return _ratio_color(abs(float(force)) / float(max_force))
 
 
-def _dynamic_scene_message(sec: Any, nsec: Any, carriage_size: Any, marker_size: Any,
-                           *values: Any) -> dict:
-    # The one definition of the per-step scene. values: for each of the four carriages
-    # x, z, r, g, b, a, then the reference marker's x, z. Numbers, or placeholders (_Template).
+def _ratio_color(ratio: float) -> tuple[float, float, float, float]:
+    if ratio >= 1.0:
+        return (1.0, 0.0, 0.0, 1.0)
+    if ratio >= 0.0:
+        return (ratio, 1.0 - ratio, 0.0, 1.0)
+    return _NAN_FORCE_COLOR  # NaN compares False both times
+
+
+def dynamic_scene_shape(sec: Any, nsec: Any, carriage_size: Any, marker_size: Any,
+                        *values: Any) -> dict:
+    """Return the per-step scene from its numbers (:func:`dynamic_scene_numbers`), or placeholders.
+
+    The one definition of the message. `values`: for each of the four carriages x, z, r, g,
+    b, a, then the reference marker's x, z.
+    """
     time = {"sec": sec, "nsec": nsec}
     cubes = [_box(values[i], values[i + 1], carriage_size, values[i + 2:i + 6])
              for i in range(0, 24, 6)]
@@ -279,13 +292,23 @@ def _dynamic_scene_message(sec: Any, nsec: Any, carriage_size: Any, marker_size:
     }
 
 
-def _dynamic_scene_values(t_ns: int, q, a: float, b: float, forces, max_force: float, ref_xz,
-                          carriage_size: float, marker_size: float) -> list:
-    values: list = [*_stamp(t_ns), float(carriage_size), float(marker_size)]
-    for (x, z), f in zip(_carriage_xz(q, a, b), _floats(forces, 4, "forces"), strict=True):
-        values += (x, z, *force_color(f, max_force))
-    values += _floats(ref_xz, 2, "ref_xz")
-    return values
+#: Numbers of one per-step ``/robot/scene`` message (:func:`dynamic_scene_numbers`).
+DYNAMIC_SCENE_NUMBERS = 30
+
+
+def dynamic_scene_numbers(t_ns: int, q, a: float, b: float, forces, max_force: float, ref_xz,
+                          carriage_size: float = 0.04, marker_size: float = 0.015) -> tuple:
+    """Return the numbers of :func:`dynamic_scene`, flat, for :func:`dynamic_scene_shape`."""
+    # Written out for speed (it runs every sample): the carriages' x, z, colour, then ref_xz.
+    if not max_force > 0:
+        raise ValueError(f"max_force must be > 0, got {max_force}")
+    (x1, z1), (x2, z2), (x3, z3), (x4, z4) = _carriage_xz(q, a, b)
+    f1, f2, f3, f4 = _floats(forces, 4, "forces")
+    rx, rz = _floats(ref_xz, 2, "ref_xz")
+    scale = float(max_force)
+    return (*_stamp(t_ns), float(carriage_size), float(marker_size),
+            x1, z1, *_ratio_color(abs(f1) / scale), x2, z2, *_ratio_color(abs(f2) / scale),
+            x3, z3, *_ratio_color(abs(f3) / scale), x4, z4, *_ratio_color(abs(f4) / scale), rx, rz)
 
 
 def dynamic_scene(
@@ -331,7 +354,7 @@ def dynamic_scene(
     >>> [e["id"] for e in update["entities"]]
     ['carriages', 'ref_now']
     """
-    return _dynamic_scene_message(*_dynamic_scene_values(
+    return dynamic_scene_shape(*dynamic_scene_numbers(
         t_ns, q, a, b, forces, max_force, ref_xz, carriage_size, marker_size))
 
 
@@ -360,35 +383,8 @@ def dynamic_scene_json(
         ``encode_message(dynamic_scene(...))`` with the same arguments; only its 30 numbers
         are formatted per call.
     """
-    return _DYNAMIC_SCENE.format(_dynamic_scene_values(
-        t_ns, q, a, b, forces, max_force, ref_xz, carriage_size, marker_size))
-
-
-class _Template:
-    """A message builder's encoded form with its numbers left as format fields.
-
-    ``build`` is called once with the strings ``"@0@"``, ``"@1@"``, ... in place of its
-    ``n`` numbers, the message is encoded by :func:`encode_message`, and each quoted
-    placeholder becomes a ``%s`` field. :meth:`format` writes the numbers as the encoder
-    would (``repr``, or :func:`json_number` when one is not finite), which gives the bytes
-    of ``encode_message(build(*values))`` (tests/test_fast_path.py checks it).
-    """
-
-    def __init__(self, build: Callable[..., dict], n: int) -> None:
-        text = encode_message(build(*(f"@{i}@" for i in range(n)))).decode().replace("%", "%%")
-        order = [int(i) for i in re.findall(r'"@(\d+)@"', text)]
-        if sorted(set(order)) != list(range(n)):
-            raise AssertionError(f"{build.__name__}: placeholders {sorted(set(order))}, "
-                                 f"expected 0..{n - 1}")
-        self.text = re.sub(r'"@\d+@"', "%s", text)
-        # The placeholder of each field in order of appearance (a number may appear twice).
-        self._pick = operator.itemgetter(*order)
-
-    def format(self, values: list) -> bytes:
-        """Return the encoded message with ``values`` (Python floats and ints) in its fields."""
-        # repr is what the encoder writes for a finite number; the sum is finite only if all are.
-        number = repr if math.isfinite(sum(values)) else json_number
-        return (self.text % self._pick(list(map(number, values)))).encode()
+    return _DYNAMIC_SCENE.format(dynamic_scene_numbers(
+        t_ns, q, a, b, forces, max_force, ref_xz, carriage_size, marker_size))[0]
 
 
 def _stamp(t_ns: int) -> tuple[int, int]:
@@ -474,5 +470,5 @@ def _entity(
 
 
 #: The templates of the two per-step messages, made once from their builders.
-_FRAME_TRANSFORM = _Template(_frame_transform_message, 8)
-_DYNAMIC_SCENE = _Template(_dynamic_scene_message, 30)
+_FRAME_TRANSFORM = MessageTemplates([(frame_transform_shape, FRAME_TRANSFORM_NUMBERS)])
+_DYNAMIC_SCENE = MessageTemplates([(dynamic_scene_shape, DYNAMIC_SCENE_NUMBERS)])

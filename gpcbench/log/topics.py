@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import operator
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -78,12 +79,23 @@ class Topic:
     build : callable
         Builds one message (a JSON-ready dict, or already-encoded JSON bytes) from the loop's
         data; calling the topic calls it.
+    numbers : callable or None
+        For a message of fixed shape: takes the same arguments as `build` and returns the
+        message's numbers, flat (``build(*a)`` is ``shape(*numbers(*a))``, encoded). The
+        per-sample recorder encodes these through :class:`~gpcbench.log.encoding.MessageTemplates`.
+    shape : callable or None
+        The message (a dict) from its flat numbers.
+    count : int
+        How many numbers `numbers` returns.
     """
 
     name: str
     schema_name: str
     schema: dict
     build: Callable[..., Any] = dataclasses.field(repr=False)
+    numbers: Callable[..., tuple] | None = dataclasses.field(default=None, repr=False)
+    shape: Callable[..., dict] | None = dataclasses.field(default=None, repr=False)
+    count: int = 0
 
     @property
     def fields(self) -> tuple[str, ...]:
@@ -177,21 +189,56 @@ def _field_schema(name: str) -> dict:
     return {**value, "description": _FIELDS[name]}
 
 
+def _width(key: str) -> int:
+    """How many flat numbers field `key` takes (4 per drive, one per stage, else 1)."""
+    return 4 if key in _PER_DRIVE else len(STATS_STAGES) if key == "stages" else 1
+
+
+def _shape_of(keys: Sequence[str]) -> Callable[..., dict]:
+    """Return the builder of the message with fields `keys` from its flat numbers."""
+    spans = []
+    start = 0
+    for key in keys:
+        spans.append((key, start, _width(key)))
+        start += _width(key)
+
+    def shape(*numbers: Any) -> dict:
+        if len(numbers) != start:
+            raise ValueError(f"expected {start} numbers, got {len(numbers)}")
+        out: dict[str, Any] = {}
+        for key, i, width in spans:
+            if key == "stages":
+                out[key] = dict(zip(STATS_STAGES, numbers[i:i + width], strict=True))
+            elif key in _PER_DRIVE:
+                out[key] = list(numbers[i:i + width])
+            else:
+                out[key] = numbers[i]
+        return out
+
+    return shape
+
+
 def _gpcbench_topic(name: str, schema_name: str, description: str,
                     fields: Sequence[str]) -> Callable[[Callable[..., tuple]], Topic]:
-    """Turn a function returning a message's values (after ``t``) into its :class:`Topic`."""
+    """Turn a function returning a message's numbers (``t`` first, flat) into its :class:`Topic`.
+
+    The function returns the numbers of the fields in order, a per-drive field as its 4
+    values in line and ``stages`` as one value per :data:`STATS_STAGES`; the schema, the dict
+    form and the encoded template all come from `fields`, so they cannot disagree.
+    """
     keys = ("t", *fields)
     properties = {key: _field_schema(key) for key in keys}
     schema = {"title": schema_name, "description": description, "type": "object",
               "properties": properties, "required": list(properties)}
+    shape = _shape_of(keys)
 
-    def wrap(values: Callable[..., tuple]) -> Topic:
+    def wrap(numbers: Callable[..., tuple]) -> Topic:
         def build(*args: Any) -> dict:
-            return dict(zip(keys, values(*args), strict=True))
+            return shape(*numbers(*args))
 
-        build.__name__ = values.__name__
-        build.__doc__ = values.__doc__
-        return Topic(name, schema_name, schema, build)
+        build.__name__ = numbers.__name__
+        build.__doc__ = numbers.__doc__
+        return Topic(name, schema_name, schema, build, numbers, shape, sum(map(_width, keys)))
 
     return wrap
 
@@ -209,11 +256,12 @@ def reference(t: float, pose: Sequence[float], velocity: Sequence[float],
     return (t, *_list(pose), *_list(velocity), *_list(acceleration))
 
 
-@_gpcbench_topic("/state", "gpcbench.State", "True plant state", (*POSE, *VELOCITY, "q", "dq"))
+@_gpcbench_topic("/state", "gpcbench.State", "True plant state",
+                 (*POSE, *VELOCITY, "q", "dq"))
 def state(t: float, pose: Sequence[float], velocity: Sequence[float], q: Sequence[float],
           dq: Sequence[float]) -> tuple:
     """Build ``/state``: t [s], pose (3,), velocity (3,), drive positions q (4,) [m], dq (4,) [m/s]."""
-    return (t, *_list(pose), *_list(velocity), _list(q), _list(dq))
+    return (t, *_list(pose), *_list(velocity), *_list(q), *_list(dq))
 
 
 @_gpcbench_topic("/measurement", "gpcbench.Measurement",
@@ -222,14 +270,14 @@ def state(t: float, pose: Sequence[float], velocity: Sequence[float], q: Sequenc
 def measurement(t: float, q: Sequence[float], pose: Sequence[float], fk_residual: float,
                 consistency_residual: float) -> tuple:
     """Build ``/measurement``: t [s], encoder q (4,) [m], its forward kinematics (3,), residuals."""
-    return (t, _list(q), *_list(pose), fk_residual, consistency_residual)
+    return (t, *_list(q), *_list(pose), fk_residual, consistency_residual)
 
 
 @_gpcbench_topic("/estimate", "gpcbench.Estimate", "Observer estimate",
                  (*POSE, *VELOCITY, *ACCELERATION))
 def estimate(t: float, x_hat: Sequence[float]) -> tuple:
     """Build ``/estimate``: t [s] and the first 9 entries of x̂ (pose, velocity, acceleration)."""
-    return (t, *_list(x_hat)[:9])
+    return (t, *_list(x_hat[:9]))
 
 
 @_gpcbench_topic("/control/drive_force", "gpcbench.DriveForce", "Drive forces",
@@ -237,7 +285,7 @@ def estimate(t: float, x_hat: Sequence[float]) -> tuple:
 def drive_force(t: float, applied: Sequence[float], commanded: Sequence[float],
                 saturated: Sequence[bool], internal_force: float) -> tuple:
     """Build ``/control/drive_force``: t [s], forces (4,) [N] after and before saturation, flags (4,)."""
-    return (t, _list(applied), _list(commanded), _list(saturated), internal_force)
+    return (t, *_list(applied), *_list(commanded), *_list(saturated), internal_force)
 
 
 @_gpcbench_topic("/tracking/error", "gpcbench.TrackingError", "Reference minus true platform pose",
@@ -246,7 +294,7 @@ def tracking_error(t: float, reference_pose: Sequence[float], pose: Sequence[flo
     """Build ``/tracking/error`` from the reference and true poses (3,) [m, m, rad]."""
     (rx, rz, rpsi), (x, z, psi) = _list(reference_pose), _list(pose)
     ex, ez, epsi = rx - x, rz - z, rpsi - psi
-    return (t, ex, ez, epsi, float(np.hypot(ex, ez)), abs(epsi))
+    return (t, ex, ez, epsi, math.hypot(ex, ez), abs(epsi))
 
 
 @_gpcbench_topic("/controller/stats", "gpcbench.ControllerStats", "Controller cost and timing",
@@ -260,10 +308,9 @@ def controller_stats(t: float, cost: float | None, step_time: float, sample_time
     deadline miss when ``step_time > sample_time``. ``active_set`` and ``qp_iterations`` (the
     constrained GPC's active-set size and iterations) are null without constraints.
     """
-    stages: dict[str, float | None] = {
-        name: (stage_times[name] * 1e6 if name in stage_times else None) for name in STAGES}
-    stages["observer"] = None if observer_time is None else observer_time * 1e6
-    return (t, cost, step_time * 1e6, step_time > sample_time, stages, active_set, qp_iterations)
+    stages = [stage_times[name] * 1e6 if name in stage_times else None for name in STAGES]
+    return (t, cost, step_time * 1e6, step_time > sample_time, *stages,
+            None if observer_time is None else observer_time * 1e6, active_set, qp_iterations)
 
 
 # --- The Foxglove topics -------------------------------------------------------------------
@@ -286,11 +333,13 @@ def _log_message(t_ns: int, level: int | str, message: str, name: str = "gpcbenc
 event = Topic("/log", "foxglove.Log", LOG_SCHEMA, _log_message)
 #: ``/tf``: world → platform every step, already encoded (:func:`scene.frame_transform_json`).
 transform = Topic("/tf", "foxglove.FrameTransform", FRAME_TRANSFORM_SCHEMA,
-                  scene.frame_transform_json)
+                  scene.frame_transform_json, scene.frame_transform_numbers,
+                  scene.frame_transform_shape, scene.FRAME_TRANSFORM_NUMBERS)
 #: ``/robot/scene``: the moving parts every step, already encoded
 #: (:func:`scene.dynamic_scene_json`); the fixed parts once at step 0 (:func:`scene.static_scene`).
 robot_scene = Topic("/robot/scene", "foxglove.SceneUpdate", SCENE_UPDATE_SCHEMA,
-                    scene.dynamic_scene_json)
+                    scene.dynamic_scene_json, scene.dynamic_scene_numbers,
+                    scene.dynamic_scene_shape, scene.DYNAMIC_SCENE_NUMBERS)
 
 #: Every channel of run.mcap by topic, in registration order.
 TOPICS: dict[str, Topic] = {topic.name: topic for topic in (
