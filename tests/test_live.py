@@ -74,20 +74,39 @@ def test_replay_serves_every_message_of_the_file_with_its_schema() -> None:
 @pytest.mark.node
 @pytest.mark.skipif(_node_missing(), reason="node or tests/js/node_modules missing (run `make js`)")
 def test_run_live_streams_what_it_writes(tmp_path: Path) -> None:
-    args = ["run", "--live", "--speed", "0", "-q", "--no-report", "--out", str(tmp_path),
-            "--set", "simulation.duration=1.0"]
-    proc, url = _serve(args)
+    common = ["-q", "--no-report", "--set", "simulation.duration=1.0", "--log-time", "sim"]
+    proc, url = _serve(["run", "--live", "--speed", "0", "--out", str(tmp_path / "live"), *common])
     # 1 s at 20 ms: 50 samples on each per-sample topic, one more scene (the static part), 2 events
     expected = 50 * 9 + 1 + 2
     summary = _client(url, expected)
     stdout, _ = proc.communicate(timeout=60)
     assert proc.returncode == 0, stdout
     assert summary["ok"], summary["errors"]
-    run_dir = next(p for p in tmp_path.iterdir() if not p.name.startswith("."))
+    run_dir = next(p for p in (tmp_path / "live").iterdir() if not p.name.startswith("."))
     assert summary["channels"] == dict(_file_counts(run_dir / "run.mcap"))
     assert sum(summary["channels"].values()) == expected
-    # the live log times are the file's: sample k at k * 20 ms
+    # the live log times are the file's: with --log-time sim, sample k at k * 20 ms
     assert summary["last_time_ns"]["/state"] == str(49 * 20_000_000)
+    # The run.mcap written during the live run is the one written without: every message on every
+    # topic at the same log time, equal but for what the controller's clock measured.
+    res = subprocess.run([sys.executable, "-m", "gpcbench.cli", "run", "--out", str(tmp_path / "plain"), *common],
+                         capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=120)
+    assert res.returncode == 0, res.stderr
+    plain = next(p for p in (tmp_path / "plain").iterdir() if not p.name.startswith("."))
+    assert _file_content(run_dir / "run.mcap") == _file_content(plain / "run.mcap")
+
+
+def _file_content(path: Path) -> list:
+    """Every message as (topic, log time, decoded data), without the measured timings."""
+    out = []
+    with open(path, "rb") as handle:
+        for _, channel, message in make_reader(handle).iter_messages(log_time_order=True):
+            data = json.loads(message.data)
+            if channel.topic == "/controller/stats":
+                for key in ("step_time_us", "deadline_miss", "stages"):
+                    data.pop(key)
+            out.append((channel.topic, message.log_time, data))
+    return out
 
 
 @pytest.mark.node

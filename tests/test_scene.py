@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import json
 import math
+import operator
+import re
 
 import numpy as np
 import pytest
+from mcap.reader import make_reader
 from support.runlog import (
     ARM,
     MAX_FORCE,
@@ -17,7 +20,9 @@ from support.runlog import (
     validate,
 )
 
-from gpcbench.log import TOPICS, scene
+import gpcbench
+from gpcbench.experiment import run_experiment
+from gpcbench.log import TOPICS, layout, scene
 
 # --- scene ---------------------------------------------------------------------------------
 
@@ -105,37 +110,106 @@ def _panels(node):
         yield from _panels(item["content"])
 
 
-def test_layout_refers_to_logged_fields():
-    layout = json.loads((ROOT / "configs" / "foxglove" / "layout.json").read_text())
-    panels = list(_panels(layout["content"]))
-    three_d = next(p for p in panels if p["panelType"] == "ThreeDee")["config"]
-    assert three_d["followTf"] == "world"
-    assert all(three_d["topics"][t]["visible"] for t in ("/robot/scene", "/tf"))
-    # phi 90 deg and theta 0: the camera is on -y looking along +y at the x-z plane.
-    assert (three_d["cameraState"]["phi"], three_d["cameraState"]["thetaOffset"]) == (90, 0)
-    paths = [
-        p[key]
-        for panel in panels
-        if panel["panelType"] == "Plot"
-        for p in panel["config"]["paths"]
-        for key in ("value", "xValuePath")
-        if key in p
-    ]
-    for message_path in paths:
-        topic = next(
-            t for t in sorted(TOPICS, key=len, reverse=True) if message_path.startswith(t + ".")
-        )
-        schema = TOPICS[topic].schema
-        for part in message_path[len(topic) + 1 :].replace("[", ".[").split("."):
-            schema = schema["items"] if part.startswith("[") else schema["properties"][part]
-        assert "number" in schema["type"], message_path
-    for needed in (
-        "/tracking/error.position",
-        "/tracking/error.rotation",
-        "/tracking/error.ex",
-        "/tracking/error.ez",
-        "/controller/stats.cost",
-        "/controller/stats.step_time_us",
-        *(f"/control/drive_force.applied[{i}]" for i in range(4)),
-    ):
+SHIPPED = ROOT / "configs" / "foxglove" / "layout.json"
+_MATH = re.compile(r"@(mul|div|add|sub)\((-?\d+(\.\d+)?)\)|@(abs|negative|degrees)")
+
+
+@pytest.fixture(scope="module")
+def real_run(tmp_path_factory):
+    """A short closed-loop run's run.mcap: its first message per topic and its channel counts."""
+    cfg = gpcbench.load_config({"trajectory": {"type": "point", "duration": 0.4, "hold": 0.2},
+                                "simulation": {"steady_state_window": 0.1, "settle_time": 0.1}})
+    res = run_experiment(cfg, out=tmp_path_factory.mktemp("layout"), report=False)
+    first: dict[str, dict] = {}
+    with open(res.run_dir / "run.mcap", "rb") as handle:
+        reader = make_reader(handle)
+        counts = reader.get_summary().statistics.channel_message_counts
+        channels = reader.get_summary().channels
+        for _, channel, message in reader.iter_messages():
+            first.setdefault(channel.topic, json.loads(message.data))
+    return first, {channels[cid].topic: n for cid, n in counts.items()}, set(c.topic for c in channels.values())
+
+
+def _resolve(path: str, first: dict[str, dict]):
+    """The value a message path picks from the first message of its topic (KeyError if none)."""
+    topic = next(t for t in sorted(first, key=len, reverse=True) if path == t or path.startswith(t + "."))
+    value = first[topic]
+    fields, _, math_part = path[len(topic):].partition(".@")
+    for part in filter(None, fields.replace("[", ".[").split(".")):
+        value = value[int(part[1:-1])] if part.startswith("[") else value[part]
+    for function in filter(None, ("@" + math_part).split(".") if math_part else []):
+        match = _MATH.fullmatch(function)
+        assert match, f"{path}: unknown message-path function {function}"
+        if match.group(1):
+            value = {"mul": operator.mul, "div": operator.truediv, "add": operator.add,
+                     "sub": operator.sub}[match.group(1)](value, float(match.group(2)))
+    return value
+
+
+def test_the_shipped_layout_is_the_one_built_with_the_sdk_classes():
+    # configs/foxglove/layout.json is generated (python -m gpcbench.log.layout ...), not hand-kept.
+    assert SHIPPED.read_text() == layout.layout_json()
+
+
+def test_every_layout_path_resolves_against_a_real_run(real_run):
+    first, counts, channels = real_run
+    shipped = json.loads(SHIPPED.read_text())
+    paths = layout.message_paths(shipped)
+    assert paths
+    for path in paths:
+        value = _resolve(path, first)
+        if path in first:  # a whole topic: the 3D scene and the log panel
+            continue
+        kind = (bool,) if ".saturated[" in path else (int, float)
+        assert isinstance(value, kind) and not (isinstance(value, bool) and kind != (bool,)), (path, value)
+    # what the issue asks the view to show
+    for needed in ("/tracking/error.position.@mul(1000000)", "/estimate.x.@mul(1000)", "/state.x.@mul(1000)",
+                   "/measurement.fk_residual.@mul(1000000)", "/control/drive_force.commanded[0]",
+                   "/control/drive_force.applied[0]", "/control/drive_force.saturated[3]",
+                   "/control/drive_force.internal_force", "/controller/stats.stages.solve", "/log",
+                   "/robot/scene"):
         assert needed in paths
+    # no channel without messages, and every topic of the run is in the file
+    assert channels == set(TOPICS)
+    assert all(n > 0 for n in counts.values()), counts
+    # the 3D panel: phi 90 deg and theta 0, the camera on -y looking along +y at the x-z plane
+    three_d = next(p for p in _panels(shipped["content"]) if p["panelType"] == "ThreeDee")["config"]
+    assert three_d["followTf"] == "world" and three_d["topics"]["/robot/scene"]["visible"]
+    assert (three_d["cameraState"]["phi"], three_d["cameraState"]["thetaOffset"]) == (90, 0)
+
+
+def test_a_path_that_does_not_resolve_is_caught(real_run):
+    first, _, _ = real_run
+    with pytest.raises(KeyError):
+        _resolve("/state.x_mm", first)
+    with pytest.raises(AssertionError, match="unknown message-path function"):
+        _resolve("/state.x.@scale(3)", first)
+
+
+def test_carriage_colours_scale_to_the_run_or_to_the_limit(tmp_path):
+    # Against the limit alone a run at a fifth of it stays one green; against the run's own peak
+    # so far it uses the whole green -> red range, and a run at the limit shows red there.
+    from gpcbench.experiment import ClosedLoop
+    from gpcbench.log import RunLogger
+    from gpcbench.log.recorder import FORCE_SCALE_FLOOR, McapRecorder
+
+    cfg = gpcbench.load_config({"trajectory": {"type": "point", "duration": 0.4, "hold": 0.2},
+                                "simulation": {"steady_state_window": 0.1, "settle_time": 0.1}})
+    records: list = []
+    ClosedLoop(cfg).run([records.append])
+    peak = max(float(np.abs(r.applied).max()) for r in records)
+    for limit in (10 * peak, peak / 2):
+        path = tmp_path / f"{limit:g}.mcap"
+        with RunLogger(path, sample_time=cfg.simulation.sample_time, metadata={}) as logger:
+            recorder = McapRecorder(logger, np.zeros((2, 2)), guide_half_distance_x=A, guide_half_distance_z=B,
+                                    arm_length=ARM, stroke=STROKE, max_drive_force=limit)
+            for record in records:
+                recorder(record)
+        assert recorder.force_scale == pytest.approx(max(min(peak, limit), FORCE_SCALE_FLOOR * limit))
+        with open(path, "rb") as handle:
+            scenes = [json.loads(m.data) for _, _, m in make_reader(handle).iter_messages(topics=["/robot/scene"])]
+        cubes = [s["entities"][0]["cubes"] for s in scenes if s["entities"][0]["id"] == "carriages"]
+        reds = [[c["color"]["r"] for c in step] for step in cubes]
+        assert max(map(max, reds)) == 1.0  # the peak (or the limit) is full red
+        last = np.abs(records[-1].applied) / recorder.force_scale
+        np.testing.assert_allclose(reds[-1], np.minimum(last, 1.0), rtol=1e-12)
