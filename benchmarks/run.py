@@ -333,6 +333,9 @@ def bench_run_experiment(repeats: int, loop: dict) -> dict:
         "logging_per_step_us_best": (min(loops) - loop["wall_s_best"]) / steps * 1e6,
         "realtime_factor_whole_call": simulated / float(np.median(totals)),
         "logging_per_step_us": (loop_wall - loop["wall_s_median"]) / steps * 1e6,
+        # issue 17.1: the run with its log against the same loop in memory
+        "logging_ratio": loop_wall / loop["wall_s_median"],
+        "logging_ratio_best": min(loops) / loop["wall_s_best"],
     }
 
 
@@ -639,6 +642,12 @@ def targets(res: dict) -> list[dict]:
             300, "us")
         add("closed loop (simulate), default experiment: real-time factor (best run)",
             lp["realtime_factor_best"], ">=", 50, "x", lp["realtime_factor"])
+    if "run_experiment" in res:
+        ex = res["run_experiment"]
+        add("MCAP logging per sample, default experiment (best runs)", ex["logging_per_step_us_best"], "<=", 25,
+            "us", ex["logging_per_step_us"])
+        add("run with log / in memory, default experiment (best runs)", ex["logging_ratio_best"], "<=", 1.25, "x",
+            ex["logging_ratio"])
     if "cold" in res:
         c = res["cold"]
         add("gpcbench run, cold, with figures (best run)", c["run_s_best"], "<=", 3, "s", c["run_s_median"])

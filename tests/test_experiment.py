@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
+import time
 from pathlib import Path
 
 import numpy as np
@@ -110,9 +111,12 @@ def test_run_mcap_passes_the_python_checker_and_has_every_topic(default_run: Pat
         assert meta["gpcbench.run"]["controller"] == "gpc-incremental"
         attachments = {a.name: a.data for a in reader.iter_attachments()}
         assert b"prediction_horizon: 10" in attachments["config.yaml"]
-        # log_time comes from the integer step: exactly k * 20 ms
+        # log_time comes from the integer step: exactly the wall-clock start + k * 20 ms
+        start = json.loads((default_run / "meta.json").read_text())["log_time_start_ns"]
+        assert meta["gpcbench.run"]["log_time_start_ns"] == str(start)
+        assert abs(start * 1e-9 - time.time()) < 3600  # this run's start, not 1970
         times = [m.log_time for _, ch, m in reader.iter_messages(topics=["/state"])]
-        assert times == [k * 20_000_000 for k in range(300)]
+        assert times == [start + k * 20_000_000 for k in range(300)]
 
 
 @pytest.mark.node
@@ -165,8 +169,9 @@ def _messages_without_timing(path: Path) -> list:
 def test_same_config_and_seed_give_identical_results(tmp_path: Path) -> None:
     overrides = SHORT + ["plant.encoders.noise=0.5"]
     cfg = load_config(PAPER / "incremental.yaml", overrides)
-    a = run_experiment(cfg, tmp_path / "a", report=False)
-    b = run_experiment(cfg, tmp_path / "b", report=False)
+    # --log-time sim: the files of two runs differ only in what the controller's clock measured
+    a = run_experiment(cfg, tmp_path / "a", report=False, log_time="sim")
+    b = run_experiment(cfg, tmp_path / "b", report=False, log_time="sim")
     ma, mb = (json.loads((r.run_dir / "metrics.json").read_text()) for r in (a, b))
     ma.pop("timing"), mb.pop("timing")
     assert ma == mb
