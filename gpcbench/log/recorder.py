@@ -92,13 +92,13 @@ class McapRecorder:
         logger = self.logger
         t_ns = logger.log_time_ns(k)
         # Plain floats: cheaper to index and to encode than numpy scalars, same JSON.
-        ref, y, applied = r.ref.tolist(), r.y.tolist(), r.applied.tolist()
+        ref, y, applied, q = r.ref.tolist(), r.y.tolist(), r.applied.tolist(), r.q.tolist()
         peak = max(map(abs, applied))
         if peak > self.force_scale:  # NaN compares False: a non-finite force leaves the scale
             self.force_scale = min(peak, self.max_force)
         numbers = (
             *_REFERENCE(t, ref, r.ref_vel, r.ref_acc),
-            *_STATE(t, y, r.ydot, r.q, r.dq),
+            *_STATE(t, y, r.ydot, q, r.dq),
             *_MEASUREMENT(t, r.q_meas, r.y_meas, r.fk_residual, r.consistency_residual),
             *_ESTIMATE(t, r.x_hat),
             *_DRIVE_FORCE(t, applied, r.commanded, r.saturated, r.internal_force),
@@ -106,7 +106,7 @@ class McapRecorder:
             *_STATS(t, r.cost, r.step_time, self.dt, r.stage_times, r.observer_time, r.active_set,
                     r.qp_iterations),
             *_TRANSFORM(t_ns, y[0], y[1], y[2]),
-            *_SCENE(t_ns, r.q, self.a, self.b, applied, self.force_scale, ref[:2]),
+            *_SCENE(t_ns, q, self.a, self.b, applied, self.force_scale, ref[:2]),
         )
         if k == 0:
             logger.log("/robot/scene", k, scene.static_scene(t_ns, self.a, self.b, self.arm, self.stroke,

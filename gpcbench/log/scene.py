@@ -249,7 +249,10 @@ def _carriage_xz(q, a: float, b: float) -> list[tuple[float, float]]:
 
 def _floats(values, n: int, name: str) -> list[float]:
     # Plain Python floats: cheaper than numpy round trips for a handful of numbers per step.
-    out = values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
+    if type(values) is list and all(type(v) is float for v in values):
+        out = values
+    else:
+        out = values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
     if len(out) != n:
         raise ValueError(f"{name} must have {n} elements, got {len(out)}")
     return out

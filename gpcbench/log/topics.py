@@ -244,7 +244,10 @@ def _gpcbench_topic(name: str, schema_name: str, description: str,
 
 
 def _list(values: Any) -> list:
-    # Plain Python numbers: cheaper to encode than numpy scalars, and the same JSON.
+    # Plain Python numbers: cheaper to encode than numpy scalars, and the same JSON. A list is
+    # used as it is (the recorder converts each array once).
+    if type(values) is list:
+        return values
     return values.tolist() if isinstance(values, np.ndarray) else list(values)
 
 
