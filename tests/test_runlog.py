@@ -6,6 +6,7 @@ import json
 import math
 import shutil
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -441,3 +442,15 @@ def test_the_log_package_exports_its_names_lazily():
     code = "import sys, gpcbench.log.rundir; print('mcap' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full (Linux)")
+def test_a_full_disk_is_an_oserror_at_the_next_write_not_a_warning_per_message():
+    log = RunLogger("/dev/full", sample_time=DT, metadata={}, chunk_size=1024)
+    with pytest.raises(OSError, match="cannot write"):
+        for k in range(1000):
+            log.log("/tracking/error", k, topics.tracking_error(0.0, [0.0] * 3, [0.0, 0.1, 0.0]))
+    assert k < 10
+    with pytest.raises(OSError, match="cannot finish"):
+        log.close()
+    log.close()  # idempotent

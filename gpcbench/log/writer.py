@@ -33,6 +33,7 @@ array([0.1])
 
 from __future__ import annotations
 
+import logging
 import math
 import operator
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -50,6 +51,8 @@ __all__ = ["RUN_METADATA_NAME", "TOPICS_KEY", "RunLogger"]
 #: zstd level of the chunks: level 1 costs about 60 % of the default level's time per sample
 #: for a file 7 % larger (4.4x smaller than uncompressed on a default run).
 COMPRESSION_LEVEL = 1
+#: Where the SDK reports a message it could not write.
+_SINK_ERRORS = logging.getLogger("foxglove.log_sink_set")
 #: Name of the metadata record holding the run's key/value metadata.
 RUN_METADATA_NAME = "gpcbench.run"
 #: Key of that record listing the file's topics (comma-separated): a topic the file may hold
@@ -126,6 +129,8 @@ class RunLogger:
         except Exception as exc:  # the SDK reports an I/O failure as a plain RuntimeError
             raise OSError(f"{self.path}: cannot write ({exc})") from None
         self._closed = False
+        self._write_error: str | None = None
+        _SINK_ERRORS.addFilter(self._sink_error)
         # The SDK's raw channel (``Channel.base``): the message is already encoded.
         self._channels = {
             topic.name: foxglove.Channel(
@@ -207,9 +212,19 @@ class RunLogger:
             raise ValueError(f"{len(data)} messages for {len(channels)} channels")
         self._write(channels, step, data)
 
+    def _sink_error(self, record: logging.LogRecord) -> bool:
+        # The SDK reports a failed write (a full disk) as a warning per message and carries on;
+        # here it becomes an OSError at the next write, once, instead of a warning per message.
+        if "error logging message" in record.getMessage():
+            self._write_error = self._write_error or record.getMessage()
+            return False
+        return True
+
     def _write(self, channels: Iterable[tuple[str, Any]], step: int, data: Iterable[bytes]) -> None:
         if self._closed:
             raise RuntimeError(f"RunLogger for {self.path} is closed")
+        if self._write_error is not None:
+            raise OSError(f"{self.path}: cannot write ({self._write_error})")
         step = operator.index(step)
         if step < 0:
             raise ValueError(f"step must be >= 0, got {step}")
@@ -255,6 +270,7 @@ class RunLogger:
         if self._closed:
             return
         self._closed = True
+        _SINK_ERRORS.removeFilter(self._sink_error)
         try:
             self._writer.write_metadata(RUN_METADATA_NAME, {
                 "sample_time_ns": str(self._dt_ns), "log_time_start_ns": str(self._start_ns),
