@@ -312,3 +312,31 @@ def test_scene_templates_are_byte_identical_to_encoding_the_dicts():
             scene.frame_transform(t_ns, x, z, psi))
     with pytest.raises(ValueError, match="t_ns must be >= 0"):
         scene.dynamic_scene_json(-1, q, 0.35, 0.3, forces, 160.0, ref)
+
+
+def test_the_joined_sample_templates_give_the_bytes_of_encoding_each_dict():
+    # The recorder encodes a sample's nine messages in one MessageTemplates.format call; each must
+    # be exactly encode_message(shape(*numbers)), whatever the numbers (non-finite, None, bools).
+    from gpcbench.log import encode_message
+    from gpcbench.log.encoding import MessageTemplates
+    from gpcbench.log.recorder import SAMPLE_TOPICS
+
+    templates = MessageTemplates([(topic.shape, topic.count) for topic in SAMPLE_TOPICS])
+    assert templates.count == sum(topic.count for topic in SAMPLE_TOPICS) and templates.messages == 9
+    rng = np.random.default_rng(17)
+    specials = [np.nan, np.inf, -np.inf, None, True, False, 0, -0.0, 1e-300, 1e300, 5e-324, 2**53 + 1]
+    for _ in range(300):
+        numbers = [float(v) for v in rng.normal(0.0, 10.0 ** rng.integers(-9, 9), templates.count)]
+        for i in rng.integers(0, templates.count, 6):
+            numbers[i] = specials[rng.integers(len(specials))]
+        got = templates.format(numbers)
+        start = 0
+        for topic, message in zip(SAMPLE_TOPICS, got, strict=True):
+            assert message == encode_message(topic.shape(*numbers[start:start + topic.count])), topic.name
+            start += topic.count
+    with pytest.raises(ValueError, match="numbers"):
+        templates.format(numbers[:-1])
+    with pytest.raises(ValueError, match="no lists or strings"):
+        templates.format([*numbers[:-1], "a,b"][:-1] + ["x"])
+    with pytest.raises(ValueError, match="no lists or strings"):
+        templates.format([*numbers[:-1], [1.0]])
