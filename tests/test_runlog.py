@@ -345,11 +345,16 @@ _leaf = st.one_of(
     st.integers(-(10**6), 10**6),
     st.text(max_size=5),
     st.floats(allow_nan=True, allow_infinity=True),
+    st.just([]),
+    st.just({}),
 )
+# min_size=1: the empty containers are leaves, so that `extend` builds nothing from nothing
+# (hypothesis otherwise warns, now and then, that it does not recurse).
 _tree = st.recursive(
     _leaf,
     lambda kids: (
-        st.lists(kids, max_size=4) | st.dictionaries(st.text(max_size=4), kids, max_size=4)
+        st.lists(kids, min_size=1, max_size=4)
+        | st.dictionaries(st.text(max_size=4), kids, min_size=1, max_size=4)
     ),
     max_leaves=20,
 )
