@@ -6,6 +6,7 @@ import json
 import math
 import shutil
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -122,14 +123,25 @@ def test_log_times_are_integer_multiples_of_the_sample_time(run_file, tmp_path):
     times = [m.log_time for _, _, m in raw_messages(tmp_path / "dt.mcap")]
     seqs = [m.sequence for _, _, m in raw_messages(tmp_path / "dt.mcap")]
     assert times == [0, 100_000_000, 300_000_000, 10**6 * 100_000_000]
-    assert seqs == [0, 1, 3, 10**6]
+    assert seqs == [1, 2, 3, 4]  # the SDK writer numbers a channel's messages
     assert all(m.publish_time == m.log_time for _, _, m in raw_messages(tmp_path / "dt.mcap"))
+    # A wall-clock start shifts every log time by the same integer.
+    start = 1_765_000_000_123_456_789
+    with RunLogger(tmp_path / "wall.mcap", sample_time=0.1, metadata={}, start_ns=start) as log:
+        for k in (0, 1, 3):
+            log.log("/tracking/error", k, {"t": k * 0.1})
+    times = [m.log_time for _, _, m in raw_messages(tmp_path / "wall.mcap")]
+    assert times == [start, start + 100_000_000, start + 300_000_000]
+    assert read_run(tmp_path / "wall.mcap").metadata["gpcbench.run"]["log_time_start_ns"] == str(start)
+    with pytest.raises(ValueError, match="start_ns"):
+        RunLogger(tmp_path / "bad.mcap", sample_time=0.1, metadata={}, start_ns=-1)
 
 
 def test_metadata_attachments_and_events(run_file):
     path, _ = run_file
     run = read_run(path)
-    assert run.metadata == {"gpcbench.run": {"sample_time_ns": str(DT_NS), **METADATA}}
+    assert run.metadata == {"gpcbench.run": {"sample_time_ns": str(DT_NS), "log_time_start_ns": "0",
+                                             "topics": ",".join(TOPICS), **METADATA}}
     assert run.attachments == {"config.yaml": CONFIG}
     assert run.events == [
         {
@@ -333,11 +345,16 @@ _leaf = st.one_of(
     st.integers(-(10**6), 10**6),
     st.text(max_size=5),
     st.floats(allow_nan=True, allow_infinity=True),
+    st.just([]),
+    st.just({}),
 )
+# min_size=1: the empty containers are leaves, so that `extend` builds nothing from nothing
+# (hypothesis otherwise warns, now and then, that it does not recurse).
 _tree = st.recursive(
     _leaf,
     lambda kids: (
-        st.lists(kids, max_size=4) | st.dictionaries(st.text(max_size=4), kids, max_size=4)
+        st.lists(kids, min_size=1, max_size=4)
+        | st.dictionaries(st.text(max_size=4), kids, min_size=1, max_size=4)
     ),
     max_leaves=20,
 )
@@ -430,3 +447,15 @@ def test_the_log_package_exports_its_names_lazily():
     code = "import sys, gpcbench.log.rundir; print('mcap' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full (Linux)")
+def test_a_full_disk_is_an_oserror_at_the_next_write_not_a_warning_per_message():
+    log = RunLogger("/dev/full", sample_time=DT, metadata={}, chunk_size=1024)
+    with pytest.raises(OSError, match="cannot write"):
+        for k in range(1000):
+            log.log("/tracking/error", k, topics.tracking_error(0.0, [0.0] * 3, [0.0, 0.1, 0.0]))
+    assert k < 10
+    with pytest.raises(OSError, match="cannot finish"):
+        log.close()
+    log.close()  # idempotent

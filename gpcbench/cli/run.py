@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -13,6 +14,13 @@ import typer
 from gpcbench.cli.options import SetOption, StopFlag, load_experiment
 from gpcbench.cli.progress import bar
 from gpcbench.cli.replay import HostOption, PortOption, WaitOption
+
+
+class LogTime(StrEnum):
+    """``--log-time``: where run.mcap's log times start."""
+
+    wall = "wall"
+    sim = "sim"
 
 
 def run(
@@ -37,6 +45,9 @@ def run(
     analyze: Annotated[
         bool, typer.Option("--analyze/--no-analyze", help="Also compute the loop's stability margins (GPC; ~1 s).")
     ] = False,
+    log_time: Annotated[
+        LogTime, typer.Option("--log-time", help="run.mcap log times: wall-clock from the start, or sim time from 0.")
+    ] = LogTime.wall,
 ) -> None:
     """Run one closed-loop experiment and write its run directory."""
     from gpcbench._text import printable
@@ -54,7 +65,8 @@ def run(
                                     progress=bar_.samples(n_steps) if bar_ else None, should_stop=stop,
                                     report=report, sink=server.publish if server is not None else None,
                                     pace=speed if server is not None else 0.0, analyze=analyze,
-                                    report_progress=bar_.stage if bar_ else None)
+                                    report_progress=bar_.stage if bar_ else None,
+                                    log_time=log_time.value)
         if server is not None and not stop():
             typer.echo("live: run finished; serving until the viewer disconnects (Ctrl-C ends)", err=True)
             server.wait_for_clients_to_leave(stop)
