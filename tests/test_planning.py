@@ -448,3 +448,25 @@ def test_every_channel_of_plan_mcap_has_messages(tmp_path: Path) -> None:
     counts = summary.statistics.channel_message_counts
     assert {ch.topic for ch in summary.channels.values()} == set(PLAN_TOPICS)
     assert all(counts.get(channel_id, 0) > 0 for channel_id in summary.channels)
+
+
+def test_plan_mcap_log_times_are_wall_clock(tmp_path: Path) -> None:
+    # As a run's: log times start at the plan's wall-clock start (plan.json), one sample apart.
+    import json
+    import time
+
+    from mcap.reader import make_reader
+
+    before = time.time_ns()
+    res = CliRunner().invoke(app, ["plan", str(ROOT / "configs/examples/plan.yaml"), "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    plan_dir = next(tmp_path.glob("*-plan_*"))
+    start = json.loads((plan_dir / "plan.json").read_text())["log_time_start_ns"]
+    assert before <= start <= time.time_ns()
+    with open(plan_dir / "plan.mcap", "rb") as handle:
+        reader = make_reader(handle)
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        times = [m.log_time for _, _, m in reader.iter_messages(topics=["/state"])]
+    assert meta["gpcbench.run"]["log_time_start_ns"] == str(start)
+    dt_ns = int(meta["gpcbench.run"]["sample_time_ns"])
+    assert times == [start + k * dt_ns for k in range(len(times))]

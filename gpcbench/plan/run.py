@@ -248,6 +248,7 @@ def _write_mcap(path: Path, cfg: ExperimentConfig, result: PlanResult, samples: 
     t, pos, vel, acc, forces = (samples[k] for k in ("t", "pos", "vel", "acc", "actuator"))
     q = np.column_stack([extra[f"q{j}"] for j in range(1, 5)])
     with RunLogger(path, sample_time=result.dt, metadata=run_meta, topics=PLAN_TOPICS,
+                   start_ns=summary["log_time_start_ns"],
                    attachments={"config.yaml": ("application/yaml", config_yaml.encode())}) as log:
         log.log_event(0, 2, f"plan {run_meta['run_id']}: {result.variant} model, "
                             f"horizons {summary['horizons']['schedule']}")
@@ -263,7 +264,7 @@ def _write_mcap(path: Path, cfg: ExperimentConfig, result: PlanResult, samples: 
                 log.log("/controller/stats", k, topics.controller_stats(
                     tk, float(result.cost[k]), float(st.sum()), result.dt,
                     dict(zip(STAGES, st.tolist(), strict=True)), None))
-            t_ns = k * log.sample_time_ns
+            t_ns = log.log_time_ns(k)
             log.log("/tf", k, topics.transform(t_ns, y[0], y[1], y[2]))
             if k == 0:
                 log.log("/robot/scene", k, scene.static_scene(t_ns, a, b, geo.arm_length,
@@ -420,6 +421,8 @@ def run_plan(cfg: ExperimentConfig, out: str | Path = "runs", *, name: str | Non
             run_id=base_name, config_sha256=sha, created_utc=rundir.utc_iso(),
             gpcbench_version=rundir.package_versions().get("gpcbench"), git=git,
             argv=list(argv) if argv is not None else None,
+            # plan.mcap's log times start here, as a run's do (meta.json there).
+            log_time_start_ns=time.time_ns(),
         )
         run_meta = {"run_id": base_name, "controller": f"plan-{result.variant}",
                     "config_sha256": sha, "git_commit": str(git["commit"]), "name": run_name,
