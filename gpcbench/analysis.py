@@ -2,8 +2,8 @@
 
 At a pose at rest the loop is linear to first order. Each block is linearized through its own
 ``step`` — the plant through :meth:`gpcbench.plant.Plant.derivative`, the controller (observer +
-GPC, the same objects the run uses) through :meth:`KalmanObserver.step
-<gpcbench.control.observer.KalmanObserver.step>` and :meth:`GPCController.step
+GPC, the same objects the run uses) through the observer's ``step`` and ``update``
+(:mod:`gpcbench.control.observer`, :mod:`gpcbench.control.estimator`) and :meth:`GPCController.step
 <gpcbench.control.gpc.GPCController.step>` — by central differences, so the analysis describes
 the code that runs, not a second derivation of it. The plant (drives, current lag, friction,
 mismatch) is discretized with a zero-order hold over the sample time; the encoders and the forward
@@ -23,17 +23,18 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from gpcbench._validate import check_array
-from gpcbench.build import Experiment, build_experiment
+from gpcbench.build import Experiment, Observer, build_experiment
 from gpcbench.config import ExperimentConfig
 from gpcbench.control.constrained import actuator_map
+from gpcbench.control.estimator import DisturbanceObserver, input_of
 from gpcbench.control.gpc import GPCController
 from gpcbench.control.margins import LoopMargins, loop_margins
-from gpcbench.control.observer import KalmanObserver
+from gpcbench.control.observer import TrueStateObserver
 from gpcbench.errors import ConfigError
 from gpcbench.plant import Plant
 from gpcbench.policy import GPCPolicy
 
-__all__ = ["LoopAnalysis", "analyze_loop"]
+__all__ = ["LoopAnalysis", "analyze_loop", "hold_at_rest"]
 
 Array = NDArray[np.float64]
 #: Central-difference step [SI units of each coordinate: m, rad, m/s, N, ...]. The maps are
@@ -132,30 +133,57 @@ def _plant_model(plant: Plant, pose: Array, dt: float) -> tuple[tuple[Array, Arr
     return (E[:n, :n], E[:n, n:], C, np.zeros((3, m))), force
 
 
-def _controller_model(
-    observer: KalmanObserver, gpc: GPCController, pose: Array, force: Array
-) -> tuple[Array, Array, Array, Array]:
-    """Linearization of observer + GPC at rest at `pose`: measured pose → drive-force commands."""
-    ny = observer.ny
-    w = np.tile(pose, (gpc.N, 1))  # the reference holds the pose
-    # The incremental variant integrates its input: u_prev is part of the controller's state.
-    # At rest it is the input whose actuator command is the holding force.
+def hold_at_rest(observer: Observer, gpc: GPCController, pose: Array, force: Array) -> Array:
+    """Set observer and GPC to their state at rest at `pose` under the holding `force`; return u_prev.
+
+    The incremental variant's integrated input is the input whose command is the holding force;
+    the model-based observer's disturbance is what holds the plant where that input does not.
+    """
+    w = np.tile(pose, (gpc.N, 1))
     u_rest: Array = np.zeros(gpc.nu)
     if gpc.incremental:
         P, f0 = actuator_map(gpc.model, pose, gpc.nu)  # F = P u + f0 (P None: the identity)
         u_rest = np.asarray(force - f0 if P is None else np.linalg.lstsq(P, force - f0, rcond=None)[0], dtype=float)
-    n_obs = 3 * ny
+    observer.reset(pose)
+    gpc.reset(u_rest)
+    if isinstance(observer, DisturbanceObserver):
+        gpc.step(np.concatenate([pose, np.zeros(2 * observer.ny)]), w)  # the model at the pose
+        a1, a2, g, d = gpc.linearized()
+        observer.reset(pose, disturbance=-(g @ input_of(gpc.model, force, pose) + (0.0 if d is None else d)))
+        observer.step(pose)
+        observer.update(force)
+        gpc.reset(u_rest)
+    return u_rest
+
+
+def _controller_model(
+    observer: Observer, gpc: GPCController, pose: Array, force: Array
+) -> tuple[Array, Array, Array, Array]:
+    """Linearization of observer + GPC at rest at `pose`: measured pose → drive-force commands.
+
+    The controller's state is the observer's whole memory (``prediction``, set back with
+    ``restore``) and, for the incremental variant, the GPC's integrated input; one sample is
+    ``observer.step`` → ``gpc.step`` → ``observer.update`` with the command, as in the loop.
+    """
+    if isinstance(observer, TrueStateObserver):
+        raise ConfigError("analyze: controller.observer.type true_state has no measured-output controller to "
+                          "analyse; use triple_integrator or model")
+    w = np.tile(pose, (gpc.N, 1))  # the reference holds the pose
+    u_rest = hold_at_rest(observer, gpc, pose, force)
+    n_obs = observer.prediction.size
+    obs0 = observer.prediction
 
     def step(state: Array, y: Array) -> Array:
-        prior = state[:n_obs].reshape(3, ny)
-        observer.reset(prior[0], prior[1], prior[2])
+        observer.restore(state[:n_obs])
         x_hat = observer.step(y)
         gpc.reset(state[n_obs:] if gpc.incremental else None)
         out = gpc.step(x_hat, w)
+        actuator = np.asarray(out.actuator, dtype=float)
+        observer.update(actuator)
         memory = [observer.prediction, gpc.u_prev] if gpc.incremental else [observer.prediction]
-        return np.concatenate([*memory, np.asarray(out.actuator, dtype=float)])
+        return np.concatenate([*memory, actuator])
 
-    s0 = np.concatenate([pose, np.zeros(2 * ny)] + ([u_rest] if gpc.incremental else []))
+    s0 = np.concatenate([obs0] + ([u_rest] if gpc.incremental else []))
     jx, jy = _jacobians(step, s0, pose.copy())
     ns = s0.size
     return jx[:ns], jy[:ns], jx[ns:], jy[ns:]

@@ -23,9 +23,10 @@ import numpy as np
 
 from gpcbench import trajectory as T
 from gpcbench.control.constrained import DriveConstraints
+from gpcbench.control.estimator import DisturbanceObserver, input_of, measurement_covariance
 from gpcbench.control.gpc import GPCController
 from gpcbench.control.model import RobotModel
-from gpcbench.control.observer import KalmanObserver
+from gpcbench.control.observer import KalmanObserver, TrueStateObserver
 from gpcbench.control.psd import PSDController
 from gpcbench.errors import ConfigError
 from gpcbench.planning import PlanResult, drive_columns, plan_trajectory, robot_dynamics
@@ -54,6 +55,8 @@ __all__ = [
 
 #: What the loop's ``step`` sees: GPC or PSD behind one signature (:mod:`gpcbench.policy`).
 Policy: TypeAlias = GPCPolicy | PSDPolicy
+#: The observers behind the loop's ``reset``/``step``/``update`` (:mod:`gpcbench.control.observer`).
+Observer: TypeAlias = KalmanObserver | DisturbanceObserver | TrueStateObserver
 
 #: RK4 sub-steps per sample when the planner simulates the nominal robot.
 PLAN_SUBSTEPS = 10
@@ -238,15 +241,35 @@ def build_model(cfg: ExperimentConfig, robot: SlidingStar) -> RobotModel:
     )
 
 
-def build_observer(cfg: ExperimentConfig) -> KalmanObserver:
-    """Build the Kalman observer of [y, y', y''] from the forward-kinematics pose."""
-    obs = cfg.controller.observer
-    return KalmanObserver(
-        3,
-        cfg.simulation.sample_time,
-        measurement_std=np.array([obs.measurement_std, obs.measurement_std, obs.rotation_measurement_std]),
-        jerk_std=np.array([obs.jerk_std, obs.jerk_std, obs.rotation_jerk_std]),
-    )
+def build_observer(cfg: ExperimentConfig, plant: Plant | None = None, gpc: GPCController | None = None) -> Observer:
+    """Build the observer of ``controller.observer`` (the loop's ``step``/``update`` interface).
+
+    ``model``: the disturbance observer on the GPC's own linearization (`gpc`; without one, e.g.
+    beside a PSD, it linearizes the model itself), its noise from ``plant.encoders`` at the start
+    pose; ``true_state``: the oracle reading `plant`; ``triple_integrator`` (``kalman``): the
+    model-free filter.
+    """
+    obs, dt = cfg.controller.observer, cfg.simulation.sample_time
+    if obs.type == "true_state":
+        if plant is None:
+            raise ConfigError("controller.observer.type true_state needs the plant it reads")
+        return TrueStateObserver(3, dt, lambda: (plant.y, plant.ydot))
+    if obs.type != "model":
+        return KalmanObserver(3, dt, measurement_std=np.array([obs.measurement_std, obs.measurement_std,
+                                                               obs.rotation_measurement_std]),
+                              jerk_std=np.array([obs.jerk_std, obs.jerk_std, obs.rotation_jerk_std]))
+    robot = build_robot(cfg)
+    model = build_model(cfg, robot)
+    if gpc is None:
+        source = GPCController(model, dt, prediction_horizon=1, input_weight=1.0).linearize  # its own
+    else:
+        source = gpc.linearized  # the model the GPC solved with this sample
+    pose = np.asarray(build_trajectory(cfg.trajectory, cfg).evaluate(0.0)[0], dtype=float).reshape(3)
+    enc, p = cfg.plant.encoders, robot.params
+    R = measurement_covariance(robot.jacobian(pose), p.screw_lead / (p.gear_ratio * enc.counts_per_rev), enc.noise)
+    return DisturbanceObserver(3, model.nu, dt, source, functools.partial(input_of, model), R,
+                               robot.mass_matrix(pose), [obs.disturbance_rate] * 2 + [obs.rotation_disturbance_rate],
+                               [obs.force_noise] * 2 + [obs.rotation_force_noise])
 
 
 def _gpc_policy(ctrl: GPCConfig, cfg: ExperimentConfig, robot: SlidingStar, reference: T.Trajectory) -> GPCPolicy:
@@ -275,6 +298,7 @@ def _gpc_policy(ctrl: GPCConfig, cfg: ExperimentConfig, robot: SlidingStar, refe
         series_order=ctrl.discretization.order,
         kappa=ctrl.kappa,
         constraints=build_constraints(ctrl, cfg, robot, reference),
+        increment=ctrl.increment,
     )
     return GPCPolicy(gpc, reference, dt)
 
@@ -410,7 +434,7 @@ class Experiment:
     """The nominal robot (forward kinematics, the controller's model)."""
     plant: Plant
     """The simulated real robot, reset at its initial pose."""
-    observer: KalmanObserver
+    observer: Observer
     """State observer of [y, y', y''] (9,)."""
     policy: Policy
     """The controller behind the loop's ``step`` signature."""
@@ -453,11 +477,12 @@ def build_experiment(cfg: ExperimentConfig) -> Experiment:
     start = np.asarray(reference.evaluate(0.0)[0], dtype=float).reshape(3)
     plant.reset(start + np.asarray(cfg.simulation.initial_pose_offset))
     dt = cfg.simulation.sample_time
+    policy = build_policy(cfg, robot, reference)
     return Experiment(
         robot=robot,
         plant=plant,
-        observer=build_observer(cfg),
-        policy=build_policy(cfg, robot, reference),
+        observer=build_observer(cfg, plant, policy.controller if isinstance(policy, GPCPolicy) else None),
+        policy=policy,
         reference=reference,
         safety=build_safety(cfg),
         n_steps=int(round(cfg.total_time / dt)),

@@ -12,7 +12,8 @@ Sample k, at t_k = k dt:
    kinematics (warm-started from the previous pose);
 2. the observer estimates [y, y', y''];
 3. the policy (GPC or PSD) computes the drive-force command for [t_k, t_k+1);
-4. the safety logic clips it and checks the true state;
+4. the safety logic clips it (the controller's own limit) and checks the true state; the observer
+   takes the limited command (``observer.update``) and predicts the next sample with it;
 5. the record is streamed, then the plant advances by dt under a zero-order hold.
 """
 
@@ -77,6 +78,9 @@ class Observer(Protocol):
 
     def step(self, y_meas: np.ndarray) -> np.ndarray:
         """Estimate after the measurement y_meas."""
+
+    def update(self, force: np.ndarray) -> None:
+        """Take the drive forces the controller sent for the sample (after its limit)."""
 
 
 class Reference(Protocol):
@@ -212,6 +216,10 @@ def simulate(
             consistency = robot.consistency_residual(q_meas)  # a diagnostic of the log, not the controller's
 
             applied, saturated, clip_reason = safety.limit_command(np.asarray(action.command, dtype=float))
+            t3 = time.perf_counter()
+            if all(map(math.isfinite, applied.tolist())):
+                observer.update(applied)  # the model-based observer predicts with what was sent
+            t4 = time.perf_counter()
             y, ydot = plant.y, plant.ydot
             q = robot_true_q = plant.true_drive_positions()
             dq = plant.robot.jacobian(y) @ ydot
@@ -230,7 +238,7 @@ def simulate(
             q_meas=q_meas, y_meas=y_meas, fk_residual=float(fk_residual),
             consistency_residual=float(consistency), x_hat=x_hat, commanded=np.asarray(action.command, dtype=float),
             applied=applied, saturated=saturated, internal_force=internal, cost=action.cost,
-            step_time=t2 - t_fk, stage_times=action.stage_times, observer_time=t1 - t0,
+            step_time=t2 - t_fk + t4 - t3, stage_times=action.stage_times, observer_time=t1 - t0 + t4 - t3,
             forward_kinematics_time=t0 - t_fk,
             active_set=action.active_set, qp_iterations=action.qp_iterations,
         )

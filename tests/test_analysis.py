@@ -8,7 +8,7 @@ from scipy.optimize import brentq
 from typer.testing import CliRunner
 
 import gpcbench
-from gpcbench.analysis import analyze_loop
+from gpcbench.analysis import analyze_loop, hold_at_rest
 from gpcbench.build import build_experiment
 from gpcbench.cli import app
 
@@ -43,15 +43,15 @@ def test_the_controller_model_reproduces_observer_and_gpc_over_many_samples(incr
     w = np.tile(a.pose, (gpc.N, 1))
     # Start both at rest; the real objects at the holding input, then feed the same small
     # measurement disturbance to both.
-    obs.reset(a.pose)
-    u_rest = np.linalg.lstsq(np.eye(4), a.holding_force - gpc.model.to_actuator(np.zeros(4), a.pose), rcond=None)[0]
-    gpc.reset(u_rest)
+    hold_at_rest(obs, gpc, a.pose, a.holding_force)
     rng = np.random.default_rng(0)
     x = np.zeros(Ak.shape[0])
     worst = scale = 0.0
     for _ in range(40):
         dy = 1e-6 * rng.standard_normal(3)  # m: a few encoder counts
-        command = gpc.step(obs.step(a.pose + dy), w).actuator - a.holding_force
+        actuator = gpc.step(obs.step(a.pose + dy), w).actuator
+        obs.update(actuator)
+        command = actuator - a.holding_force
         linear = Ck @ x + Dk @ dy
         x = Ak @ x + Bk @ dy
         worst = max(worst, float(np.abs(command - linear).max()))
@@ -84,7 +84,7 @@ def test_the_critical_current_lag_predicts_the_simulation() -> None:
     def radius(lag: float) -> float:
         return analyze_loop(gpcbench.replace(cfg, **{"plant.current_lag": lag})).margins.spectral_radius - 1.0
 
-    critical = brentq(radius, 1e-5, 3e-3, xtol=2e-6)
+    critical = brentq(radius, 1e-5, 2e-2, xtol=2e-6)
     quiet, loud = (gpcbench.simulate_experiment(gpcbench.replace(
         cfg, **{"plant.current_lag": f * critical, "simulation.duration": 40.0})) for f in (0.8, 1.3))
     tail = slice(-250, None)  # the last 5 s of the hold
@@ -101,8 +101,13 @@ def test_cli_analyze_prints_the_margins_and_exits_by_stability() -> None:
     res = runner.invoke(app, ["analyze", PAPER.format("incremental")])
     assert res.exit_code == 0, res.output
     assert "delay margin, all drives [ms]" in res.output and "stable" in res.output
-    res = runner.invoke(app, ["analyze", PAPER.format("absolute"), "--set", "plant.current_lag=0.002"])
+    res = runner.invoke(app, ["analyze", PAPER.format("absolute"), "--set", "plant.current_lag=0.01"])
     assert res.exit_code == 1 and "UNSTABLE" in res.output
+    # The model-free observer loses the loop at a fifth of that lag (the model-based one holds it).
+    for observer, code in (("triple_integrator", 1), ("model", 0)):
+        res = runner.invoke(app, ["analyze", PAPER.format("absolute"), "--set", "plant.current_lag=0.002",
+                                  "--set", f"controller.observer.type={observer}"])
+        assert res.exit_code == code, res.output
     res = runner.invoke(app, ["analyze", PAPER.format("psd")])
     assert res.exit_code == 2 and "psd is not supported" in res.output
     res = runner.invoke(app, ["analyze", "--pose", "0.1,zero,0"])

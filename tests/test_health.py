@@ -2,8 +2,8 @@
 
 Known answers on hand-made samples (a sinusoid of known amplitude and frequency, a drift, an
 offset estimate), then real runs: the paper incremental config has no warning, the absolute one
-with a 2 ms current lag (it oscillates into saturation: README "Stability margins") carries the
-saturation, oscillation and stability warnings in metrics.json and on the terminal, and
+with a 2 ms current lag and the model-free observer (it oscillates into saturation: README
+"Stability margins") carries the saturation, oscillation and stability warnings in metrics.json and on the terminal, and
 ``--strict`` makes them exit 1.
 """
 
@@ -192,7 +192,7 @@ def _run(tmp_path: Path, *args: str) -> tuple[int, str, dict]:
 
 
 def test_the_lag_case_warns_in_metrics_json_and_on_the_terminal_and_strict_exits_1(tmp_path: Path) -> None:
-    lag = ["--set", "plant.current_lag=0.002", "--analyze"]
+    lag = ["--set", "plant.current_lag=0.002", "--set", "controller.observer.type=triple_integrator", "--analyze"]
     code, out, m = _run(tmp_path / "a", str(PAPER / "absolute.yaml"), *lag)
     assert code == 0 and m["status"] == "completed"
     codes = [w.split(":")[0] for w in m["warnings"]]

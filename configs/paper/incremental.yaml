@@ -7,6 +7,11 @@
 # in SI) ends in a limit cycle of ~1.5 mm; 3e-6 is stable but close to it; 5e-6 tracks the S within
 # 0.05 mm; 3e-5 is smooth but lags (0.2 mm), because penalising u' = dF/dt slows the force changes
 # the trajectory needs. 5e-6 s/N is the compromise used here.
+#
+# Model form and observer: the paper's (the continuous increment u' held over the sample, and a
+# model-free Kalman filter of [y, y', y'']). The defaults elsewhere are increment: discrete and
+# observer: model (README "The observer"): on this case they give 0.045 mm peak instead of 0.041 mm,
+# with three times the delay margin (10.4 ms instead of 3.7 ms).
 name: paper-incremental
 description: >-
   Incremental GPC, N=10, Nu=9, No=1, lambda_u=5e-6 s/N (SI), vertical robot, gravity model 10 % low
@@ -30,6 +35,8 @@ controller:
   inputs: drives
   linearization: difference
   discretization: {method: series, order: 12}
+  increment: continuous          # the paper's u' = dF/dt held over the sample (eqs. 18-22)
+  observer: {type: triple_integrator}
 trajectory:
   type: s-curve
   duration: 4.0

@@ -10,7 +10,7 @@ from gpcbench.config._base import _NB, MAX_PREDICTION_HORIZON, NonNegFloat, _Mod
 
 __all__ = [
     "ConstraintsConfig", "ControllerConfig", "DiscretizationConfig", "GPCConfig", "KalmanObserverConfig",
-    "PSDConfig", "PreloadConfig",
+    "ModelObserverConfig", "ObserverConfig", "PSDConfig", "PreloadConfig", "TrueStateObserverConfig",
 ]
 
 _Force = Annotated[float, _NB, Field(gt=0, le=1e7, allow_inf_nan=False)]
@@ -20,10 +20,10 @@ _Sign = Literal[-1, 1]
 
 # --------------------------------------------------------------------------- controller
 class KalmanObserverConfig(_Model):
-    """Per-axis steady-state Kalman filter on [y, y', y''] (gpc.md §5.4)."""
+    """Model-free per-axis steady-state Kalman filter on the triple integrator [y, y', y''] (gpc.md §5.4)."""
 
-    type: Literal["kalman"] = "kalman"
-    """Observer type."""
+    type: Literal["triple_integrator", "kalman"] = "triple_integrator"
+    """Observer type (kalman: the old name of triple_integrator)."""
     measurement_std: Annotated[float, _NB, Field(ge=1e-12, le=1.0, allow_inf_nan=False)] = 1.5e-6
     """Standard deviation of the forward-kinematics position measurement [m] (x, z)."""
     rotation_measurement_std: Annotated[float, _NB, Field(ge=1e-12, le=1.0, allow_inf_nan=False)] = 5.0e-6
@@ -32,6 +32,43 @@ class KalmanObserverConfig(_Model):
     """Process noise: standard deviation of the white jerk driving x and z [m/s^3]."""
     rotation_jerk_std: Annotated[float, _NB, Field(ge=1e-6, le=1e9, allow_inf_nan=False)] = 3.0e3
     """Process noise of psi [rad/s^3]."""
+
+
+_Rate = Annotated[float, _NB, Field(gt=0, le=1e9, allow_inf_nan=False)]
+_Std = Annotated[float, _NB, Field(ge=0, le=1e9, allow_inf_nan=False)]
+
+
+class ModelObserverConfig(_Model):
+    """Kalman filter on the controller's linearized model and the forces sent, with a force disturbance.
+
+    README "The observer". The measurement noise comes from the encoders (plant.encoders:
+    count/sqrt(12) and the noise, through the forward kinematics).
+    """
+
+    type: Literal["model"] = "model"
+    """Observer type."""
+    disturbance_rate: _Rate = 3.0
+    """Random-walk intensity of the unknown force on x and z [N/sqrt(s)]: it is expected to drift by
+    about rate * sqrt(T) over a time T (larger: a faster, noisier disturbance estimate)."""
+    rotation_disturbance_rate: _Rate = 0.3
+    """Random-walk intensity of the unknown torque on psi [N m/sqrt(s)]."""
+    force_noise: _Std = 0.0
+    """Intensity of a white force on x and z, sqrt(PSD) [N sqrt(s)]: model error from instant to instant
+    (larger: the filter trusts the model less and the measured pose more)."""
+    rotation_force_noise: _Std = 0.0
+    """Intensity of a white torque on psi [N m sqrt(s)]."""
+
+
+class TrueStateObserverConfig(_Model):
+    """Oracle: the controller gets the true plant state [y, y', y''] (for comparisons; no real robot has it)."""
+
+    type: Literal["true_state"] = "true_state"
+    """Observer type."""
+
+
+ObserverConfig = Annotated[KalmanObserverConfig | ModelObserverConfig | TrueStateObserverConfig,
+                           Field(discriminator="type")]
+"""The state observer: triple_integrator (kalman), model or true_state."""
 
 
 class DiscretizationConfig(_Model):
@@ -122,7 +159,10 @@ class GPCConfig(_Model):
     """Add the model's gravity drive forces F_g (paper eq. 3); false only for studies."""
     discretization: DiscretizationConfig = DiscretizationConfig()
     """Model discretization."""
-    observer: KalmanObserverConfig = KalmanObserverConfig()
+    increment: Literal["continuous", "discrete"] = "discrete"
+    """Incremental variant only. continuous: the paper's model of u' held over the sample (u ramps inside it,
+    eqs. 18-22); discrete: the step Delta u = t_s u' on the ZOH model, which describes what the drives get."""
+    observer: ObserverConfig = ModelObserverConfig()
     """State observer supplying [y, y', y'']."""
     constraints: ConstraintsConfig | None = None
     """Drive-force, force-rate and preload limits as constraints of the GPC solve; null: unconstrained."""
@@ -186,7 +226,7 @@ class PSDConfig(_Model):
     """N_f [-]: derivative filter, T_d s / (1 + T_d s / N_f)."""
     gravity_feedforward: bool = False
     """Add the model's gravity drive forces; the classical PSD has none (integrators take up gravity)."""
-    observer: KalmanObserverConfig = KalmanObserverConfig()
+    observer: ObserverConfig = KalmanObserverConfig()
     """Observer run alongside for logging the estimate (PSD does not use it)."""
 
 

@@ -170,7 +170,7 @@ def _allowed_keys(model: type[BaseModel], path: tuple[Any, ...]
             members = _models_in(current.model_fields[part].annotation)
             current = members[0] if len(members) == 1 else None
         elif current is None and members and isinstance(part, str):
-            tagged = [m for m in members if _tag(m) == part]
+            tagged = [m for m in members if _tag(m) == part or part in _tags(m)]
             current = tagged[0] if tagged else None
     if current is None:
         return ".".join(names), [], None
@@ -180,6 +180,12 @@ def _allowed_keys(model: type[BaseModel], path: tuple[Any, ...]
         keys = set().union(*(set(m.model_fields) for m in others)) - set(current.model_fields)
         other = (str(_tag(current)), keys, " or ".join(str(_tag(m)) for m in others))
     return ".".join(names), list(current.model_fields), other
+
+
+def _tags(model: type[BaseModel]) -> tuple[Any, ...]:
+    """Every value the ``type`` of a union member accepts (``triple_integrator`` and ``kalman``)."""
+    field = model.model_fields.get("type")
+    return typing.get_args(field.annotation) if field is not None else ()
 
 
 def _tag(model: type[BaseModel]) -> Any:
@@ -209,7 +215,8 @@ def _is_union_tag(x: Any) -> bool:
     """Tell whether a location part is a union member's label rather than a field or an index."""
     if not isinstance(x, str):
         return False
-    return x in {"gpc", "psd", "s-curve", "line", "point", "circle", "file", "planned"} or bool(
+    return x in {"gpc", "psd", "s-curve", "line", "point", "circle", "file", "planned",
+                 "triple_integrator", "kalman", "model", "true_state"} or bool(
         _UNION_MEMBER.fullmatch(x))
 
 

@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from gpcbench._validate import check_array, check_choice, check_int, check_real, format_shape
 from gpcbench.errors import DimensionError
 
-__all__ = ["DEFAULT_SERIES_ORDER", "METHODS", "SeriesEvaluator", "discretize"]
+__all__ = ["DEFAULT_SERIES_ORDER", "INCREMENTS", "METHODS", "SeriesEvaluator", "discrete_increment", "discretize"]
 
 Array = NDArray[np.float64]
 
@@ -32,6 +32,8 @@ DEFAULT_SERIES_ORDER = 12
 
 #: Accepted values of ``method``.
 METHODS = ("series", "zoh")
+#: Forms of the incremental model: the paper's ũ = u̇ held over the sample, or the step Δu = δ ũ.
+INCREMENTS = ("continuous", "discrete")
 
 
 class SeriesEvaluator:
@@ -205,3 +207,55 @@ def discretize(
     if method == "zoh":
         return _zoh(Ac_arr, Bc_arr, dt)
     return _series(Ac_arr, Bc_arr, dt, order)
+
+
+def discrete_increment(A: Array, B_acc: Array, a12: Array, g: Array, dt: float) -> tuple[Array, Array]:
+    """Discrete incremental model on the state [y, ẏ, ÿ⁻] with the step Δu = δ·ũ (reference/gpc.md §9).
+
+    Parameters
+    ----------
+    A : (2ny, 2ny) ndarray
+        ZOH discretization of ``[[0, I], [a1, a2]]`` (state [y, ẏ]).
+    B_acc : (2ny, ny) ndarray
+        ZOH input matrix of an acceleration held over the sample (``Bc = [0; I]``).
+    a12 : (ny, 2ny) ndarray
+        ``[a1, a2]``: the state part of ÿ = a1 y + a2 ẏ + g u.
+    g : (ny, nu) ndarray
+        Input matrix.
+    dt : float
+        Sample time δ [s].
+
+    Returns
+    -------
+    A_xi : (3ny, 3ny) ndarray
+    B_xi : (3ny, nu) ndarray
+        ``ξ(k+1) = A_xi ξ(k) + B_xi ũ(k)`` for ξ = [y, ẏ, ÿ⁻] with ÿ⁻(k) = a1 y + a2 ẏ + g u(k-1)
+        (+ a constant disturbance): the acceleration just before sample k, under the input held
+        over the previous sample. The input is the rate ũ, applied as the step u(k) = u(k-1) + δ ũ
+        held over the sample, so the model describes the ZOH plant exactly (nominal, no friction).
+
+    Notes
+    -----
+    The acceleration held over [t_k, t_k+1) is a = ÿ⁻(k) - K x(k) + g Δu (K = ``a12``), so
+    x⁺ = A x + B_acc a and ÿ⁻⁺ = K x⁺ + a. With K = 0 this is ξ⁺ = [[A, B_acc], [0, I]] ξ +
+    [[B_acc g], [g]] Δu, the standard velocity form with u(k-1) replaced by its acceleration.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A = np.array([[1.0, 0.1], [0.0, 1.0]]); B = np.array([[0.005], [0.1]])
+    >>> A_xi, B_xi = discrete_increment(A, B, np.zeros((1, 2)), np.eye(1), 0.1)
+    >>> A_xi.tolist(), B_xi.round(6).ravel().tolist()
+    ([[1.0, 0.1, 0.005], [0.0, 1.0, 0.1], [0.0, 0.0, 1.0]], [0.0005, 0.01, 0.1])
+    """
+    n, ny = B_acc.shape
+    F = A - B_acc @ a12
+    A_xi = np.empty((n + ny, n + ny))
+    A_xi[:n, :n] = F
+    A_xi[:n, n:] = B_acc
+    A_xi[n:, :n] = a12 @ F - a12
+    A_xi[n:, n:] = a12 @ B_acc
+    A_xi[n:, n:] += np.eye(ny)
+    Bg = B_acc @ g
+    B_xi = np.vstack([Bg, a12 @ Bg + g]) * dt
+    return A_xi, B_xi

@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from gpcbench._validate import check_array, check_choice, check_int, check_real, format_shape
 from gpcbench.control.compose import StateSpace
 from gpcbench.control.constrained import DriveConstraints
-from gpcbench.control.discretize import DEFAULT_SERIES_ORDER, METHODS, SeriesEvaluator
+from gpcbench.control.discretize import DEFAULT_SERIES_ORDER, INCREMENTS, METHODS, SeriesEvaluator, discrete_increment
 from gpcbench.control.linearize import batch_of, difference_coefficients, evaluator, tangent_linearization
 from gpcbench.control.predict import Predictor, check_horizons
 from gpcbench.control.solve import SquareRootSolver, expand_weight
@@ -130,6 +130,10 @@ class GPCController:
     constraints : DriveConstraints, optional
         Drive-force limits imposed by :meth:`step` (:mod:`~gpcbench.control.constrained`);
         default None: unconstrained. :meth:`solve` (the planner's windows) ignores them.
+    increment : {"continuous", "discrete"}, optional
+        Incremental variant only: the paper's model of ũ = u̇ held over the sample (default;
+        u ramps inside it) or the step u(k) = u(k-1) + δ ũ held over the sample, the one the
+        drives get (:func:`~gpcbench.control.discretize.discrete_increment`; state [y, ẏ, ÿ⁻]).
 
     Raises
     ------
@@ -184,6 +188,7 @@ class GPCController:
         series_order: int = DEFAULT_SERIES_ORDER,
         kappa: float = 1e-8,
         constraints: DriveConstraints | None = None,
+        increment: str = "continuous",
     ) -> None:
         for attr in ("drift", "input_matrix", "to_actuator"):
             if not callable(getattr(model, attr, None)):
@@ -197,6 +202,7 @@ class GPCController:
         self.discretization = check_choice("discretization", discretization, METHODS)
         self.series_order = check_int("series_order", series_order, 1)
         self.kappa = check_real("kappa", kappa, lo=0.0, lo_open=True)
+        self.increment = check_choice("increment", increment, INCREMENTS)
 
         self.model = model
         self.ny, self.nu = ny, nu
@@ -216,6 +222,13 @@ class GPCController:
         nx = self.nx = self._ss.nx
         self._aug, self._C, self._x = self._ss.aug, self._ss.C, self._ss.x
         self._series = SeriesEvaluator(nx, nu, self.series_order)
+        # The discrete increment: [y, ẏ] under a held acceleration, then the [y, ẏ, ÿ⁻] form.
+        self._discrete = self.incremental and self.increment == "discrete"
+        if self._discrete:
+            self._ss2 = StateSpace(ny, ny, False)
+            self._series2 = SeriesEvaluator(2 * ny, ny, self.series_order)
+            self._eye = np.eye(ny)
+            self._a12 = np.empty((ny, 2 * ny))
         self._drift = evaluator(model.drift, ny, finite=False)
         # The whole velocity path of the difference linearization in one call: the model's
         # drift_batch (RobotModel: M(y) factored once) or a loop over its drift.
@@ -230,6 +243,7 @@ class GPCController:
         if constraints is not None and (constraints.nu, constraints.control_horizon) != (nu, Nu):
             raise ValueError(f"constraints: expected nu = {nu}, control_horizon = {Nu}")
         self._f_prev: Array | None = None
+        self._lin: tuple[Array, Array, Array, Array | None] | None = None
         #: Number of samples solved with the minimum-norm fallback (singular R1).
         self.fallback_count = 0
 
@@ -272,6 +286,31 @@ class GPCController:
         if self.constraints is not None:
             self.constraints.reset()
 
+    def _coefficients(self, y: Array, ydot: Array) -> tuple[Array, Array, Array | None]:
+        """a1, a2 (and the tangent remainder d) of the drift at (y, ẏ)."""
+        if self.linearization == "difference":
+            a1, a2 = difference_coefficients(self._drift_batch, self._drift, y, ydot, self.kappa)
+            return a1, a2, None
+        return tangent_linearization(self.model.drift, y, ydot)
+
+    def linearize(self, y: Array, ydot: Array) -> tuple[Array, Array, Array, Array | None]:
+        """Linearize at (y, ẏ) (ny,) as :meth:`step` does: fresh (a1, a2, g, d), as :meth:`linearized`."""
+        y, ydot = (check_array(name, a, (self.ny,)).copy() for name, a in (("y", y), ("ydot", ydot)))
+        a1, a2, d = self._coefficients(y, ydot)
+        g = check_array("model.input_matrix(y)", self.model.input_matrix(y), (self.ny, self.nu), finite=False)
+        return a1, a2, g, d
+
+    def linearized(self, y: Array | None = None, ydot: Array | None = None) -> tuple[Array, Array, Array, Array | None]:
+        """Return the continuous model of the last solve: (a1, a2, g, d) of ÿ = a1 y + a2 ẏ (+ d) + g u.
+
+        a1, a2 (ny, ny) [1/s², 1/s], g (ny, nu), d (ny,) the tangent remainder or None. `y` and
+        `ydot` are ignored (the signature of :data:`gpcbench.control.estimator.LinearizedModel`):
+        the model is the one of the last :meth:`step`'s state. RuntimeError before the first solve.
+        """
+        if self._lin is None:
+            raise RuntimeError("linearized(): the controller has not solved yet")
+        return self._lin
+
     @property
     def u_prev(self) -> Array:
         """(nu,) ndarray: the GPC input applied at the previous sample (copy)."""
@@ -288,6 +327,14 @@ class GPCController:
             raise ValueError("x_hat must be finite (no NaN or inf)")
         return xa
 
+    def _discretize(self, series: SeriesEvaluator, aug: Array) -> tuple[Array, Array]:
+        """(A, B) of the augmented [[Ac, Bc], [0, 0]] by the configured method (eq. 15)."""
+        if self.discretization == "series":
+            return series.run(aug, self.dt)
+        n = series.nx
+        E = scipy.linalg.expm(aug * self.dt)
+        return E[:n, :n], E[:n, n:]
+
     def _run(
         self, win: _Window, xa: Array, w: Array
     ) -> tuple[Array, float, Array, tuple[float, float, float, float, float, float]]:
@@ -299,26 +346,26 @@ class GPCController:
 
         # Linearization of the drift at the current state (eqs. 4-12).
         t0 = clock()
-        if self.linearization == "difference":
-            a1, a2 = difference_coefficients(self._drift_batch, self._drift, y, ydot, self.kappa)
-            d = None
-        else:
-            a1, a2, d = tangent_linearization(self.model.drift, y, ydot)
+        a1, a2, d = self._coefficients(y, ydot)
         t1 = clock()
 
         # Model composition: g(y) and the continuous model (eq. 14 / 21-22).
         # Shape only: a non-finite g shows up as a non-finite cost.
         g = check_array("model.input_matrix(y)", self.model.input_matrix(y), (ny, nu), finite=False)
-        self._ss.compose(a1, a2, g, d)
+        self._lin = (a1, a2, g, d)
+        if self._discrete:
+            self._ss2.compose(a1, a2, self._eye)
+            self._a12[:, :ny], self._a12[:, ny:] = a1, a2
+        else:
+            self._ss.compose(a1, a2, g, d)
         x = self._ss.set_state(xa)
         t2 = clock()
 
         # Discretization (eq. 15).
-        if self.discretization == "series":
-            A, B = self._series.run(self._aug, self.dt)
+        if self._discrete:
+            A, B = discrete_increment(*self._discretize(self._series2, self._ss2.aug), self._a12, g, self.dt)
         else:
-            E = scipy.linalg.expm(self._aug * self.dt)
-            A, B = E[: self.nx, : self.nx], E[: self.nx, self.nx :]
+            A, B = self._discretize(self._series, self._aug)
         t3 = clock()
 
         # Prediction matrices, rows No+1..N (eqs. 23-24), cut at the window's last row.

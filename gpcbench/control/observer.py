@@ -1,14 +1,22 @@
-"""Steady-state Kalman filter for the extended state [y, ẏ, ÿ] from position measurements.
+"""Model-free observers of [y, ẏ, ÿ]: the triple-integrator Kalman filter and the true-state oracle.
 
 The incremental GPC (paper eqs. 18-22) needs the extended state X̃ = [y, ẏ, ÿ],
 "computed by state observer (Anderson and Moore, 1979)". This observer uses no
 model of the robot: every axis is a triple integrator (position, velocity,
 acceleration) driven by white jerk. A constant unmodelled force therefore shows
 up in the estimated acceleration (≈ 0 at rest), which is what makes the
-incremental GPC offset-free (reference/gpc.md §5.4).
+incremental GPC offset-free (reference/gpc.md §5.4). The model-based observer with an explicit
+disturbance is :class:`~gpcbench.control.estimator.DisturbanceObserver`; :class:`TrueStateObserver`
+hands the controller the true state (an oracle, for comparisons).
+
+Every observer has the loop's interface: ``reset(y0)``, ``step(y_meas) -> x̂ (3·ny,)``,
+``update(force)`` (the drive forces sent for the sample, after ``step``), ``prediction`` and
+``restore(memory)`` (its whole memory, for the linear analysis) and ``poles``.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 import scipy.linalg
@@ -16,7 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from gpcbench._validate import check_array, check_int, check_real
 
-__all__ = ["KalmanObserver", "triple_integrator"]
+__all__ = ["KalmanObserver", "TripleIntegratorObserver", "TrueStateObserver", "observer_report", "triple_integrator"]
 
 Array = NDArray[np.float64]
 
@@ -62,7 +70,7 @@ def _axis_gain(dt: float, sigma_m: float, sigma_j: float) -> tuple[Array, Array]
     return K, P
 
 
-class KalmanObserver:
+class TripleIntegratorObserver:
     """Per-axis steady-state Kalman filter on the triple integrator (pos, vel, acc).
 
     Parameters
@@ -104,7 +112,7 @@ class KalmanObserver:
     Examples
     --------
     >>> import numpy as np
-    >>> obs = KalmanObserver(1, 0.02)
+    >>> obs = TripleIntegratorObserver(1, 0.02)
     >>> obs.reset([0.0])
     >>> for k in range(200):
     ...     x_hat = obs.step([0.5 * 2.0 * (0.02 * k) ** 2])   # constant 2 m/s²
@@ -193,3 +201,137 @@ class KalmanObserver:
         post += self._prior
         np.matmul(self.A, post, out=self._prior)
         return post.reshape(-1).copy()
+
+    def update(self, force: ArrayLike) -> None:
+        """Take the drive forces sent for this sample: unused (the filter knows no model)."""
+
+    def restore(self, memory: ArrayLike) -> None:
+        """Set the memory :attr:`prediction` returned, shape (3·ny,)."""
+        mem = check_array("memory", memory, (3 * self.ny,)).reshape(3, self.ny)
+        self.reset(mem[0], mem[1], mem[2])
+
+    @property
+    def poles(self) -> NDArray[np.complex128]:
+        """Eigenvalues of the error dynamics A (I - K H) of every axis, (3·ny,) complex."""
+        eye = np.eye(3)
+        return np.concatenate([np.linalg.eigvals(self.A @ (eye - np.outer(self.gain[:, i], self.H[0])))
+                               for i in range(self.ny)]).astype(np.complex128)
+
+    @property
+    def design(self) -> tuple[Array, Array, Array]:
+        """The whole filter as one model: A (3ny, 3ny), gain K (3ny, ny), C (ny, 3ny), state [y, ẏ, ÿ]."""
+        ny = self.ny
+        A: Array = np.asarray(np.kron(self.A, np.eye(ny)), dtype=np.float64)
+        K = np.zeros((3 * ny, ny))
+        for i in range(3):
+            K[i * ny : (i + 1) * ny] = np.diag(self.gain[i])
+        C = np.zeros((ny, 3 * ny))
+        C[:, :ny] = np.eye(ny)
+        return A, K, C
+
+
+#: The old name of :class:`TripleIntegratorObserver` (``observer.type: kalman``).
+KalmanObserver = TripleIntegratorObserver
+
+
+class TrueStateObserver:
+    """An oracle: the true [y, ẏ, ÿ] of the plant instead of an estimate (for comparisons).
+
+    Parameters
+    ----------
+    ny : int >= 1
+        Degrees of freedom.
+    dt : float > 0
+        Sample time [s].
+    truth : callable
+        ``truth() -> (y, ẏ)``: the true pose and velocity at the sample [m, rad, m/s, rad/s].
+
+    Notes
+    -----
+    ÿ is the mean acceleration over the last sample, (ẏ(k) - ẏ(k-1)) / t_s (zero at the first).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> obs = TrueStateObserver(1, 0.1, lambda: (np.array([1.0]), np.array([2.0])))
+    >>> obs.reset([0.0])
+    >>> obs.step([0.0]).tolist()
+    [1.0, 2.0, 0.0]
+    """
+
+    def __init__(self, ny: int, dt: float, truth: Callable[[], tuple[ArrayLike, ArrayLike]]) -> None:
+        self.ny = check_int("ny", ny, 1)
+        self.dt = check_real("dt", dt, lo=0.0, lo_open=True, unit="s")
+        self.truth = truth
+        self._v_prev: Array | None = None
+
+    def reset(self, y0: ArrayLike, ydot0: ArrayLike | None = None, yddot0: ArrayLike | None = None) -> None:
+        """Forget the previous velocity (the arguments are not needed: the truth is read)."""
+        self._v_prev = None
+
+    def step(self, y_meas: ArrayLike) -> Array:
+        """Return the true [y, ẏ, ÿ] (3·ny,); `y_meas` is ignored."""
+        y, v = (check_array(name, a, (self.ny,)) for name, a in zip(("y", "ydot"), self.truth(), strict=True))
+        acc = np.zeros(self.ny) if self._v_prev is None else (v - self._v_prev) / self.dt
+        self._v_prev = v.copy()
+        return np.concatenate([y, v, acc])
+
+    def update(self, force: ArrayLike) -> None:
+        """Unused: the truth comes from the plant."""
+
+    @property
+    def poles(self) -> NDArray[np.complex128]:
+        """No estimation error dynamics: an empty array."""
+        return np.zeros(0, dtype=np.complex128)
+
+
+def observer_report(observer: object, dt: float, n_steps: int = 200) -> dict[str, float | None]:
+    """Poles and disturbance-step response of an observer: the ``observer`` section of metrics.json.
+
+    Parameters
+    ----------
+    observer : object
+        An observer with ``poles`` and, for the response, ``design`` = (A, K, C) with the state
+        [y, ẏ, third] (third: the acceleration of the triple integrator, the disturbance
+        acceleration of the model-based observer).
+    dt : float > 0
+        Sample time [s].
+    n_steps : int, optional
+        Samples of the step response (default 200).
+
+    Returns
+    -------
+    dict
+        ``poles_abs_max`` (largest modulus of the error dynamics, [-]; None without any),
+        ``step_rise_ms`` (10-90 % rise of the x estimate of the third state after a unit step of it,
+        with the controller's input known) and ``step_overshoot_pct`` [%]; None for the oracle.
+
+    Examples
+    --------
+    >>> r = observer_report(TripleIntegratorObserver(1, 0.02), 0.02)
+    >>> round(r["poles_abs_max"], 3), r["step_overshoot_pct"] > 10
+    (0.268, True)
+    """
+    dt = check_real("dt", dt, lo=0.0, lo_open=True, unit="s")
+    poles = np.asarray(getattr(observer, "poles", np.zeros(0)))
+    out: dict[str, float | None] = {"poles_abs_max": float(np.abs(poles).max()) if poles.size else None,
+                                    "step_rise_ms": None, "step_overshoot_pct": None}
+    design = getattr(observer, "design", None)
+    if design is None:
+        return out
+    A, K, C = design
+    ny = C.shape[0]
+    truth = np.zeros(A.shape[0])
+    truth[2 * ny] = 1.0  # a unit step of the third state of axis 0 at k = 0
+    prior = np.zeros(A.shape[0])
+    response = np.empty(n_steps)
+    for k in range(n_steps):
+        post = prior + K @ (C @ truth - C @ prior)
+        response[k] = post[2 * ny]
+        prior, truth = A @ post, A @ truth
+        truth[2 * ny] = 1.0
+    t10 = int(np.argmax(response >= 0.1))
+    t90 = int(np.argmax(response >= 0.9))
+    out["step_rise_ms"] = 1e3 * dt * max(t90 - t10, 0) if response.max() >= 0.9 else None
+    out["step_overshoot_pct"] = 100.0 * max(float(response.max()) - 1.0, 0.0)
+    return out
