@@ -29,7 +29,7 @@ from gpcbench.control.constrained import actuator_map
 from gpcbench.control.estimator import DisturbanceObserver, input_of
 from gpcbench.control.gpc import GPCController
 from gpcbench.control.margins import LoopMargins, loop_margins
-from gpcbench.control.observer import TrueStateObserver
+from gpcbench.control.observer import TrueStateObserver, observer_report
 from gpcbench.errors import ConfigError
 from gpcbench.plant import Plant
 from gpcbench.policy import GPCPolicy
@@ -65,6 +65,8 @@ class LoopAnalysis:
     hidden_poles : ndarray of complex
         Controller poles outside its minimal realization (no measurement drives them or no
         command shows them); |z| = 1 for the incremental integrator's internal-force direction.
+    observer : dict
+        :func:`~gpcbench.control.observer.observer_report` of the observer (its poles and step).
     """
 
     pose: Array
@@ -74,6 +76,7 @@ class LoopAnalysis:
     controller: tuple[Array, Array, Array, Array]
     margins: LoopMargins
     hidden_poles: NDArray[np.complex128]
+    observer: dict[str, Any]
 
     def metrics(self) -> dict[str, float]:
         """Return the ``stability`` section of metrics.json (units in the keys)."""
@@ -248,7 +251,8 @@ def analyze_loop(cfg: ExperimentConfig, pose: ArrayLike | None = None, *,
     hidden = _removed_poles(np.linalg.eigvals(full[0]), np.linalg.eigvals(controller_ss[0]))
     margins = loop_margins(plant_ss, controller_ss, exp.dt)
     return LoopAnalysis(pose=at, holding_force=force, dt=exp.dt, plant=plant_ss,
-                        controller=controller_ss, margins=margins, hidden_poles=hidden)
+                        controller=controller_ss, margins=margins, hidden_poles=hidden,
+                        observer=observer_report(exp.observer, exp.dt))
 
 
 def _removed_poles(full: NDArray[Any], kept: NDArray[Any]) -> NDArray[np.complex128]:
@@ -270,4 +274,7 @@ def describe(analysis: LoopAnalysis) -> list[tuple[str, Any]]:
         ("disk margin, all drives at once", m.disk_margin),
         ("  = simultaneous gain [dB] / phase [deg]", f"{m.disk_gain_margin_dB:.3g} / {m.disk_phase_margin_deg:.3g}"),
         ("delay margin, all drives [ms]", 1e3 * m.delay_margin_s),
+        ("observer poles, largest modulus", analysis.observer["poles_abs_max"]),
+        ("observer step settling [ms] / overshoot [%]",
+         f"{analysis.observer['step_settling_ms']:.3g} / {analysis.observer['step_overshoot_pct']:.3g}"),
     ]

@@ -23,6 +23,7 @@ from threadpoolctl import threadpool_limits
 
 from gpcbench.build import Experiment, build_experiment, controller_label
 from gpcbench.config import ExperimentConfig
+from gpcbench.control.observer import observer_report
 from gpcbench.errors import GpcbenchError
 from gpcbench.log import RunLogger, rundir
 from gpcbench.log.live import Pacer
@@ -150,6 +151,9 @@ class ClosedLoop:
         """Return the samples recorded so far, their metrics and the given status."""
         metrics = self.metrics.result(status=status, stop_reason=stop_reason, controller=self.controller,
                                       wall_time_s=self.wall_time, stability=self.stability)
+        if self.experiment is not None:
+            metrics["observer"] = {"type": self.cfg.controller.observer.type,
+                                   **observer_report(self.experiment.observer, self.experiment.dt)}
         if self.stability_error is not None:
             metrics["warnings"].append(f"stability: the loop could not be analysed ({self.stability_error})")
             metrics["health"]["warning_count"] = len(metrics["warnings"])

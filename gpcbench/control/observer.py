@@ -302,9 +302,10 @@ def observer_report(observer: object, dt: float, n_steps: int = 200) -> dict[str
     Returns
     -------
     dict
-        ``poles_abs_max`` (largest modulus of the error dynamics, [-]; None without any),
-        ``step_rise_ms`` (10-90 % rise of the x estimate of the third state after a unit step of it,
-        with the controller's input known) and ``step_overshoot_pct`` [%]; None for the oracle.
+        ``poles_abs_max`` (largest modulus of the error dynamics, [-]; None without any), and the
+        response of the x estimate of the third state to a unit step of it (the controller's input
+        known): ``step_settling_ms`` (until it stays within 5 %) and ``step_overshoot_pct`` [%];
+        None for the oracle.
 
     Examples
     --------
@@ -315,7 +316,7 @@ def observer_report(observer: object, dt: float, n_steps: int = 200) -> dict[str
     dt = check_real("dt", dt, lo=0.0, lo_open=True, unit="s")
     poles = np.asarray(getattr(observer, "poles", np.zeros(0)))
     out: dict[str, float | None] = {"poles_abs_max": float(np.abs(poles).max()) if poles.size else None,
-                                    "step_rise_ms": None, "step_overshoot_pct": None}
+                                    "step_settling_ms": None, "step_overshoot_pct": None}
     design = getattr(observer, "design", None)
     if design is None:
         return out
@@ -330,8 +331,8 @@ def observer_report(observer: object, dt: float, n_steps: int = 200) -> dict[str
         response[k] = post[2 * ny]
         prior, truth = A @ post, A @ truth
         truth[2 * ny] = 1.0
-    t10 = int(np.argmax(response >= 0.1))
-    t90 = int(np.argmax(response >= 0.9))
-    out["step_rise_ms"] = 1e3 * dt * max(t90 - t10, 0) if response.max() >= 0.9 else None
+    outside = np.flatnonzero(np.abs(response - 1.0) > 0.05)
+    settled = 0 if outside.size == 0 else int(outside[-1]) + 1
+    out["step_settling_ms"] = 1e3 * dt * settled if settled < n_steps else None
     out["step_overshoot_pct"] = 100.0 * max(float(response.max()) - 1.0, 0.0)
     return out
