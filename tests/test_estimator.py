@@ -23,9 +23,10 @@ def _poles(cfg) -> np.ndarray:
     return np.sort_complex(np.asarray(p))
 
 
-@pytest.mark.parametrize("knob", ["controller.observer.disturbance_rate", "controller.observer.rotation_disturbance_rate",
-                                  "controller.observer.force_noise", "controller.observer.rotation_force_noise",
-                                  "plant.encoders.counts_per_rev", "plant.encoders.noise"])
+@pytest.mark.parametrize("knob", [
+    "controller.observer.disturbance_rate", "controller.observer.rotation_disturbance_rate",
+    "controller.observer.force_noise", "controller.observer.rotation_force_noise",
+    "plant.encoders.counts_per_rev", "plant.encoders.noise"])
 def test_each_knob_times_ten_moves_the_observer_poles(knob: str) -> None:
     # From a base where every knob is on (the defaults have no white force and no encoder noise).
     base = gpcbench.replace(gpcbench.load_config(PAPER.format("absolute")), **{

@@ -328,7 +328,7 @@ class GPCController:
         return xa
 
     def _discretize(self, series: SeriesEvaluator, aug: Array) -> tuple[Array, Array]:
-        """(A, B) of the augmented [[Ac, Bc], [0, 0]] by the configured method (eq. 15)."""
+        """Discretize the augmented [[Ac, Bc], [0, 0]] by the configured method (eq. 15): (A, B)."""
         if self.discretization == "series":
             return series.run(aug, self.dt)
         n = series.nx
