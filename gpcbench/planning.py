@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from threadpoolctl import threadpool_limits
 
 from gpcbench._validate import check_array, check_choice, check_int, check_real
-from gpcbench.control.gpc import STAGES, VARIANTS, ControllerModel, GPCController
+from gpcbench.control.gpc import SOLVE_STAGES, VARIANTS, ControllerModel, GPCController
 from gpcbench.errors import SimulationError
 from gpcbench.integrate import rk4
 
@@ -34,7 +34,7 @@ if TYPE_CHECKING:
     from gpcbench.robot import SlidingStar
 
 __all__ = [
-    "STAGES",
+    "SOLVE_STAGES",
     "PlanResult",
     "drive_columns",
     "model_order",
@@ -181,7 +181,7 @@ class PlanResult:
     cost : (n_solves,) ndarray
         Criterion at the optimum of every solve.
     stage_times : (n_solves, 5) ndarray
-        Seconds per stage (:data:`STAGES`) of every solve.
+        Seconds per stage (:data:`SOLVE_STAGES`) of every solve.
     start, end : (ny,) ndarray
         Start and end pose.
     dt : float
@@ -404,7 +404,7 @@ def plan_trajectory(
     u_all = np.zeros((n + 1, nu))
     du_all = np.zeros((n, nu)) if incremental else None
     cost = np.empty(n_solves)
-    stage_times = np.zeros((n_solves, len(STAGES)))
+    stage_times = np.zeros((n_solves, len(SOLVE_STAGES)))
     y, v = y0.copy(), np.zeros(ny)
     u = np.zeros(nu)  # GPC input; the incremental state starts at rest with ÿ = 0
     sequence = np.zeros((0, nu))
@@ -426,7 +426,7 @@ def plan_trajectory(
                 except SimulationError as exc:
                     raise SimulationError(f"planning solve {i} (N = {N}) produced non-finite values") from exc
                 cost[i] = sol.cost
-                stage_times[i] = [sol.stage_times[name] for name in STAGES]
+                stage_times[i] = [sol.stage_times[name] for name in SOLVE_STAGES]
                 sequence = sol.sequence
             move = sequence[0 if i < n_solves else i]  # one shot: the first sequence, open loop
             if du_all is not None:

@@ -10,7 +10,7 @@ import pytest
 import scipy.linalg
 
 from gpcbench.control import (
-    STAGES,
+    SOLVE_STAGES,
     ControllerModel,
     GPCController,
     GPCStep,
@@ -465,7 +465,7 @@ def test_solve_window_equals_the_functional_pipeline(variant, N, No, last):
         assert sol.cost == pytest.approx(cost, rel=1e-9)
         np.testing.assert_allclose(sol.predicted.ravel(), F[:rows] @ x + G[:rows] @ U,
                                    rtol=1e-9, atol=1e-12)
-        assert set(sol.stage_times) == set(STAGES)
+        assert set(sol.stage_times) == set(SOLVE_STAGES)
     # A flat reference is accepted too, and no input was applied.
     flat = ctrl.solve(x_hat, w.ravel(), window=(N, No, last))
     np.testing.assert_array_equal(flat.sequence, sol.sequence)

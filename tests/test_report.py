@@ -122,8 +122,8 @@ def test_golden_run_loads_onto_one_time_base(golden):
     for name in ("applied", "commanded", "saturated"):
         assert getattr(golden, name).shape == (n, 4)
     assert golden.saturated.dtype == bool
-    assert set(golden.stages) == {"composition", "linearization", "discretization",
-                                  "prediction", "solve", "observer"}
+    assert set(golden.stages) == {"kinematics", "observer", "composition", "linearization", "discretization",
+                                  "prediction", "solve"}
     # The logged error is reference minus true pose.
     np.testing.assert_allclose(golden.error, golden.ref - golden.pose, atol=1e-12)
     assert golden.run_id.endswith("golden-run_330871e7")

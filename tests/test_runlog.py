@@ -247,7 +247,7 @@ def test_topic_builders_make_the_schema_s_fields_in_order():
     assert stats["step_time_us"] == pytest.approx(200.0) and stats["deadline_miss"] is False
     error = messages["/tracking/error"]
     assert error["ex"] == v[0] - v[3] and error["position"] == pytest.approx(np.hypot(v[0] - v[3], v[1] - v[4]))
-    assert topics.STATS_STAGES == (*STAGES, "observer")
+    assert topics.STATS_STAGES == STAGES and STAGES[:2] == ("kinematics", "observer")
     assert topics.controller_stats.field("stages.solve") == "stages.solve"
     with pytest.raises(KeyError, match="/controller/stats has no field 'stages.nope'"):
         topics.controller_stats.field("stages.nope")

@@ -36,7 +36,7 @@ Examples
 from gpcbench.control.compose import continuous_model
 from gpcbench.control.constrained import DriveConstraints
 from gpcbench.control.discretize import discretize
-from gpcbench.control.gpc import STAGES, VARIANTS, ControllerModel, GPCController, GPCSolution, GPCStep
+from gpcbench.control.gpc import SOLVE_STAGES, STAGES, VARIANTS, ControllerModel, GPCController, GPCSolution, GPCStep
 from gpcbench.control.linearize import difference_decomposition, tangent_linearization
 from gpcbench.control.model import RobotModel
 from gpcbench.control.observer import KalmanObserver
@@ -46,6 +46,7 @@ from gpcbench.control.qp import QPInfo, solve_constrained
 from gpcbench.control.solve import solve_square_root
 
 __all__ = [
+    "SOLVE_STAGES",
     "STAGES",
     "VARIANTS",
     "ControllerModel",

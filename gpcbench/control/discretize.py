@@ -19,7 +19,8 @@ from numpy.typing import ArrayLike, NDArray
 from gpcbench._validate import check_array, check_choice, check_int, check_real, format_shape
 from gpcbench.errors import DimensionError
 
-__all__ = ["DEFAULT_SERIES_ORDER", "INCREMENTS", "METHODS", "SeriesEvaluator", "discrete_increment", "discretize"]
+__all__ = ["DEFAULT_SERIES_ORDER", "INCREMENTS", "METHODS", "SeriesEvaluator", "discrete_increment", "discretize",
+           "discretize_augmented"]
 
 Array = NDArray[np.float64]
 
@@ -93,6 +94,33 @@ class SeriesEvaluator:
             filled += cnt
         E = self.coef.dot(P.reshape(k1, -1)).reshape(n, n)
         return E[: self.nx, : self.nx], E[: self.nx, self.nx :]
+
+
+def discretize_augmented(series: SeriesEvaluator, aug: Array, dt: float, method: str) -> tuple[Array, Array]:
+    """Discretize ``aug = [[Ac, Bc], [0, 0]]`` by `method` (no checks): the controller's per-sample call.
+
+    Parameters
+    ----------
+    series : SeriesEvaluator
+        The buffers for ``"series"`` (its ``nx`` also splits the ``"zoh"`` result).
+    aug : (nx+nu, nx+nu) ndarray
+        The augmented continuous model.
+    dt : float
+        Sample time δ [s].
+    method : {"series", "zoh"}
+        As :func:`discretize`.
+
+    Returns
+    -------
+    A : (nx, nx) ndarray
+    B : (nx, nu) ndarray
+        Views of a buffer (series) or of a fresh array (zoh).
+    """
+    if method == "series":
+        return series.run(aug, dt)
+    n = series.nx
+    E = scipy.linalg.expm(aug * dt)
+    return E[:n, :n], E[:n, n:]
 
 
 def _augment(Ac: Array, Bc: Array) -> Array:

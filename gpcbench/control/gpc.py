@@ -15,13 +15,19 @@ import time
 from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from gpcbench._validate import check_array, check_choice, check_int, check_real, format_shape
 from gpcbench.control.compose import StateSpace
 from gpcbench.control.constrained import DriveConstraints
-from gpcbench.control.discretize import DEFAULT_SERIES_ORDER, INCREMENTS, METHODS, SeriesEvaluator, discrete_increment
+from gpcbench.control.discretize import (
+    DEFAULT_SERIES_ORDER,
+    INCREMENTS,
+    METHODS,
+    SeriesEvaluator,
+    discrete_increment,
+    discretize_augmented,
+)
 from gpcbench.control.linearize import batch_of, difference_coefficients, evaluator, tangent_linearization
 from gpcbench.control.predict import Predictor, check_horizons
 from gpcbench.control.solve import SquareRootSolver, expand_weight
@@ -30,6 +36,7 @@ from gpcbench.errors import DimensionError, SimulationError
 
 __all__ = [
     "LINEARIZATIONS",
+    "SOLVE_STAGES",
     "STAGES",
     "VARIANTS",
     "ControllerModel",
@@ -40,9 +47,12 @@ __all__ = [
 
 #: Accepted values of ``variant``.
 VARIANTS = ("absolute", "incremental")
-#: Stages of one GPC step, in execution-report order: the keys of :attr:`GPCStep.stage_times`.
-#: The one definition; the log, the planner and the report take it from here.
-STAGES = ("composition", "linearization", "discretization", "prediction", "solve")
+#: Stages of one GPC solve, in execution order: the keys of :attr:`GPCStep.stage_times`.
+SOLVE_STAGES = ("composition", "linearization", "discretization", "prediction", "solve")
+#: Stages of the controller's whole step each sample, in order: encoders → forward kinematics
+#: ("kinematics") → observer → the GPC solve. The one definition; the log (``/controller/stats``),
+#: the planner and the report's stage bars take it from here.
+STAGES = ("kinematics", "observer", *SOLVE_STAGES)
 #: Accepted values of ``linearization``.
 LINEARIZATIONS = ("difference", "tangent")
 #: Solve windows (N, No, last) other than the controller's own whose buffers are kept.
@@ -327,14 +337,6 @@ class GPCController:
             raise ValueError("x_hat must be finite (no NaN or inf)")
         return xa
 
-    def _discretize(self, series: SeriesEvaluator, aug: Array) -> tuple[Array, Array]:
-        """Discretize the augmented [[Ac, Bc], [0, 0]] by the configured method (eq. 15): (A, B)."""
-        if self.discretization == "series":
-            return series.run(aug, self.dt)
-        n = series.nx
-        E = scipy.linalg.expm(aug * self.dt)
-        return E[:n, :n], E[:n, n:]
-
     def _run(
         self, win: _Window, xa: Array, w: Array
     ) -> tuple[Array, float, Array, tuple[float, float, float, float, float, float]]:
@@ -363,9 +365,10 @@ class GPCController:
 
         # Discretization (eq. 15).
         if self._discrete:
-            A, B = discrete_increment(*self._discretize(self._series2, self._ss2.aug), self._a12, g, self.dt)
+            A2, B2 = discretize_augmented(self._series2, self._ss2.aug, self.dt, self.discretization)
+            A, B = discrete_increment(A2, B2, self._a12, g, self.dt)
         else:
-            A, B = self._discretize(self._series, self._aug)
+            A, B = discretize_augmented(self._series, self._aug, self.dt, self.discretization)
         t3 = clock()
 
         # Prediction matrices, rows No+1..N (eqs. 23-24), cut at the window's last row.

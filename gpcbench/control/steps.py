@@ -30,7 +30,7 @@ class GPCStep:
     cost : float
         Criterion (17) at the optimum (input term on ũ for the incremental variant).
     stage_times : dict of str to float
-        Seconds spent in each of :data:`STAGES`.
+        Seconds spent in each of :data:`~gpcbench.control.gpc.SOLVE_STAGES`.
     predicted : (N-No, ny) ndarray
         Predicted outputs ŷ(k+No+1), ..., ŷ(k+N) under the optimal sequence [m, rad].
     qp : QPInfo or None
@@ -58,7 +58,7 @@ class GPCSolution:
     cost : float
         Criterion at the optimum.
     stage_times : dict of str to float
-        Seconds spent in each of :data:`STAGES`.
+        Seconds spent in each of :data:`~gpcbench.control.gpc.SOLVE_STAGES`.
     predicted : (last-No, ny) ndarray
         Predicted outputs ŷ(k+No+1), ..., ŷ(k+last) under `sequence` [m, rad].
     """

@@ -71,7 +71,8 @@ class McapRecorder:
         log("/tracking/error", k, topics.tracking_error(t, ref, y))
         log("/controller/stats", k, topics.controller_stats(t, r.cost, r.step_time, self.dt,
                                                             r.stage_times, r.observer_time,
-                                                            r.active_set, r.qp_iterations))
+                                                            r.active_set, r.qp_iterations,
+                                                            r.forward_kinematics_time))
         t_ns = k * self.dt_ns
         log("/tf", k, topics.transform(t_ns, y[0], y[1], y[2]))
         if k == 0:

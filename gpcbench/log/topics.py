@@ -21,8 +21,8 @@ Examples
 {'t': 0.5, 'ex': 0.0, 'ez': 0.003, 'epsi': 0.02, 'position': 0.003, 'rotation': 0.02}
 >>> tracking_error.name, tracking_error.schema_name
 ('/tracking/error', 'gpcbench.TrackingError')
->>> STATS_STAGES[-1]
-'observer'
+>>> STATS_STAGES[:2]
+('kinematics', 'observer')
 """
 
 from __future__ import annotations
@@ -52,8 +52,9 @@ VELOCITY = ("vx", "vz", "omega")
 ACCELERATION = ("ax", "az", "alpha")
 #: Tracking-error fields, reference minus true pose [m, m, rad].
 ERROR = ("ex", "ez", "epsi")
-#: The ``stages`` of ``/controller/stats``: the controller's stages, then the observer's.
-STATS_STAGES = (*STAGES, "observer")
+#: The ``stages`` of ``/controller/stats``: the controller's whole step, encoders → forward
+#: kinematics → observer → GPC (:data:`gpcbench.control.gpc.STAGES`).
+STATS_STAGES = STAGES
 
 #: Topics :func:`gpcbench.log.read_run` skips unless asked for (large, and only for the 3D panel).
 DEFAULT_SKIPPED_TOPICS = ("/tf", "/robot/scene")
@@ -253,16 +254,20 @@ def tracking_error(t: float, reference_pose: Sequence[float], pose: Sequence[flo
                  ("cost", "step_time_us", "deadline_miss", "stages", "active_set", "qp_iterations"))
 def controller_stats(t: float, cost: float | None, step_time: float, sample_time: float,
                      stage_times: Mapping[str, float], observer_time: float | None,
-                     active_set: int | None = None, qp_iterations: int | None = None) -> tuple:
+                     active_set: int | None = None, qp_iterations: int | None = None,
+                     kinematics_time: float | None = None) -> tuple:
     """Build ``/controller/stats``; times in [s] (written in [µs]), a stage not timed is null.
 
-    ``stage_times`` maps names of :data:`gpcbench.control.gpc.STAGES` to seconds; the step is a
+    ``stage_times`` maps names of :data:`gpcbench.control.gpc.SOLVE_STAGES` to seconds (the
+    forward kinematics and the observer come as `kinematics_time` and `observer_time`); the step is a
     deadline miss when ``step_time > sample_time``. ``active_set`` and ``qp_iterations`` (the
     constrained GPC's active-set size and iterations) are null without constraints.
     """
-    stages: dict[str, float | None] = {
-        name: (stage_times[name] * 1e6 if name in stage_times else None) for name in STAGES}
-    stages["observer"] = None if observer_time is None else observer_time * 1e6
+    seconds: dict[str, float | None] = {**stage_times, "kinematics": kinematics_time, "observer": observer_time}
+    stages: dict[str, float | None] = {name: None for name in STAGES}
+    for name in STAGES:
+        value = seconds.get(name)
+        stages[name] = None if value is None else value * 1e6
     return (t, cost, step_time * 1e6, step_time > sample_time, stages, active_set, qp_iterations)
 
 

@@ -28,7 +28,7 @@ import numpy as np
 
 from gpcbench.build import build_plan, build_robot
 from gpcbench.config import ExperimentConfig
-from gpcbench.control.gpc import STAGES
+from gpcbench.control.gpc import SOLVE_STAGES
 from gpcbench.errors import ConfigError
 from gpcbench.log import RunLogger, rundir, scene, topics
 from gpcbench.plan.progress import progress, reference_progress
@@ -211,7 +211,7 @@ def _write_mcap(path: Path, cfg: ExperimentConfig, result: PlanResult, samples: 
                 st = result.stage_times[k]
                 log.log("/controller/stats", k, topics.controller_stats(
                     tk, float(result.cost[k]), float(st.sum()), result.dt,
-                    dict(zip(STAGES, st.tolist(), strict=True)), None))
+                    dict(zip(SOLVE_STAGES, st.tolist(), strict=True)), None))
             t_ns = k * log.sample_time_ns
             log.log("/tf", k, topics.transform(t_ns, y[0], y[1], y[2]))
             if k == 0:
