@@ -25,7 +25,7 @@ runner = CliRunner()
 
 METRICS_SCHEMA = {
     "status", "stop_reason", "controller", "steps", "sample_time_s", "tracking", "effort", "constraints",
-    "timing", "stability", "health", "warnings",
+    "timing", "stability", "health", "warnings", "observer",
 }
 GROUPS = {
     "tracking": {"position_rms_mm", "position_max_mm", "rotation_rms_mrad", "rotation_max_mrad",
@@ -37,6 +37,7 @@ GROUPS = {
     "stability": {"spectral_radius", "gain_margin_dB", "phase_margin_deg", "disk_margin", "delay_margin_ms"},
     "health": {"saturated_fraction", "limit_cycle_amplitude_mm", "oscillation_frequency_Hz",
                "estimate_error_rms_mm", "warning_count"},
+    "observer": {"type", "poles_abs_max", "step_settling_ms", "step_overshoot_pct"},
 }
 TOPICS = ["/reference", "/state", "/measurement", "/estimate", "/control/drive_force", "/tracking/error",
           "/controller/stats", "/log", "/tf", "/robot/scene"]

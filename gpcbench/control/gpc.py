@@ -49,9 +49,8 @@ __all__ = [
 VARIANTS = ("absolute", "incremental")
 #: Stages of one GPC solve, in execution order: the keys of :attr:`GPCStep.stage_times`.
 SOLVE_STAGES = ("composition", "linearization", "discretization", "prediction", "solve")
-#: Stages of the controller's whole step each sample, in order: encoders → forward kinematics
-#: ("kinematics") → observer → the GPC solve. The one definition; the log (``/controller/stats``),
-#: the planner and the report's stage bars take it from here.
+#: Stages of the controller's whole step each sample: encoders → forward kinematics → observer →
+#: GPC. The one definition; ``/controller/stats``, the planner and the stage bars take it from here.
 STAGES = ("kinematics", "observer", *SOLVE_STAGES)
 #: Accepted values of ``linearization``.
 LINEARIZATIONS = ("difference", "tangent")
@@ -307,15 +306,13 @@ class GPCController:
         """Linearize at (y, ẏ) (ny,) as :meth:`step` does: fresh (a1, a2, g, d), as :meth:`linearized`."""
         y, ydot = (check_array(name, a, (self.ny,)).copy() for name, a in (("y", y), ("ydot", ydot)))
         a1, a2, d = self._coefficients(y, ydot)
-        g = check_array("model.input_matrix(y)", self.model.input_matrix(y), (self.ny, self.nu), finite=False)
-        return a1, a2, g, d
+        return a1, a2, check_array("model.input_matrix(y)", self.model.input_matrix(y), (self.ny, self.nu)), d
 
     def linearized(self, y: Array | None = None, ydot: Array | None = None) -> tuple[Array, Array, Array, Array | None]:
         """Return the continuous model of the last solve: (a1, a2, g, d) of ÿ = a1 y + a2 ẏ (+ d) + g u.
 
-        a1, a2 (ny, ny) [1/s², 1/s], g (ny, nu), d (ny,) the tangent remainder or None. `y` and
-        `ydot` are ignored (the signature of :data:`gpcbench.control.estimator.LinearizedModel`):
-        the model is the one of the last :meth:`step`'s state. RuntimeError before the first solve.
+        a1, a2 (ny, ny) [1/s², 1/s], g (ny, nu), d (ny,) the tangent remainder or None; `y`, `ydot`
+        are ignored (:data:`gpcbench.control.estimator.LinearizedModel`). RuntimeError before a solve.
         """
         if self._lin is None:
             raise RuntimeError("linearized(): the controller has not solved yet")
