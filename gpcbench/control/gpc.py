@@ -14,17 +14,19 @@ import math
 import time
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from gpcbench._validate import check_array, check_choice, check_int, check_real, format_shape
-from gpcbench.control.compose import StateSpace
 from gpcbench.control.constrained import DriveConstraints
-from gpcbench.control.discretize import DEFAULT_SERIES_ORDER, METHODS, SeriesEvaluator
-from gpcbench.control.linearize import batch_of, difference_coefficients, evaluator, tangent_linearization
+from gpcbench.control.discretize import (
+    DEFAULT_SERIES_ORDER,
+    INCREMENTS,
+    METHODS,
+)
 from gpcbench.control.model import ControllerModel
 from gpcbench.control.predict import check_horizons
 from gpcbench.control.riccati import WindowSolver, compile_kernel, kernel
+from gpcbench.control.sample_model import SampleModel
 from gpcbench.control.solve import expand_weight
 from gpcbench.control.steps import GPCSolution, GPCStep, _stage_times
 from gpcbench.errors import DimensionError, SimulationError
@@ -33,6 +35,7 @@ __all__ = [
     "LINEARIZATIONS",
     "RICCATI_FROM_ROWS",
     "SOLVERS",
+    "SOLVE_STAGES",
     "STAGES",
     "VARIANTS",
     "ControllerModel",
@@ -43,9 +46,11 @@ __all__ = [
 
 #: Accepted values of ``variant``.
 VARIANTS = ("absolute", "incremental")
-#: Stages of one GPC step, in execution-report order: the keys of :attr:`GPCStep.stage_times`.
-#: The one definition; the log, the planner and the report take it from here.
-STAGES = ("composition", "linearization", "discretization", "prediction", "solve")
+#: Stages of one GPC solve, in execution order: the keys of :attr:`GPCStep.stage_times`.
+SOLVE_STAGES = ("composition", "linearization", "discretization", "prediction", "solve")
+#: Stages of the controller's whole step each sample: encoders → forward kinematics → observer →
+#: GPC. The one definition; ``/controller/stats``, the planner and the stage bars take it from here.
+STAGES = ("kinematics", "observer", *SOLVE_STAGES)
 #: Accepted values of ``linearization``.
 LINEARIZATIONS = ("difference", "tangent")
 #: Accepted values of ``solver``.
@@ -111,6 +116,10 @@ class GPCController:
         numba's cache (``make install`` compiles it), else the dense QR; "riccati" compiles
         the kernel if needed (seconds, once per installation). The constrained step always
         solves densely (its QP works on the dense factor).
+    increment : {"continuous", "discrete"}, optional
+        Incremental variant only: the paper's model of ũ = u̇ held over the sample (default;
+        u ramps inside it) or the step u(k) = u(k-1) + δ ũ held over the sample, the one the
+        drives get (:func:`~gpcbench.control.discretize.discrete_increment`; state [y, ẏ, ÿ⁻]).
 
     Raises
     ------
@@ -166,6 +175,7 @@ class GPCController:
         kappa: float = 1e-8,
         constraints: DriveConstraints | None = None,
         solver: str = "auto",
+        increment: str = "continuous",
     ) -> None:
         for attr in ("drift", "input_matrix", "to_actuator"):
             if not callable(getattr(model, attr, None)):
@@ -182,6 +192,7 @@ class GPCController:
         self.solver = check_choice("solver", solver, SOLVERS)
         if self.solver == "riccati":
             compile_kernel()
+        self.increment = check_choice("increment", increment, INCREMENTS)
 
         self.model = model
         self.ny, self.nu = ny, nu
@@ -194,18 +205,10 @@ class GPCController:
         else:
             self._qu_unit = expand_weight("input_weight", input_weight, nu, "nu", nu)
 
-        # State layout: absolute [y, ẏ] (+ constant 1 for the tangent remainder),
-        # incremental [y, ẏ, ÿ]; Ac, Bc are views into the augmented [[Ac, Bc], [0, 0]]
-        # that both discretization methods use.
-        self._ss = StateSpace(ny, nu, self.incremental, affine=linearization == "tangent")
-        nx = self.nx = self._ss.nx
-        self._aug, self._C, self._x = self._ss.aug, self._ss.C, self._ss.x
-        self._series = SeriesEvaluator(nx, nu, self.series_order)
-        self._drift = evaluator(model.drift, ny, finite=False)
-        # The whole velocity path of the difference linearization in one call: the model's
-        # drift_batch (RobotModel: M(y) factored once) or a loop over its drift.
-        batch = getattr(model, "drift_batch", None)
-        self._drift_batch = batch if callable(batch) else batch_of(self._drift)
+        self._sample = SampleModel(model, self.dt, self.incremental, linearization, self.discretization,
+                                   self.series_order, self.kappa, self.increment == "discrete")
+        self.nx = self._sample.nx
+        self._C = self._sample.C
         if constraints is not None and (constraints.nu, constraints.control_horizon) != (nu, Nu):
             raise ValueError(f"constraints: expected nu = {nu}, control_horizon = {Nu}")
         self.constraints = constraints
@@ -254,6 +257,22 @@ class GPCController:
         if self.constraints is not None:
             self.constraints.reset()
 
+    def linearize(self, y: Array, ydot: Array) -> tuple[Array, Array, Array, Array | None]:
+        """Linearize at (y, ẏ) (ny,) as :meth:`step` does: fresh (a1, a2, g, d), as :meth:`linearized`."""
+        y, ydot = (check_array(name, a, (self.ny,)).copy() for name, a in (("y", y), ("ydot", ydot)))
+        a1, a2, d = self._sample.coefficients(y, ydot)
+        return a1, a2, check_array("model.input_matrix(y)", self.model.input_matrix(y), (self.ny, self.nu)), d
+
+    def linearized(self, y: Array | None = None, ydot: Array | None = None) -> tuple[Array, Array, Array, Array | None]:
+        """Return the continuous model of the last solve: (a1, a2, g, d) of ÿ = a1 y + a2 ẏ (+ d) + g u.
+
+        a1, a2 (ny, ny) [1/s², 1/s], g (ny, nu), d (ny,) the tangent remainder or None; `y`, `ydot`
+        are ignored (:data:`gpcbench.control.estimator.LinearizedModel`). RuntimeError before a solve.
+        """
+        if self._sample.last is None:
+            raise RuntimeError("linearized(): the controller has not solved yet")
+        return self._sample.last
+
     @property
     def u_prev(self) -> Array:
         """(nu,) ndarray: the GPC input applied at the previous sample (copy)."""
@@ -277,7 +296,7 @@ class GPCController:
 
         U and ŷ may be buffers of the window, overwritten by its next solve.
         """
-        x, A, B, (t0, t1, t2, t3) = self._discrete(xa)
+        x, A, B, (t0, t1, t2, t3) = self._sample.run(xa)
         clock = time.perf_counter
 
         # The square-root Riccati recursion predicts stage by stage inside the solve (its
@@ -300,38 +319,6 @@ class GPCController:
         if fallback:
             self.fallback_count += 1
         return U, cost, predicted, (t0, t1, t2, t3, t4, t5)
-
-    def _discrete(self, xa: Array) -> tuple[Array, Array, Array, tuple[float, float, float, float]]:
-        """Linearize, compose and discretize at the state xa: (x, A, B, clock readings)."""
-        ny, nu = self.ny, self.nu
-        y = xa[:ny].copy()
-        ydot = xa[ny : 2 * ny].copy()
-        clock = time.perf_counter
-
-        # Linearization of the drift at the current state (eqs. 4-12).
-        t0 = clock()
-        if self.linearization == "difference":
-            a1, a2 = difference_coefficients(self._drift_batch, self._drift, y, ydot, self.kappa)
-            d = None
-        else:
-            a1, a2, d = tangent_linearization(self.model.drift, y, ydot)
-        t1 = clock()
-
-        # Model composition: g(y) and the continuous model (eq. 14 / 21-22).
-        # Shape only: a non-finite g shows up as a non-finite cost.
-        g = check_array("model.input_matrix(y)", self.model.input_matrix(y), (ny, nu), finite=False)
-        self._ss.compose(a1, a2, g, d)
-        x = self._ss.set_state(xa)
-        t2 = clock()
-
-        # Discretization (eq. 15).
-        if self.discretization == "series":
-            A, B = self._series.run(self._aug, self.dt)
-        else:
-            E = scipy.linalg.expm(self._aug * self.dt)
-            A, B = E[: self.nx, : self.nx], E[: self.nx, self.nx :]
-        t3 = clock()
-        return x, A, B, (t0, t1, t2, t3)
 
     def discrete_model(self, x_hat: ArrayLike) -> tuple[Array, Array, Array, dict[str, float]]:
         """Return the discrete model of this sample: the pipeline of :meth:`step` up to eq. (15).
@@ -364,7 +351,7 @@ class GPCController:
         >>> A.round(12).tolist(), B.round(12).tolist()
         ([[1.0, 0.1], [0.0, 1.0]], [[0.005], [0.1]])
         """
-        x, A, B, t = self._discrete(self._state(x_hat))
+        x, A, B, t = self._sample.run(self._state(x_hat))
         times = {"linearization": t[1] - t[0], "composition": t[2] - t[1], "discretization": t[3] - t[2]}
         return x.copy(), np.array(A, dtype=float), np.array(B, dtype=float), times
 

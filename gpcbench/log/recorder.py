@@ -104,7 +104,7 @@ class McapRecorder:
             *_DRIVE_FORCE(t, applied, r.commanded, r.saturated, r.internal_force),
             *_TRACKING_ERROR(t, ref, y),
             *_STATS(t, r.cost, r.step_time, self.dt, r.stage_times, r.observer_time, r.active_set,
-                    r.qp_iterations),
+                    r.qp_iterations, r.forward_kinematics_time),
             *_TRANSFORM(t_ns, y[0], y[1], y[2]),
             *_SCENE(t_ns, q, self.a, self.b, applied, self.force_scale, ref[:2]),
         )

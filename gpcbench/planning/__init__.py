@@ -9,13 +9,13 @@
 The package takes arrays and plain parameters (no config, MCAP or matplotlib).
 """
 
-from gpcbench.control.gpc import STAGES
+from gpcbench.control.gpc import SOLVE_STAGES
 from gpcbench.planning.constraints import PlanLimits
 from gpcbench.planning.obstacles import HUB_EDGE, Box, Circle, Obstacle, clearance, segment_closest
 from gpcbench.planning.result import PlanResult, drive_columns, model_order
 from gpcbench.planning.shrinking import PlanBlocked, plan_schedule, plan_trajectory, robot_dynamics
 
 __all__ = [
-    "HUB_EDGE", "STAGES", "Box", "Circle", "Obstacle", "PlanBlocked", "PlanLimits", "PlanResult", "clearance",
+    "HUB_EDGE", "SOLVE_STAGES", "Box", "Circle", "Obstacle", "PlanBlocked", "PlanLimits", "PlanResult", "clearance",
     "drive_columns", "model_order", "plan_schedule", "plan_trajectory", "robot_dynamics", "segment_closest",
 ]

@@ -76,7 +76,7 @@ class PlanResult:
     cost : (n_solves,) ndarray
         Criterion at the optimum of every solve.
     stage_times : (n_solves, 5) ndarray
-        Seconds per stage (:data:`STAGES`) of every solve.
+        Seconds per stage (:data:`~gpcbench.control.gpc.SOLVE_STAGES`) of every solve.
     start, end : (ny,) ndarray
         Start and end pose.
     dt : float

@@ -27,7 +27,7 @@ from threadpoolctl import threadpool_limits
 
 from gpcbench._validate import check_array, check_int
 from gpcbench.control.constrained import actuator_map
-from gpcbench.control.gpc import STAGES, ControllerModel, GPCController
+from gpcbench.control.gpc import SOLVE_STAGES, ControllerModel, GPCController
 from gpcbench.control.predict import Predictor
 from gpcbench.control.qp import solve_constrained
 from gpcbench.errors import SimulationError
@@ -340,7 +340,7 @@ def plan_trajectory(
     u_all = np.zeros((n + 1, nu))
     du_all = np.zeros((n, nu)) if incremental else None
     cost = np.empty(n_solves)
-    stage_times = np.zeros((n_solves, len(STAGES)))
+    stage_times = np.zeros((n_solves, len(SOLVE_STAGES)))
     y, v = y0.copy(), np.zeros(ny)
     u = np.zeros(nu)  # GPC input; the incremental state starts at rest with ÿ = 0
     sequence = np.zeros((0, nu))
