@@ -460,8 +460,7 @@ def _linear_problems(variant: str, N: int, n: int, warmup: int = 100):
         out = ctrl.step(x_hat, w)
         if i < warmup:
             continue
-        A, B = (m.copy() for m in ctrl._series.run(ctrl._aug, DT))
-        x = ctrl._x.copy()
+        x, A, B, _ = ctrl.discrete_model(x_hat)  # the model this step solved with
         F, G = prediction_matrices(A, B, ctrl._C, N, incremental=ctrl.incremental)
         U, _ = solve_square_root(F, G, x, w.reshape(-1), 1.0, qu)  # the whole sequence
         assert np.allclose(U[: ctrl.nu], out.du if ctrl.incremental else out.u, rtol=1e-9, atol=1e-9)
