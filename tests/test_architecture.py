@@ -23,7 +23,7 @@ LAYERS = {
     "errors": 0, "_validate": 0, "_files": 0, "_text": 0,
     "robot": 1, "control": 1, "plant": 1, "drives": 1, "integrate": 1, "trajectory": 1, "preview": 1,
     "safety": 1, "simulate": 1, "metrics": 1, "policy": 1, "planning": 1,
-    "config": 2, "log": 2,
+    "config": 2, "log": 2, "storage": 2,
     "build": 3,
     "experiment": 4, "results": 4, "analysis": 4, "plan": 4, "sweep": 4, "report": 4, "tools": 4,
     "cli": 5,

@@ -1,10 +1,13 @@
 """Running a sweep: resume, sharding, and the executors (local processes, Dask, serial).
 
-Each variant runs through :func:`gpcbench.experiment.run_experiment` into
-``DIR/runs/.staging`` (a complete run directory appears there atomically) and
-is then renamed to ``DIR/runs/<variant name>``. A variant directory therefore
-exists only once its run has ended; a sweep killed half-way leaves at most
-hidden ``.staging/.incomplete-*`` folders, which ``--resume`` ignores.
+Each variant runs through :func:`gpcbench.experiment.run_experiment` on a worker, into a scratch
+folder of the worker's own (its temporary directory; ``DIR/runs/.staging`` for local workers of a
+local ``DIR``). The task returns the metrics, the status and the run directory's files as bytes
+(which files: ``artefacts``); the client alone writes ``DIR``: it publishes each variant as
+``DIR/runs/<variant name>`` (complete or absent, :mod:`gpcbench.storage`), then the summary, the
+gates and the figures. ``DIR`` may be a local folder or an fsspec URL (``s3://bucket/prefix``);
+the workers never see it. A sweep killed half-way leaves at most hidden staging folders, which
+``--resume`` ignores and the next sweep removes.
 
 Executors
 ---------
@@ -13,8 +16,8 @@ local
     start method (``spawn`` where there is none), one BLAS thread per worker.
     The forkserver imports gpcbench once, so a worker starts in milliseconds.
 dask
-    ``dask.distributed``: a scheduler at ``scheduler`` (``tcp://host:8786``;
-    the output folder must be on a file system the workers share), or a
+    ``dask.distributed``: a scheduler at ``scheduler`` (``tcp://host:8786``; the
+    workers need gpcbench installed, no shared file system), or a
     ``LocalCluster(n_workers=workers, threads_per_worker=1, processes=True)``.
 serial
     In this process, one variant after another (debugging, tests; library only).
@@ -26,9 +29,9 @@ import contextlib
 import logging
 import multiprocessing
 import os
-import shutil
 import signal
 import sys
+import tempfile
 import threading
 import time
 import uuid
@@ -42,9 +45,9 @@ from typing import Any
 from gpcbench.config import ExperimentConfig
 from gpcbench.errors import ConfigError
 from gpcbench.experiment import run_experiment
-from gpcbench.log.rundir import write_json
+from gpcbench.storage import STAGING, Store
 from gpcbench.sweep.lifeline import OWNER_ENV, arm_worker
-from gpcbench.sweep.lock import STAGING, clean_staging, sweep_lock
+from gpcbench.sweep.lock import sweep_lock
 from gpcbench.sweep.spec import SweepPlan, load_sweep, parse_shard, select_shard
 from gpcbench.sweep.summary import (
     MANIFEST,
@@ -57,50 +60,61 @@ from gpcbench.sweep.summary import (
 )
 
 EXECUTORS = ("local", "dask", "serial")
+#: What a variant's run directory keeps: ``metrics`` (config.yaml, meta.json, metrics.json),
+#: ``run`` (those and run.mcap; the default) or ``figures`` (also its figures/, drawn on the worker).
+ARTEFACTS = ("metrics", "run", "figures")
 #: Seconds to wait for a Dask scheduler given by address.
 CONNECT_TIMEOUT_S = 10.0
 
 
 @dataclass(frozen=True)
 class VariantTask:
-    """Everything a worker needs to run one variant (picklable)."""
+    """Everything a worker needs to run one variant (picklable; no path of the sweep directory)."""
 
     index: int
     name: str
     config: ExperimentConfig
-    runs_dir: str
     run_name: str
     argv: tuple[str, ...]
     analyze: bool = False
     """Fill the ``stability`` metrics (a gate names one; it costs about 0.3 s per variant)."""
+    artefacts: str = "run"
+    """Which files travel back (:data:`ARTEFACTS`)."""
+    scratch: str | None = None
+    """Folder for the run while it is written (None: the worker's temporary directory)."""
 
 
 def run_variant(task: VariantTask) -> dict[str, Any]:
-    """Run one variant into ``runs_dir/<name>``; never raises.
+    """Run one variant in a scratch folder of the worker's and return what it produced; never raises.
 
     Returns
     -------
     dict
-        ``index``, ``status``, ``stop_reason``, ``metrics`` (None if the run
-        raised before writing any) and ``run_dir`` (the variant folder or None).
+        ``index``, ``status``, ``stop_reason``, ``metrics`` (None if the run raised before
+        writing any) and ``files`` (relative path -> bytes of the run directory, per
+        ``task.artefacts``; empty if the run raised).
     """
     try:
-        runs = Path(task.runs_dir)
-        res = run_experiment(task.config, out=runs / STAGING, name=task.run_name, argv=list(task.argv), report=False,
-                             analyze=task.analyze)
-        target = runs / task.name
-        if target.exists():  # a stale failed or outdated run of this variant (--resume)
-            shutil.rmtree(target)
-        os.rename(res.run_dir, target)
-        return {
-            "index": task.index,
-            "status": res.status,
-            "stop_reason": res.metrics.get("stop_reason"),
-            "metrics": res.metrics,
-            "run_dir": target.name,
-        }
+        if task.scratch is not None:
+            os.makedirs(task.scratch, exist_ok=True)
+        with tempfile.TemporaryDirectory(prefix=".incomplete-", dir=task.scratch) as scratch:
+            res = run_experiment(task.config, out=scratch, name=task.run_name, argv=list(task.argv),
+                                 report=task.artefacts == "figures", analyze=task.analyze)
+            return {
+                "index": task.index,
+                "status": res.status,
+                "stop_reason": res.metrics.get("stop_reason"),
+                "metrics": res.metrics,
+                "files": _artefacts(res.run_dir, task.artefacts),
+            }
     except Exception as exc:  # noqa: BLE001 - a failing variant is recorded, never fatal
         return _failure(task, exc)
+
+
+def _artefacts(run_dir: Path, which: str) -> dict[str, bytes]:
+    keep = {"config.yaml", "meta.json", "metrics.json"} | ({"run.mcap"} if which != "metrics" else set())
+    return {p.relative_to(run_dir).as_posix(): p.read_bytes() for p in sorted(run_dir.rglob("*"))
+            if p.is_file() and (p.name in keep and p.parent == run_dir or which == "figures" and p.parent != run_dir)}
 
 
 def _failure(task: VariantTask, exc: BaseException | str) -> dict[str, Any]:
@@ -110,7 +124,7 @@ def _failure(task: VariantTask, exc: BaseException | str) -> dict[str, Any]:
         "status": "failed",
         "stop_reason": reason,
         "metrics": None,
-        "run_dir": None,
+        "files": {},
     }
 
 
@@ -277,14 +291,14 @@ def default_out(plan: SweepPlan) -> Path:
     return Path("runs") / "sweeps" / plan.name
 
 
-def _prepare_out(out: Path, manifest: dict[str, Any], resume: bool) -> None:
-    if out.exists() and not out.is_dir():
+def _prepare_out(store: Store, manifest: dict[str, Any], resume: bool) -> None:
+    out = store.url
+    if store.local and store.local_path().exists() and not store.local_path().is_dir():
         raise ConfigError(f"--out {out}: exists and is not a directory")
-    existing = (out / MANIFEST).exists()
-    runs = out / RUNS
-    has_runs = runs.is_dir() and any(not p.name.startswith(".") for p in runs.iterdir())
+    existing = store.exists(MANIFEST)
+    has_runs = any(not name.startswith(".") for name in store.listdir(RUNS))
     if resume:
-        if existing and read_manifest(out)["spec_sha256"] != manifest["spec_sha256"]:
+        if existing and read_manifest(store)["spec_sha256"] != manifest["spec_sha256"]:
             raise ConfigError(
                 f"--out {out}: holds a different sweep (its variants or gates differ); choose another --out"
             )
@@ -292,10 +306,11 @@ def _prepare_out(out: Path, manifest: dict[str, Any], resume: bool) -> None:
         raise ConfigError(
             f"--out {out}: already holds sweep results; pass --resume to continue that sweep, or choose another --out"
         )
-    try:
-        runs.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"--out {out}: cannot create it: {exc.strerror}") from None
+    if store.local:
+        try:
+            (store.local_path() / RUNS).mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError(f"--out {out}: cannot create it: {exc.strerror}") from None
 
 
 def run_sweep(
@@ -310,6 +325,7 @@ def run_sweep(
     argv: list[str] | None = None,
     on_start: Callable[[int, int], None] | None = None,
     on_result: Callable[[dict[str, Any]], None] | None = None,
+    artefacts: str = "run",
 ) -> SweepResult:
     """Run every variant of a sweep (or of one shard) and write the summary.
 
@@ -317,8 +333,9 @@ def run_sweep(
     ----------
     sweep : SweepPlan or path
         A plan from :func:`~gpcbench.sweep.load_sweep`, or a sweep file.
-    out : path, optional
-        Sweep directory (default ``runs/sweeps/<name>``).
+    out : path or URL, optional
+        Sweep directory (default ``runs/sweeps/<name>``); an fsspec URL such as
+        ``s3://bucket/prefix`` writes to object storage (:mod:`gpcbench.storage`).
     workers : int, optional
         Worker processes (default ``os.cpu_count()``); for Dask the LocalCluster size.
     executor : {"local", "dask", "serial"}
@@ -335,6 +352,9 @@ def run_sweep(
         Called once before the first variant starts.
     on_result : callable(row), optional
         Called with each finished variant's summary row.
+    artefacts : {"metrics", "run", "figures"}
+        What each variant's run directory keeps (:data:`ARTEFACTS`); ``metrics`` sends the least
+        through the cluster, ``figures`` draws each variant's figures on its worker.
 
     Returns
     -------
@@ -359,39 +379,44 @@ def run_sweep(
     workers = (os.cpu_count() or 1) if workers is None else workers
     if workers < 1:
         raise ConfigError(f"--workers {workers}: must be at least 1")
-    out = Path(out) if out is not None else default_out(plan)
+    if artefacts not in ARTEFACTS:
+        raise ConfigError(f"--artefacts {artefacts!r}: expected one of {', '.join(ARTEFACTS)}")
+    store = Store(out if out is not None else default_out(plan))
     manifest = plan.manifest()
-    _prepare_out(out, manifest, resume)
+    _prepare_out(store, manifest, resume)
 
-    with sweep_lock(out) as lock:
+    with sweep_lock(store) as lock:
         # Half-written variants of an earlier, killed sweep: nobody else writes here (we hold the lock).
-        clean_staging(out / RUNS)
+        store.clean_staging(RUNS)
         selected = select_shard(plan.variants, shard)
         manifest = {
             **manifest,
             "shard": list(shard) if shard else None,
             "selected": [v.index for v in selected],
         }
-        write_json(out / MANIFEST, manifest)
+        store.write_json(MANIFEST, manifest)
         entries = {e["index"]: e for e in manifest["variants"]}
         fields = list(plan.fields)
         rows: dict[int, dict[str, Any]] = {}
         skipped = []
         if resume:
             for v in selected:
-                metrics = read_variant(out / RUNS / v.name, entries[v.index]["config_sha256"])
+                metrics = read_variant(store, entries[v.index]["config_sha256"], f"{RUNS}/{v.name}")
                 if metrics is not None and metrics.get("status") == "completed":
                     rows[v.index] = make_row(entries[v.index], fields, metrics, run_dir=f"{RUNS}/{v.name}")
                     skipped.append(v.index)
         todo = [v for v in selected if v.index not in rows]
-        runs_dir = str((out / RUNS).resolve())
+        # Local workers of a local sweep directory stage in it (the lock holder cleans it up after a
+        # kill); any other worker stages in its own temporary directory.
+        scratch = str((store.local_path() / RUNS / STAGING).resolve()) if store.local and executor != "dask" else None
         recorded_argv = tuple(argv if argv is not None else sys.argv)
         # The loop analysis costs more than a short variant's simulation: only when a gate reads
         # it (a stability.* key, or health.warning_count, which counts the margin warnings too).
         analyze = any(g.condition.metric.startswith("stability.") or g.condition.metric == "health.warning_count"
                       for g in plan.gates)
         tasks = [
-            VariantTask(v.index, v.name, v.config, runs_dir, f"{plan.name}-{v.index:03d}", recorded_argv, analyze)
+            VariantTask(v.index, v.name, v.config, f"{plan.name}-{v.index:03d}", recorded_argv, analyze,
+                        artefacts, scratch)
             for v in todo
         ]
         if on_start is not None:
@@ -399,7 +424,11 @@ def run_sweep(
 
         def done(outcome: dict[str, Any]) -> None:
             entry = entries[outcome["index"]]
-            run_dir = f"{RUNS}/{outcome['run_dir']}" if outcome["run_dir"] else None
+            run_dir = None
+            if outcome["files"]:
+                run_dir = f"{RUNS}/{entry['name']}"
+                # replaces a stale failed or outdated run of this variant (--resume)
+                store.publish(run_dir, outcome["files"], replace=True)
             row = make_row(
                 entry,
                 fields,
@@ -418,12 +447,13 @@ def run_sweep(
                 _RUNNERS[executor](tasks, workers, scheduler, done, on_pids=lock.add_pids)
             finally:
                 if executor != "dask":  # the local workers have ended: what they left is garbage
-                    clean_staging(out / RUNS)
+                    with contextlib.suppress(Exception):  # (the storage may be what failed)
+                        store.clean_staging(RUNS)
         wall = time.perf_counter() - t0
         ordered = [rows[i] for i in sorted(rows)]
-        gates, figures = write_outputs(out, manifest, ordered)
+        gates, figures = write_outputs(store, manifest, ordered)
         return SweepResult(
-            out=out,
+            out=store.local_path() if store.local else store.url,
             rows=ordered,
             gates=gates,
             figures=figures,

@@ -18,6 +18,7 @@ import csv
 import json
 import math
 import shutil
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,7 @@ from gpcbench._text import markdown_cell, printable
 from gpcbench.errors import ConfigError
 from gpcbench.log.rundir import write_json
 from gpcbench.metrics import METRIC_KEYS, TIMING_KEYS
+from gpcbench.storage import Store
 from gpcbench.sweep.gates import evaluate_gates, parse_condition
 from gpcbench.sweep.spec import VARIANT_NAME, format_value
 
@@ -39,10 +41,11 @@ ROW_COLUMNS = ("index", "name", "overrides", "status", "stop_reason", "run_dir",
 class SweepResult:
     """What :func:`~gpcbench.sweep.run_sweep` and :func:`merge_sweeps` return."""
 
-    out: Path
+    out: Path | str
+    """The sweep directory (a URL on object storage)."""
     rows: list[dict[str, Any]]
     gates: list[dict[str, Any]]
-    figures: list[Path] = field(default_factory=list)
+    figures: list[Any] = field(default_factory=list)
     wall_time_s: float = 0.0
     ran: list[int] = field(default_factory=list)
     skipped: list[int] = field(default_factory=list)
@@ -109,25 +112,42 @@ def comparable(row: dict[str, Any]) -> dict[str, Any]:
 def read_json(path: Path, error: type[Exception] = ValueError) -> Any:
     """Parse a JSON file read through the bounded reader (:mod:`gpcbench._files`)."""
     text = read_text_bounded(path, MAX_JSON_BYTES, "JSON", error)
+    return _parse_json(text, path, error)
+
+
+def _parse_json(text: str, where: Any, error: type[Exception]) -> Any:
     try:
         return json.loads(text)
     except (ValueError, RecursionError) as exc:
-        raise error(f"{path}: not valid JSON ({printable(str(exc)[:80])})") from None
+        raise error(f"{where}: not valid JSON ({printable(str(exc)[:80])})") from None
 
 
-def read_variant(run_dir: Path, config_sha256: str) -> dict[str, Any] | None:
+def read_store_json(store: Store, rel: str, error: type[Exception] = ValueError) -> Any:
+    """Parse the JSON file ``rel`` of a store (local: the bounded reader; remote: size-checked first)."""
+    if store.local:
+        return read_json(store.local_path(rel), error)
+    try:
+        raw = store.read_bytes(rel, MAX_JSON_BYTES, "JSON")
+    except ValueError as exc:
+        raise error(str(exc)) from None
+    return _parse_json(raw.decode("utf-8", "replace"), f"{store.url}/{rel}", error)
+
+
+def read_variant(run_dir: Path | Store, config_sha256: str, rel: str = "") -> dict[str, Any] | None:
     """Read the metrics of a variant directory written for this exact config, else None.
 
-    A symlink in place of the directory (or of its files) is not followed: a variant's files
-    must be the directory's own.
+    ``run_dir`` is a path, or a store with the variant at ``rel`` in it. A directory that is not
+    complete (on object storage: without its marker) is absent. A symlink in place of the directory
+    (or of its files) is not followed: a variant's files must be the directory's own.
     """
-    if run_dir.is_symlink() or not run_dir.is_dir():
+    store = run_dir if isinstance(run_dir, Store) else Store(run_dir)
+    if not store.complete(rel):
         return None
     try:
-        if any((run_dir / name).is_symlink() for name in ("meta.json", "metrics.json")):
+        if not all(store.is_file(f"{rel}/{name}".lstrip("/")) for name in ("meta.json", "metrics.json")):
             return None
-        meta = read_json(run_dir / "meta.json")
-        metrics = read_json(run_dir / "metrics.json")
+        meta = read_store_json(store, f"{rel}/meta.json".lstrip("/"))
+        metrics = read_store_json(store, f"{rel}/metrics.json".lstrip("/"))
     except ValueError:
         return None
     if not isinstance(meta, dict) or not isinstance(metrics, dict):
@@ -137,17 +157,17 @@ def read_variant(run_dir: Path, config_sha256: str) -> dict[str, Any] | None:
     return metrics
 
 
-def read_manifest(directory: Path) -> dict[str, Any]:
+def read_manifest(directory: Path | Store) -> dict[str, Any]:
     """Read the sweep.json of a sweep directory (ConfigError if it is not one)."""
-    path = Path(directory) / MANIFEST
-    if not Path(directory).is_dir():
-        raise ConfigError(f"{directory}: no such sweep directory")
-    if not path.exists() and not path.is_symlink():
-        raise ConfigError(f"{directory}: not a sweep directory (no {MANIFEST})")
-    data = read_json(path, ConfigError)
+    store = directory if isinstance(directory, Store) else Store(directory)
+    if store.local and not store.local_path().is_dir():
+        raise ConfigError(f"{store}: no such sweep directory")
+    if not store.exists(MANIFEST):
+        raise ConfigError(f"{store}: not a sweep directory (no {MANIFEST})")
+    data = read_store_json(store, MANIFEST, ConfigError)
     problem = _manifest_problem(data)
     if problem:
-        raise ConfigError(f"{path}: not a gpcbench sweep manifest ({problem})")
+        raise ConfigError(f"{store.url}/{MANIFEST}: not a gpcbench sweep manifest ({problem})")
     return data
 
 
@@ -204,8 +224,22 @@ def _csv_value(value: Any) -> str:
     return str(value)
 
 
-def write_outputs(out: Path, manifest: dict[str, Any], rows: list[dict[str, Any]]) -> tuple[list, list[Path]]:
-    """Write summary.csv/json, gates.json/md and the figures; return (gate results, figures)."""
+def write_outputs(out: Path | Store, manifest: dict[str, Any], rows: list[dict[str, Any]]) -> tuple[list, list]:
+    """Write summary.csv/json, gates.json/md and the figures; return (gate results, figures).
+
+    On object storage they are written into a local temporary folder, then uploaded one file
+    (one whole object) at a time; the figures are returned as URLs.
+    """
+    store = out if isinstance(out, Store) else Store(out)
+    if store.local:
+        return _write_outputs(store.local_path(), manifest, rows)
+    with tempfile.TemporaryDirectory(prefix="gpcbench-summary-") as tmp:
+        gates, figures = _write_outputs(Path(tmp), manifest, rows)
+        store.upload("", Path(tmp))
+    return gates, [f"{store.url}/{Path(f).relative_to(tmp).as_posix()}" for f in figures]
+
+
+def _write_outputs(out: Path, manifest: dict[str, Any], rows: list[dict[str, Any]]) -> tuple[list, list[Path]]:
     rows = sorted(rows, key=lambda r: r["index"])
     gates = evaluate_gates(manifest["gates"], rows)
     fields = list(manifest["fields"])
@@ -311,10 +345,11 @@ def merge_sweeps(dirs: list[Path] | list[str], out: Path | str) -> SweepResult:
 
     Parameters
     ----------
-    dirs : list of path
-        Sweep directories of one sweep (their sweep.json must agree).
-    out : path
-        Merged sweep directory; variant run directories are copied into ``out/runs``.
+    dirs : list of path or URL
+        Sweep directories of one sweep (their sweep.json must agree); local or fsspec URLs.
+    out : path or URL
+        Merged sweep directory; variant run directories are copied into ``out/runs``
+        (published complete or absent, :mod:`gpcbench.storage`).
 
     Returns
     -------
@@ -326,31 +361,34 @@ def merge_sweeps(dirs: list[Path] | list[str], out: Path | str) -> SweepResult:
     ConfigError
         An input is not a sweep directory, or the inputs belong to different sweeps.
     """
-    dirs = [Path(d) for d in dirs]
     if not dirs:
         raise ConfigError("sweep merge: give at least one sweep directory")
-    out = Path(out)
-    manifests = [read_manifest(d) for d in dirs]
+    sources = [Store(d, "sweep merge") for d in dirs]
+    target_store = Store(out)
+    manifests = [read_manifest(d) for d in sources]
     first = manifests[0]
-    for d, m in zip(dirs, manifests, strict=True):
+    for d, m in zip(sources, manifests, strict=True):
         if m["spec_sha256"] != first["spec_sha256"]:
             raise ConfigError(
                 f"{d}: a different sweep ({m['sweep']}, spec {m['spec_sha256'][:8]}) than "
-                f"{dirs[0]} ({first['sweep']}, spec {first['spec_sha256'][:8]})"
+                f"{sources[0]} ({first['sweep']}, spec {first['spec_sha256'][:8]})"
             )
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out}: exists and is not a directory")
-    if (out / MANIFEST).exists() and read_manifest(out)["spec_sha256"] != first["spec_sha256"]:
-        raise ConfigError(f"--out {out}: holds a different sweep; choose another --out")
-    (out / RUNS).mkdir(parents=True, exist_ok=True)
-    out_runs = (out / RUNS).resolve()
+    if target_store.local:
+        local_out = target_store.local_path()
+        if local_out.exists() and not local_out.is_dir():
+            raise ConfigError(f"--out {local_out}: exists and is not a directory")
+    if target_store.exists(MANIFEST) and read_manifest(target_store)["spec_sha256"] != first["spec_sha256"]:
+        raise ConfigError(f"--out {target_store}: holds a different sweep; choose another --out")
+    if target_store.local:
+        (target_store.local_path() / RUNS).mkdir(parents=True, exist_ok=True)
     rows = []
     for variant in first["variants"]:
-        found: tuple[Path, dict] | None = None
-        for d in dirs:
-            metrics = read_variant(d / RUNS / variant["name"], variant["config_sha256"])
+        rel = f"{RUNS}/{variant['name']}"
+        found: tuple[Store, dict] | None = None
+        for d in sources:
+            metrics = read_variant(d, variant["config_sha256"], rel)
             if metrics is not None and (found is None or metrics.get("status") == "completed"):
-                found = (d / RUNS / variant["name"], metrics)
+                found = (d, metrics)
                 if metrics.get("status") == "completed":
                     break
         if found is None:
@@ -365,16 +403,33 @@ def merge_sweeps(dirs: list[Path] | list[str], out: Path | str) -> SweepResult:
             )
             continue
         source, metrics = found
-        target = confined(out_runs, variant["name"], "--out")
-        if source.resolve() != target:
-            if target.is_symlink() or target.is_file():
-                target.unlink()
-            elif target.exists():
-                shutil.rmtree(target)
-            # symlinks inside a shard's run directory are copied as links, never followed
-            shutil.copytree(source, target, symlinks=True)
-        rows.append(make_row(variant, first["fields"], metrics, run_dir=f"{RUNS}/{variant['name']}"))
-    manifest = {**first, "shard": None, "merged_from": [str(d) for d in dirs]}
-    write_json(out / MANIFEST, manifest)
-    gates, figures = write_outputs(out, manifest, rows)
-    return SweepResult(out=out, rows=rows, gates=gates, figures=figures)
+        _copy_variant(source, target_store, variant["name"])
+        rows.append(make_row(variant, first["fields"], metrics, run_dir=rel))
+    manifest = {**first, "shard": None, "merged_from": [str(d) for d in sources]}
+    target_store.write_json(MANIFEST, manifest)
+    gates, figures = write_outputs(target_store, manifest, rows)
+    where = target_store.local_path() if target_store.local else target_store.url
+    return SweepResult(out=where, rows=rows, gates=gates, figures=figures)
+
+
+def _copy_variant(source: Store, target: Store, name: str) -> None:
+    """Copy the run directory ``runs/<name>`` of one sweep directory to another (nothing if it is the same)."""
+    rel = f"{RUNS}/{name}"
+    if source.local and target.local:
+        out_runs = (target.local_path() / RUNS).resolve()
+        dest = confined(out_runs, name, "--out")
+        src = source.local_path(rel)
+        if src.resolve() == dest:
+            return
+        if dest.is_symlink() or dest.is_file():
+            dest.unlink()
+        elif dest.exists():
+            shutil.rmtree(dest)
+        # symlinks inside a shard's run directory are copied as links, never followed
+        shutil.copytree(src, dest, symlinks=True)
+        return
+    if source.url == target.url:
+        return
+    with tempfile.TemporaryDirectory(prefix="gpcbench-merge-") as tmp:
+        local = source.download(rel, Path(tmp) / name)
+        target.publish_dir(rel, local, replace=True)
