@@ -54,7 +54,7 @@ class StorageError(GpcbenchError, OSError):
 
 
 def is_remote(location: str | Path) -> bool:
-    """True for a URL other than ``file://`` (``s3://bucket/prefix``, ``gs://...``, ``memory://...``).
+    """Tell whether ``location`` is a URL other than ``file://`` (``s3://bucket/prefix``, ``gs://...``, ``memory://...``).
 
     Examples
     --------
@@ -108,22 +108,11 @@ class Store:
         return self.url
 
     # ------------------------------------------------------------------ naming
-    def sub(self, rel: str) -> Store:
-        """The store of the directory ``rel`` inside this one."""
-        child = object.__new__(Store)
-        child.__dict__.update(self.__dict__)
-        child.url = f"{self.url.rstrip('/')}/{rel}"
-        if self.local:
-            child.path = self.path / rel
-        else:
-            child.root = self._key(rel)
-        return child
-
     def _key(self, rel: str) -> str:
         return f"{self.root}/{rel}" if rel else self.root
 
     def local_path(self, rel: str = "") -> Path:
-        """The local path of ``rel`` (local stores only)."""
+        """Return the local path of ``rel`` (local stores only)."""
         return self.path / rel if rel else self.path
 
     @contextlib.contextmanager
@@ -147,16 +136,32 @@ class Store:
             raise StorageError(f"{where}: cannot {action} {printable(rel) or '(root)'} "
                                f"({type(exc).__name__}: {printable(str(exc))[:160]})") from None
 
+    def check(self) -> None:
+        """Refuse, before anything runs, a URL whose bucket is missing or whose credentials are refused.
+
+        ConfigError for those (bad input, exit 2), StorageError when the storage cannot be reached.
+        """
+        if self.local:
+            return
+        top = self.root.lstrip("/").split("/")[0]
+        with self._errors("", "list"):
+            try:
+                self.fs.ls(top, detail=False)
+            except FileNotFoundError as exc:
+                if "bucket" in str(exc).lower():
+                    raise
+                # the prefix is not there yet: it will be created
+
     # ------------------------------------------------------------------ reading
     def exists(self, rel: str = "") -> bool:
-        """True if a file or directory ``rel`` exists (complete or not)."""
+        """Tell whether a file or directory ``rel`` exists (complete or not)."""
         if self.local:
             return os.path.lexists(self.local_path(rel))
         with self._errors(rel, "read"):
             return bool(self.fs.exists(self._key(rel)))
 
     def is_file(self, rel: str) -> bool:
-        """True if ``rel`` is a regular file (not a symlink) or an object."""
+        """Tell whether ``rel`` is a regular file (not a symlink) or an object."""
         if self.local:
             p = self.local_path(rel)
             return p.is_file() and not p.is_symlink()
@@ -164,7 +169,7 @@ class Store:
             return bool(self.fs.isfile(self._key(rel)))
 
     def complete(self, rel: str = "") -> bool:
-        """True if the directory ``rel`` is published whole (locally: it exists under its final name)."""
+        """Tell whether the directory ``rel`` is published whole (locally: it exists under its final name)."""
         if self.local:
             p = self.local_path(rel)
             return p.is_dir() and not p.is_symlink()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -12,13 +13,15 @@ import typer
 
 from gpcbench.cli.options import SetOption, StopFlag, load_experiment
 from gpcbench.cli.replay import HostOption, PortOption, WaitOption
+from gpcbench.storage import Store, is_remote
 
 
 def run(
     config: Annotated[
         Path | None, typer.Argument(help="Experiment YAML; omitted: the built-in paper incremental GPC.")
     ] = None,
-    out: Annotated[Path, typer.Option("--out", help="Parent folder of the run directory.")] = Path("runs"),
+    out: Annotated[str, typer.Option(
+        "--out", help="Parent folder of the run directory: a path or a URL such as s3://bucket/prefix.")] = "runs",
     set_: SetOption = None,
     name: Annotated[str | None, typer.Option("--name", help="Run name (default: the config's name).")] = None,
     report: Annotated[bool, typer.Option("--report/--no-report", help="Draw the figures at the end.")] = True,
@@ -45,13 +48,19 @@ def run(
     cfg = load_experiment(config, set_)
     check_run_name(name or cfg.name)
     n_steps = int(round(cfg.total_time / cfg.simulation.sample_time))
-    with StopFlag() as stop, _live(live, host, port) as server:
+    store = Store(out) if is_remote(out) else None
+    if store is not None:
+        store.check()  # a missing bucket or refused credentials: one line before the run
+    with StopFlag() as stop, _live(live, host, port) as server, _local_out(out, store) as where:
         if server is not None and wait_for_client and not server.wait_for_client(stop):
             raise typer.Exit(1)
         with _progress(cfg.name, n_steps, quiet) as progress:
-            result = run_experiment(cfg, out, name=name, argv=sys.argv, progress=progress, should_stop=stop,
+            result = run_experiment(cfg, where, name=name, argv=sys.argv, progress=progress, should_stop=stop,
                                     report=report, sink=server.publish if server is not None else None,
                                     pace=speed if server is not None else 0.0, analyze=analyze)
+        if store is not None:  # the whole run directory, then its marker (gpcbench.storage)
+            shown = f"{store.url}/{store.publish_new(result.run_dir.name, result.run_dir)}"
+            drawn = (result.run_dir / "figures" / "report.md").is_file()
         if server is not None and not stop():
             typer.echo("live: run finished; serving until the viewer disconnects (Ctrl-C ends)", err=True)
             server.wait_for_clients_to_leave(stop)
@@ -61,13 +70,15 @@ def run(
         from rich.console import Console
 
         Console().print(_metrics_table(m, f"{m['controller']}: {result.status}"))
-    typer.echo(f"run directory: {result.run_dir}")
+    typer.echo(printable(f"run directory: {result.run_dir if store is None else shown}"))
     typer.echo(printable(f"status: {result.status}" + (f" ({m['stop_reason']})" if m.get("stop_reason") else "")))
+    if store is not None:
+        typer.echo(printable(f"report: {shown}/figures/report.md" if drawn else f"report: gpcbench report {shown}"))
     figures = result.run_dir / "figures"
-    if report and not result.report_error and (figures / "report.md").is_file():
-        shown = ", ".join(p.name for p in sorted(figures.glob("*.png"))[:3])
-        typer.echo(printable(f"report: {figures / 'report.md'}" + (f" ({shown})" if shown else "")))
-    if (result.run_dir / "run.mcap").is_file():
+    if store is None and report and not result.report_error and (figures / "report.md").is_file():
+        pngs = ", ".join(p.name for p in sorted(figures.glob("*.png"))[:3])
+        typer.echo(printable(f"report: {figures / 'report.md'}" + (f" ({pngs})" if pngs else "")))
+    if store is None and (result.run_dir / "run.mcap").is_file():
         typer.echo(printable(f"foxglove: gpcbench replay {result.run_dir}  (or open its run.mcap in Foxglove)"))
     warnings = [str(w) for w in m.get("warnings") or []]
     for warning in warnings:  # one line each: saturation, oscillation, estimate, stability
@@ -81,6 +92,16 @@ def run(
     if strict and warnings:
         typer.echo(f"gpcbench: --strict: {len(warnings)} warning(s)", err=True)
         raise typer.Exit(1)
+
+
+@contextmanager
+def _local_out(out: str, store: Store | None) -> Iterator[str]:
+    """Yield the folder the run is written into: ``out`` itself, or a local temporary one for a URL."""
+    if store is None:
+        yield out
+        return
+    with tempfile.TemporaryDirectory(prefix="gpcbench-run-") as tmp:
+        yield tmp
 
 
 @contextmanager

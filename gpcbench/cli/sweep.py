@@ -121,8 +121,9 @@ def _sweep_progress(console, plan, run):
 @sweep_app.command("run")
 def sweep_run(
     sweep_file: Annotated[Path, typer.Argument(help="Sweep YAML: base, set, grid, zip, seeds, gates.")],
-    out: Annotated[Path | None, typer.Option(
-        "--out", help="Sweep directory (default runs/sweeps/<sweep name>).")] = None,
+    out: Annotated[str | None, typer.Option(
+        "--out", help="Sweep directory, a path or a URL such as s3://bucket/prefix "
+        "(default runs/sweeps/<sweep name>).")] = None,
     workers: Annotated[int | None, typer.Option(
         "--workers", help="Parallel runs (default: the CPU count).")] = None,
     executor: Annotated[str, typer.Option(
@@ -134,6 +135,9 @@ def sweep_run(
         "--shard", help="Run shard i of n (1-based): index % n == i - 1.")] = None,
     resume: Annotated[bool, typer.Option(
         "--resume", help="Skip variants already completed in --out.")] = False,
+    artefacts: Annotated[str, typer.Option(
+        "--artefacts", help="What each variant's run directory keeps: metrics (config, meta, metrics.json), "
+        "run (also run.mcap) or figures (also its figures, drawn on the worker).")] = "run",
     dry_run: Annotated[bool, typer.Option(
         "--dry-run", help="List the variants (index, name, overrides) and exit.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
@@ -167,7 +171,7 @@ def sweep_run(
     def run(on_start=None, on_result=None):
         return run_sweep(plan, out, workers=workers, executor=executor, scheduler=scheduler,
                          shard=shard_spec, resume=resume, on_start=on_start,
-                         on_result=on_result)
+                         on_result=on_result, artefacts=artefacts)
 
     result = run() if quiet else _sweep_progress(Console(stderr=True), plan, run)
     resumed = f", {len(result.skipped)} resumed" if result.skipped else ""
@@ -178,12 +182,12 @@ def sweep_run(
 
 @sweep_app.command("merge")
 def sweep_merge(
-    dirs: Annotated[list[Path], typer.Argument(help="Sweep directories (shards) of one sweep.")],
-    out: Annotated[Path, typer.Option("--out", help="Merged sweep directory.")],
+    dirs: Annotated[list[str], typer.Argument(help="Sweep directories (shards) of one sweep: paths or URLs.")],
+    out: Annotated[str, typer.Option("--out", help="Merged sweep directory (a path or a URL).")],
 ) -> None:
     """Combine shard outputs into one summary, figures and gate report (exit 1 if a gate fails)."""
     from gpcbench.sweep import merge_sweeps
 
-    result = merge_sweeps(dirs, out)
+    result = merge_sweeps(list(dirs), out)
     _print_sweep_result(result, f"merged {len(dirs)} directories")
     raise typer.Exit(result.exit_code)

@@ -383,6 +383,7 @@ def run_sweep(
         raise ConfigError(f"--artefacts {artefacts!r}: expected one of {', '.join(ARTEFACTS)}")
     store = Store(out if out is not None else default_out(plan))
     manifest = plan.manifest()
+    store.check()
     _prepare_out(store, manifest, resume)
 
     with sweep_lock(store) as lock:
