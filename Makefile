@@ -13,7 +13,7 @@ install: $(STAMP)
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e ".[dev,bench,live]"
+	$(PY) -m pip install --quiet -e ".[dev,bench,live,cloud]"
 	touch $(STAMP)
 
 # The independent MCAP reader (TypeScript @mcap/*) used by the node-marked tests.

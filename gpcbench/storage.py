@@ -95,14 +95,14 @@ class Store:
         try:
             import fsspec
 
-            self.fs, root = fsspec.core.url_to_fs(text)
+            # a fresh instance: credentials and endpoint are read now, listings are not cached from before
+            self.fs, root = fsspec.core.url_to_fs(text, skip_instance_cache=True)
         except ImportError as exc:  # the URL's protocol needs a package (s3fs: gpcbench[cloud])
             raise ConfigError(f"{what} {printable(text)}: {exc} (pip install 'gpcbench[cloud]')") from None
         except ValueError as exc:
             raise ConfigError(f"{what} {printable(text)}: {printable(str(exc))}") from None
         self.root = root.rstrip("/")
         self.url = text.rstrip("/")
-        self.fs.invalidate_cache()  # another process may have written since this file system was cached
 
     def __str__(self) -> str:
         return self.url
@@ -133,7 +133,7 @@ class Store:
         except Exception as exc:  # noqa: BLE001 - connection errors of any fsspec backend
             if self.local and isinstance(exc, OSError):
                 raise
-            raise StorageError(f"{where}: cannot {action} {printable(rel) or '(root)'} "
+            raise StorageError(f"{where}: storage unreachable, cannot {action} {printable(rel) or 'it'} "
                                f"({type(exc).__name__}: {printable(str(exc))[:160]})") from None
 
     def check(self) -> None:

@@ -26,6 +26,8 @@ from gpcbench.storage import STAGING, Store
 __all__ = ["LOCK", "STAGING", "Lock", "sweep_lock"]
 
 LOCK = ".sweep.lock"
+#: Locks this process held but could not remove (the storage failed): ended, whatever the pid says.
+_ENDED: set[tuple[str, str]] = set()
 
 
 class Lock:
@@ -80,7 +82,8 @@ def sweep_lock(out: Path | Store) -> Iterator[Lock]:
             first, *rest = text.splitlines() or [""]
             pid_text, _, host = first.partition(" ")
             workers = [int(p) for p in rest if p.strip().isdigit()]
-            if host == socket.gethostname() and pid_text.isdigit() and not _alive(int(pid_text)):
+            ended = (first, store.url) in _ENDED
+            if host == socket.gethostname() and pid_text.isdigit() and (ended or not _alive(int(pid_text))):
                 alive = [p for p in workers if _alive(p)]
                 if not alive:
                     store.remove(LOCK)
@@ -97,9 +100,12 @@ def sweep_lock(out: Path | Store) -> Iterator[Lock]:
     try:
         yield Lock(store)
     finally:
-        # The storage may be what failed: a lock left behind is taken over by the next --resume.
-        with contextlib.suppress(Exception):
+        # The storage may be what failed: a lock left behind is taken over by the next --resume
+        # (in this process too: it remembers the lock as ended).
+        try:
             store.remove(LOCK)
+        except Exception:  # noqa: BLE001
+            _ENDED.add((me, store.url))
 
 
 def _alive(pid: int) -> bool:
