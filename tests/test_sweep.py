@@ -76,8 +76,7 @@ def test_grid_zip_and_seed_expansion() -> None:
     v = plan.variants[5]  # absolute, third zip entry, second seed: seeds innermost, grid outermost
     assert v.overrides == {"controller.variant": "absolute", "controller.prediction_horizon": 16,
                            "controller.input_weight": 3e-5, "simulation.seed": 4}
-    assert v.name == ("005_controller.variant=absolute_controller.prediction_horizon=16_"
-                      "controller.input_weight=3e-05_seed=4")
+    assert v.name == "005_variant=absolute_N=16_lambda_u=3e-05_seed=4"
     c = v.config
     assert (c.controller.variant, c.controller.prediction_horizon, c.controller.input_weight) == (
         "absolute", 16, 3e-5)
@@ -99,10 +98,16 @@ def test_inline_base_and_no_sweep_fields() -> None:
 def test_variant_names_are_safe_unique_and_bounded() -> None:
     long = {"plant.external_force": [1.0, 2.0, 3.0], "name": "a/b c*" + "x" * 200}
     name = variant_name(7, long)
-    assert re.fullmatch(r"[A-Za-z0-9._=+-]+", name) and len(name) <= 120 and name.startswith("007_")
+    assert re.fullmatch(r"[A-Za-z0-9._=+-]+", name) and len(name) <= 64 and name.startswith("007_")
     assert variant_name(7, {**long, "name": "a/b c*" + "x" * 199}) != name
-    assert variant_name(1, {"controller.prediction_horizon": 20, "simulation.seed": 1}) == (
-        "001_controller.prediction_horizon=20_seed=1")
+    assert variant_name(1, {"controller.prediction_horizon": 20, "simulation.seed": 1}) == "001_N=20_seed=1"
+    # the shipped sweep: short, readable, unique; sweep.json keeps the full fields and values
+    plan = load_sweep(ROOT / "configs/sweeps/paper-horizons.yaml")
+    names = [v.name for v in plan.variants]
+    assert names[1] == "001_variant=absolute_N=10_lambda_u=0.0001" and max(map(len, names)) <= 44  # was 93
+    assert len(set(names)) == len(names)
+    assert plan.manifest()["variants"][1]["overrides"] == {
+        "controller.variant": "absolute", "controller.prediction_horizon": 10, "controller.input_weight": 1e-4}
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 4, 7])
@@ -233,7 +238,7 @@ def test_dry_run_lists_variants_and_runs_nothing(tmp_path: Path) -> None:
     assert "sweep t: 8 variants (shard 2/3: 3)" in res.stdout
     lines = [line.split() for line in res.stdout.splitlines() if re.match(r"^\s+\d+ ", line)]
     assert [int(parts[0]) for parts in lines] == [1, 4, 7]
-    assert lines[0][1] == "001_controller.variant=absolute_controller.prediction_horizon=8_seed=1"
+    assert lines[0][1] == "001_variant=absolute_N=8_seed=1"
     assert lines[0][2:] == ["controller.variant=absolute", "controller.prediction_horizon=8", "seed=1"]
     assert not (tmp_path / "o").exists()
 
@@ -292,7 +297,7 @@ def test_non_completed_variant_is_recorded_and_the_rest_complete(tmp_path: Path)
     assert res.exit_code == 1, res.output
     rows = json.loads((out / "summary.json").read_text())["rows"]
     assert [r["status"] for r in rows] == ["completed", "safety_stop", "completed"]
-    assert rows[1]["stop_reason"] and "variant 001_simulation.safety.max_tracking_error=1e-06" in res.stdout
+    assert rows[1]["stop_reason"] and "variant 001_max_tracking_error=1e-06" in res.stdout
 
 
 def test_variant_that_raises_is_failed_and_never_stops_the_others(tmp_path: Path, monkeypatch) -> None:
