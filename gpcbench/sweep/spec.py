@@ -300,8 +300,10 @@ def field_labels(fields: list[str]) -> dict[str, str]:
     --------
     >>> field_labels(["controller.variant", "controller.prediction_horizon", "simulation.seed"])
     {'controller.variant': 'variant', 'controller.prediction_horizon': 'N', 'simulation.seed': 'seed'}
-    >>> field_labels(["plant.friction.viscous", "controller.friction.viscous", "trajectory.duration"])
-    {'plant.friction.viscous': 'plant.friction.viscous', 'controller.friction.viscous': 'controller.friction.viscous', 'trajectory.duration': 'duration'}
+    >>> field_labels(["plant.friction.viscous", "observer.friction.viscous"])["plant.friction.viscous"]
+    'plant.friction.viscous'
+    >>> field_labels(["plant.friction.viscous", "trajectory.duration"])
+    {'plant.friction.viscous': 'viscous', 'trajectory.duration': 'duration'}
     """
     labels: dict[str, str] = {}
     for f in fields:
