@@ -7,6 +7,12 @@ worker counts are timed in turn, ``--repeat`` times, and the best time of each i
 
     .venv/bin/python benchmarks/bench_sweep.py                    # 1 and 2 workers
     .venv/bin/python benchmarks/bench_sweep.py --workers 1 2 4 --executor dask --json out.json
+    .venv/bin/python benchmarks/bench_sweep.py --throughput 200   # LocalCluster 1/2 workers, pool; dry run
+
+``--throughput N`` runs an N-variant sweep (6 s simulated each) on a Dask LocalCluster with 1 and
+2 workers and on the process pool with 2: variants per second, the scheduler overhead per variant
+(worker-seconds not spent inside a variant's task, cluster start included, per variant) and the
+speed-up; then a cold ``gpcbench sweep --dry-run`` of a 10,000-variant sweep (wall time, peak RSS).
 """
 
 from __future__ import annotations
@@ -15,8 +21,10 @@ import argparse
 import json
 import os
 import statistics
+import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -79,6 +87,66 @@ def bench_sweep(workers: list[int], executor: str = "local", repeat: int = 3, du
             "repeat": repeat, "runs": runs}
 
 
+def throughput_spec(n_variants: int, simulated: float) -> dict:
+    """``n_variants`` (a multiple of 2; up to 200) variants: 2 GPC variants x horizons x input weights."""
+    per = n_variants // 2
+    horizons = [8, 9, 10, 11, 12, 13, 14, 15, 16, 17][: max(1, min(10, per))]
+    weights = [1e-5 * (k + 1) for k in range(max(1, per // len(horizons)))]
+    spec = bench_spec(duration=simulated / 2)
+    spec["name"] = "bench-throughput"
+    spec["grid"] = {"controller.variant": ["absolute", "incremental"],
+                    "controller.prediction_horizon": horizons, "controller.input_weight": weights}
+    return spec
+
+
+def bench_throughput(n_variants: int = 200, simulated: float = 6.0) -> dict:
+    """Variants per second and scheduler overhead on LocalCluster (1, 2 workers) and the process pool."""
+    plan = sweep_from_dict(throughput_spec(n_variants, simulated), origin="bench-throughput")
+    cases = [("dask", 1), ("dask", 2), ("local", 2)]
+    load_before = os.getloadavg()[0]
+    out: dict = {"variants": len(plan.variants), "simulated_s": simulated, "cpus": os.cpu_count(),
+                 "load_before": load_before, "runs": []}
+    with tempfile.TemporaryDirectory(prefix="bench-throughput-") as tmp:
+        run_sweep(sweep_from_dict({**bench_spec(1, 1, 0.2), "gates": []}, origin="warm-up"), Path(tmp) / "warm",
+                  workers=1)
+        for executor, workers in cases:
+            res = run_sweep(plan, Path(tmp) / f"{executor}{workers}", workers=workers, executor=executor)
+            if res.failed_rows:
+                raise SystemExit(f"bench: {len(res.failed_rows)} variants did not complete")
+            n, busy = len(res.rows), sum(res.task_time_s)
+            out["runs"].append({
+                "executor": executor, "workers": workers, "wall_time_s": res.wall_time_s,
+                "variants_per_s": n / res.wall_time_s, "task_median_s": statistics.median(res.task_time_s),
+                "overhead_per_variant_ms": 1e3 * (workers * res.wall_time_s - busy) / n})
+    one = out["runs"][0]["wall_time_s"]
+    out["speedup_dask_2_vs_1"] = one / out["runs"][1]["wall_time_s"]
+    out["load_after"] = os.getloadavg()[0]
+    out["dry_run"] = bench_dry_run()
+    return out
+
+
+def bench_dry_run(n_configs: int = 200, n_seeds: int = 50) -> dict:
+    """Cold ``gpcbench sweep --dry-run`` of ``n_configs x n_seeds`` variants: wall time and peak RSS."""
+    spec = throughput_spec(n_configs, 6.0)
+    spec["seeds"] = list(range(n_seeds))
+    # The child reports its own peak RSS and CPU time: on a shared machine the wall time is mostly waiting.
+    probe = ("import resource, sys\nfrom gpcbench.cli import main\ntry:\n    main()\nfinally:\n"
+             "    r = resource.getrusage(resource.RUSAGE_SELF)\n"
+             "    print(f'@@ {r.ru_maxrss / 1024:.1f} {r.ru_utime + r.ru_stime:.3f}', file=sys.stderr)\n")
+    with tempfile.TemporaryDirectory(prefix="bench-dry-") as tmp:
+        path = Path(tmp) / "big.yaml"
+        path.write_text(json.dumps(spec), encoding="utf-8")  # JSON is YAML
+        t0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-c", probe, "sweep", str(path), "--dry-run"],
+                              capture_output=True, text=True, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
+        wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise SystemExit(f"bench: dry run exited {proc.returncode}: {proc.stderr[-300:]}")
+    rss_mb, cpu_s = (float(x) for x in proc.stderr.split("@@ ")[-1].split())
+    return {"variants": n_configs * n_seeds, "wall_s": wall, "cpu_s": cpu_s, "peak_rss_mb": rss_mb,
+            "listed": sum(1 for line in proc.stdout.splitlines() if line[:5].strip().isdigit())}
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -88,7 +156,24 @@ def main(argv: list[str] | None = None) -> int:
                         help="simulated seconds per variant (6 s: the paper experiment's length)")
     parser.add_argument("--repeat", type=int, default=3, help="timings per worker count (best is kept)")
     parser.add_argument("--json", type=Path, help="also write the results here")
+    parser.add_argument("--throughput", type=int, metavar="N",
+                        help="instead: N-variant throughput on LocalCluster 1/2 workers and the pool, and a dry run")
     args = parser.parse_args(argv)
+    if args.throughput:
+        results = bench_throughput(args.throughput, args.simulated)
+        print(f"throughput: {results['variants']} variants x {results['simulated_s']:g} s simulated "
+              f"({results['cpus']} CPUs, load {results['load_before']:.1f} -> {results['load_after']:.1f})")
+        for run in results["runs"]:
+            print(f"  {run['executor']:5s} {run['workers']} worker(s): {run['wall_time_s']:6.1f} s, "
+                  f"{run['variants_per_s']:5.2f} variants/s, overhead {run['overhead_per_variant_ms']:6.1f} ms/variant "
+                  f"(median task {run['task_median_s']:.2f} s)")
+        print(f"  speed-up LocalCluster 2 vs 1 worker: {results['speedup_dask_2_vs_1']:.2f}x")
+        d = results["dry_run"]
+        print(f"  --dry-run of {d['variants']} variants: {d['wall_s']:.2f} s wall, {d['cpu_s']:.2f} s CPU, "
+              f"peak RSS {d['peak_rss_mb']:.0f} MB")
+        if args.json:
+            args.json.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+        return 0
     results = bench_sweep(args.workers, args.executor, args.repeat, args.simulated / 2)
     print(f"sweep of {results['variants']} variants x {results['simulated_s']:g} s simulated "
           f"({results['executor']}, {results['cpus']} CPUs, load {results['load_before']:.1f}, "

@@ -510,3 +510,25 @@ def test_sweep_figures_skip_flat_metrics_and_cross_out_stopped_variants(tmp_path
     crosses = [ln for ln in fig.axes[0].get_lines() if ln.get_marker() == "x"]
     assert len(crosses) == 1 and list(crosses[0].get_xdata()) == [30.0]
     assert "safety_stop (1)" in [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+
+
+def test_seeded_variants_equal_a_full_validation_and_bad_seeds_are_refused() -> None:
+    # Seeds reuse their config's validation: the result must be what validating each one gives.
+    from gpcbench.config.load import config_from_dict, set_field
+
+    data = sweep_dict(seeds=[0, 5, 2**40])
+    plan = sweep_from_dict(data)
+    base = yaml.safe_load(Path(INCREMENTAL).read_text())
+    for key, value in SHORT.items():
+        set_field(base, key, value, "t")
+    for v in plan.variants:
+        raw = json.loads(json.dumps(base))
+        for key, value in v.overrides.items():
+            set_field(raw, key, value, "t")
+        full = config_from_dict(raw, base_dir=ROOT / "configs/paper")
+        assert v.config == full and v.config.sha256() == full.sha256()
+    assert plan.gate_variants[1] == tuple(v.index for v in plan.variants
+                                          if v.overrides["controller.variant"] == "incremental")
+    for bad in (-1, 2**64):  # refused by the sweep file's seeds, or by the config's seed field
+        with pytest.raises(ConfigError, match="seed"):
+            sweep_from_dict(sweep_dict(seeds=[0, bad]))

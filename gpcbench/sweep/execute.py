@@ -92,8 +92,9 @@ def run_variant(task: VariantTask) -> dict[str, Any]:
     dict
         ``index``, ``status``, ``stop_reason``, ``metrics`` (None if the run raised before
         writing any) and ``files`` (relative path -> bytes of the run directory, per
-        ``task.artefacts``; empty if the run raised).
+        ``task.artefacts``; empty if the run raised) and ``task_s`` (wall time on the worker [s]).
     """
+    t0 = time.perf_counter()
     try:
         if task.scratch is not None:
             os.makedirs(task.scratch, exist_ok=True)
@@ -106,6 +107,7 @@ def run_variant(task: VariantTask) -> dict[str, Any]:
                 "stop_reason": res.metrics.get("stop_reason"),
                 "metrics": res.metrics,
                 "files": _artefacts(res.run_dir, task.artefacts),
+                "task_s": time.perf_counter() - t0,
             }
     except Exception as exc:  # noqa: BLE001 - a failing variant is recorded, never fatal
         return _failure(task, exc)
@@ -125,6 +127,7 @@ def _failure(task: VariantTask, exc: BaseException | str) -> dict[str, Any]:
         "stop_reason": reason,
         "metrics": None,
         "files": {},
+        "task_s": None,
     }
 
 
@@ -423,6 +426,8 @@ def run_sweep(
         if on_start is not None:
             on_start(len(tasks), len(skipped))
 
+        task_times: list[float] = []
+
         def done(outcome: dict[str, Any]) -> None:
             entry = entries[outcome["index"]]
             run_dir = None
@@ -439,6 +444,8 @@ def run_sweep(
                 run_dir=run_dir,
             )
             rows[outcome["index"]] = row
+            if outcome["task_s"] is not None:
+                task_times.append(outcome["task_s"])
             if on_result is not None:
                 on_result(row)
 
@@ -461,4 +468,5 @@ def run_sweep(
             wall_time_s=wall,
             ran=[t.index for t in tasks],
             skipped=skipped,
+            task_time_s=task_times,
         )

@@ -29,11 +29,13 @@ file, the variant's overrides and the field.
 from __future__ import annotations
 
 import copy
+import functools
 import hashlib
 import itertools
 import json
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
@@ -274,7 +276,7 @@ def format_value(value: Any) -> str:
         return "null"
     if isinstance(value, bool):
         return "true" if value else "false"
-    if isinstance(value, float):
+    if isinstance(value, float | int):
         return repr(value)
     if isinstance(value, str):
         return value
@@ -305,6 +307,11 @@ def field_labels(fields: list[str]) -> dict[str, str]:
     >>> field_labels(["plant.friction.viscous", "trajectory.duration"])
     {'plant.friction.viscous': 'viscous', 'trajectory.duration': 'duration'}
     """
+    return dict(_labels(tuple(fields)))
+
+
+@functools.lru_cache(maxsize=64)
+def _labels(fields: tuple[str, ...]) -> tuple[tuple[str, str], ...]:
     labels: dict[str, str] = {}
     for f in fields:
         parts = f.split(".")
@@ -317,7 +324,7 @@ def field_labels(fields: list[str]) -> dict[str, str]:
     for f, symbol in {**FIELD_SYMBOLS, SEED_FIELD: "seed"}.items():
         if f in labels and symbol not in (labels[o] for o in fields if o != f):
             labels[f] = symbol
-    return labels
+    return tuple(labels.items())
 
 
 def _name_value(value: Any) -> str:
@@ -443,16 +450,28 @@ def sweep_from_dict(
             "digits, '.', '_' or '-', not starting with '.' and without '..' (set 'name:' in the file)"
         ) from None
     combos = _expand(spec)
-    variants = []
+    variants, dumped = [], []
+    # A variant that differs from one already validated only in its seed is that config with the
+    # seed replaced (the seed field validated): the seed drives the noise and nothing the numerics
+    # checks read, and 10,000 seeded variants validate in the time of their distinct configs.
+    validated: dict[str, tuple[ExperimentConfig, dict[str, Any]]] = {}
     for index, overrides in enumerate(combos):
-        where = f"{origin}: variant {index} ({format_overrides(overrides)})"
-        raw = copy.deepcopy(base)
-        for key, value in overrides.items():
-            set_field(raw, key, value, where)
-        cfg = config_from_dict(raw, origin=where, base_dir=config_dir)
+        rest = {k: v for k, v in overrides.items() if k != SEED_FIELD or spec.seeds is None}
+        key = json.dumps(rest, sort_keys=True, default=repr)
+        if key in validated:
+            where_later = functools.partial(_where, origin, index, overrides)
+            cfg, dump = _reseeded(*validated[key], overrides[SEED_FIELD], where_later)
+        else:
+            where = _where(origin, index, overrides)
+            raw = copy.deepcopy(base)
+            for field_key, value in overrides.items():
+                set_field(raw, field_key, value, where)
+            cfg = config_from_dict(raw, origin=where, base_dir=config_dir)
+            dump = cfg.model_dump(mode="json")
+            validated[key] = (cfg, dump)
         variants.append(Variant(index, variant_name(index, overrides), overrides, cfg))
+        dumped.append(dump)
 
-    dumped = [v.config.model_dump(mode="json") for v in variants]
     gate_variants = []
     for i, gate in enumerate(spec.gates):
         for key in gate.when:
@@ -473,6 +492,21 @@ def sweep_from_dict(
         gates=tuple(spec.gates),
         gate_variants=tuple(gate_variants),
     )
+
+
+def _where(origin: str, index: int, overrides: dict[str, Any]) -> str:
+    return f"{origin}: variant {index} ({format_overrides(overrides)})"
+
+
+def _reseeded(cfg: ExperimentConfig, dump: dict[str, Any], seed: Any,
+              where: Callable[[], str]) -> tuple[ExperimentConfig, dict[str, Any]]:
+    """``cfg`` (and its JSON dump) with ``simulation.seed`` replaced, the new seed validated."""
+    try:
+        sim = type(cfg.simulation).model_validate({**cfg.simulation.model_dump(), "seed": seed})
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc, f"{where()}: simulation", type(cfg.simulation))) from None
+    return (cfg.model_copy(update={"simulation": sim}),
+            {**dump, "simulation": {**dump["simulation"], "seed": sim.seed}})
 
 
 def variant_count(spec: SweepFile) -> int:

@@ -49,6 +49,8 @@ class SweepResult:
     wall_time_s: float = 0.0
     ran: list[int] = field(default_factory=list)
     skipped: list[int] = field(default_factory=list)
+    task_time_s: list[float] = field(default_factory=list)
+    """Wall time of each variant that ran, measured on its worker [s] (scheduler overhead: the rest)."""
 
     @property
     def failed_rows(self) -> list[dict[str, Any]]:
