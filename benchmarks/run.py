@@ -646,6 +646,11 @@ def targets(res: dict) -> list[dict]:
     if "memory" in res:
         add(f"peak RSS, {res['memory']['simulated_s']:g} s simulated run", res["memory"]["peak_rss_mb"],
             "<=", 200, "MB")
+    tp = res.get("throughput", {})
+    if "speedup_dask_2_vs_1" in tp:  # benchmarks/bench_sweep.py --throughput
+        add(f"{tp['variants']}-variant sweep, LocalCluster 2 vs 1 worker", tp["speedup_dask_2_vs_1"], ">=", 1.8, "x")
+        add(f"{tp['dry_run']['variants']}-variant --dry-run: CPU time", tp["dry_run"]["cpu_s"], "<=", 2, "s")
+        add(f"{tp['dry_run']['variants']}-variant --dry-run: peak RSS", tp["dry_run"]["peak_rss_mb"], "<=", 200, "MB")
     return out
 
 
@@ -772,6 +777,7 @@ def main(argv: list[str] | None = None) -> int:
         res["memory"] = bench_memory(args.memory_duration)
     if "sweep" not in skip:
         res["sweep"] = bench_script("bench_sweep.py", [], timeout=900)
+        res["throughput"] = bench_script("bench_sweep.py", ["--throughput", "200"], timeout=1800)
     if "report" not in skip:
         res["report"] = bench_script("bench_report.py", [], timeout=900)
     res["meta"]["loadavg"]["after"] = [round(v, 2) for v in os.getloadavg()]

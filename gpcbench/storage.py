@@ -121,7 +121,7 @@ class Store:
         where = f"{self.what} {printable(self.url)}"
         try:
             yield
-        except GpcbenchError:
+        except (GpcbenchError, FileExistsError):
             raise
         except FileNotFoundError as exc:
             if "bucket" in str(exc).lower():

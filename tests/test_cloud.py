@@ -35,7 +35,7 @@ from gpcbench.sweep import load_sweep, merge_sweeps, run_sweep
 
 s3fs = pytest.importorskip("s3fs")
 MOTO = Path(sys.executable).with_name("moto_server")
-pytestmark = pytest.mark.skipif(not MOTO.exists(), reason="moto[server] is not installed")
+needs_moto = pytest.mark.skipif(not MOTO.exists(), reason="moto[server] is not installed")
 
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()
@@ -91,6 +91,31 @@ class Proxy:
                 with contextlib.suppress(OSError):
                     s.shutdown(socket.SHUT_RDWR)
             a.close()
+
+
+def test_complete_or_absent_on_an_object_store(tmp_path: Path) -> None:
+    # fsspec's in-memory file system behaves as object storage here: no rename, a marker per directory.
+    from gpcbench.sweep.summary import read_variant
+
+    store = Store("memory://gpcbench-test/sweep")
+    files = {"meta.json": b'{"config_sha256": "abc"}', "metrics.json": b'{"status": "completed"}'}
+    store.publish("runs/v", files)
+    assert store.complete("runs/v") and read_variant(store, "abc", "runs/v") == {"status": "completed"}
+    assert read_variant(store, "other", "runs/v") is None
+    with pytest.raises(FileExistsError):
+        store.publish("runs/v", files)
+    # a directory whose marker never came (a kill between copy and marker) is absent
+    store.write_bytes("runs/w/meta.json", files["meta.json"])
+    store.write_bytes("runs/w/metrics.json", files["metrics.json"])
+    assert not store.complete("runs/w") and read_variant(store, "abc", "runs/w") is None
+    store.publish("runs/w", {**files, "run.mcap": b"x"}, replace=True)
+    assert store.complete("runs/w") and store.listdir("runs") == ["v", "w"]  # no staging left
+    assert store.read_bytes("runs/w/run.mcap", 10) == b"x"
+    got = store.download("runs/w", tmp_path / "w")
+    assert sorted(p.name for p in got.iterdir()) == ["meta.json", "metrics.json", "run.mcap"]
+    with pytest.raises(ValueError, match="no such"):
+        store.download("runs/x", tmp_path / "x")
+    store.remove("")
 
 
 @pytest.fixture(scope="module")
@@ -160,6 +185,7 @@ def _summary(text: str) -> list[dict[str, str]]:
     return [{k: v for k, v in r.items() if k not in TIMING_KEYS} for r in rows]
 
 
+@needs_moto
 @pytest.mark.slow  # ~15 s: two sweeps on a LocalCluster, a report and two merges
 def test_dask_sweep_into_s3_matches_a_local_one_then_report_and_merge(aws, tmp_path: Path, monkeypatch) -> None:
     from distributed import Client, LocalCluster
@@ -201,6 +227,7 @@ def test_dask_sweep_into_s3_matches_a_local_one_then_report_and_merge(aws, tmp_p
     assert (tmp_path / "merged" / "runs" / names[2] / "run.mcap").is_file()
 
 
+@needs_moto
 def test_bad_bucket_credentials_and_lost_connection(aws, tmp_path: Path, monkeypatch) -> None:
     path = _sweep(tmp_path, [4000, 5000, 6000])
 
@@ -252,6 +279,7 @@ def test_bad_bucket_credentials_and_lost_connection(aws, tmp_path: Path, monkeyp
         run_sweep(load_sweep(path), "s3://gpcb/lost", workers=1)
 
 
+@needs_moto
 def test_killed_client_resumes_exactly_the_missing_variants_in_the_bucket(aws, tmp_path: Path) -> None:
     path = _sweep(tmp_path, [3000, 4000, 5000, 6000, 7000, 8000], hold=3.0)
     env = {**os.environ, **{k: v for k, v in aws.items() if k != "proxy"}, "PYTHONPATH": str(ROOT)}
