@@ -193,7 +193,7 @@ def _execute_local(tasks: list[VariantTask], workers: int, scheduler: str | None
                 if on_pids is not None:
                     on_pids(sorted(getattr(pool, "_processes", {}) or {}))
                 for fut in as_completed(futures):
-                    task = futures[fut]
+                    task = futures.pop(fut)  # a finished variant's bytes are not held to the end
                     try:
                         outcome = fut.result()
                     except BrokenProcessPool:
@@ -272,13 +272,19 @@ def _execute_dask(tasks: list[VariantTask], workers: int, scheduler: str | None,
             client = Client(cluster)
         with client:
             tag = uuid.uuid4().hex[:8]
-            futures = {client.submit(run_variant, t, key=f"gpcbench-{t.run_name}-{tag}", pure=False): t for t in tasks}
-            for fut in as_completed(list(futures)):
-                task = futures[fut]
+            finished = as_completed()
+            by_key: dict[str, VariantTask] = {}
+            for t in tasks:
+                key = f"gpcbench-{t.run_name}-{tag}"
+                by_key[key] = t
+                finished.add(client.submit(run_variant, t, key=key, pure=False))
+            for fut in finished:
+                task = by_key.pop(str(fut.key))
                 try:
                     outcome = fut.result()
                 except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker
                     outcome = _failure(task, exc)
+                fut.release()  # the worker drops the variant's files once the client has them
                 done(outcome)
     finally:
         if cluster is not None:
