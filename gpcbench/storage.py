@@ -217,7 +217,7 @@ class Store:
                 name = key[len(base):].lstrip("/")
                 if not name or any(part in ("", ".", "..") for part in name.split("/")):
                     continue
-                if name == MARKER or name.startswith(STAGING + "/"):
+                if name.rsplit("/", 1)[-1] == MARKER or name.startswith(STAGING + "/"):
                     continue
                 target = dest / name
                 target.parent.mkdir(parents=True, exist_ok=True)
