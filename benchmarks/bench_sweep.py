@@ -130,9 +130,12 @@ def bench_dry_run(n_configs: int = 200, n_seeds: int = 50) -> dict:
     spec = throughput_spec(n_configs, 6.0)
     spec["seeds"] = list(range(n_seeds))
     # The child reports its own peak RSS and CPU time: on a shared machine the wall time is mostly waiting.
-    probe = ("import resource, sys\nfrom gpcbench.cli import main\ntry:\n    main()\nfinally:\n"
-             "    r = resource.getrusage(resource.RUSAGE_SELF)\n"
-             "    print(f'@@ {r.ru_maxrss / 1024:.1f} {r.ru_utime + r.ru_stime:.3f}', file=sys.stderr)\n")
+    # VmHWM, not ru_maxrss: Linux carries ru_maxrss over exec, so a forked child would report the
+    # bench process's own size.
+    probe = ("import os, re, sys\nfrom gpcbench.cli import main\ntry:\n    main()\nfinally:\n"
+             "    hwm = re.search(r'VmHWM:\\s+(\\d+)', open('/proc/self/status').read()).group(1)\n"
+             "    t = os.times()\n"
+             "    print(f'@@ {int(hwm) / 1024:.1f} {t.user + t.system:.3f}', file=sys.stderr)\n")
     with tempfile.TemporaryDirectory(prefix="bench-dry-") as tmp:
         path = Path(tmp) / "big.yaml"
         path.write_text(json.dumps(spec), encoding="utf-8")  # JSON is YAML
