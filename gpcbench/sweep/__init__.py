@@ -4,10 +4,11 @@
 
     from gpcbench.sweep import load_sweep, run_sweep, merge_sweeps
     plan = load_sweep("configs/sweeps/paper-horizons.yaml")   # every variant validated
-    result = run_sweep(plan, "runs/sweeps/paper-horizons", workers=2)
+    result = run_sweep(plan, "runs/sweeps/paper-horizons", workers=2)   # or "s3://bucket/prefix"
     result.rows, result.gates, result.exit_code, result.wall_time_s
 
-Modules: :mod:`~gpcbench.sweep.spec` (schema, expansion, sharding),
+Modules: :mod:`~gpcbench.sweep.spec` (schema, expansion, sharding), :mod:`~gpcbench.sweep.names`
+(variant directory names),
 :mod:`~gpcbench.sweep.gates` (conditions), :mod:`~gpcbench.sweep.execute`
 (executors, resume), :mod:`~gpcbench.sweep.summary` (summary files, merge);
 figures are in :mod:`gpcbench.sweep.figures`.
@@ -17,17 +18,16 @@ from __future__ import annotations
 
 from gpcbench.sweep.execute import EXECUTORS, default_out, run_sweep
 from gpcbench.sweep.gates import Condition, evaluate_gates, parse_condition
+from gpcbench.sweep.names import format_overrides, variant_name
 from gpcbench.sweep.spec import (
     Gate,
     SweepFile,
     SweepPlan,
     Variant,
-    format_overrides,
     load_sweep,
     parse_shard,
     select_shard,
     sweep_from_dict,
-    variant_name,
 )
 from gpcbench.sweep.summary import SweepResult, comparable, merge_sweeps
 

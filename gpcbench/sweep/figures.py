@@ -18,7 +18,7 @@ from typing import Any
 
 from gpcbench._files import replacing
 from gpcbench.sweep.gates import parse_condition
-from gpcbench.sweep.spec import SEED_FIELD
+from gpcbench.sweep.names import SEED_FIELD
 
 _MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "*")
 _GATE_STYLES = ("--", "-.", ":", (0, (5, 2, 1, 2, 1, 2)))

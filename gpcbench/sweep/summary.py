@@ -30,7 +30,7 @@ from gpcbench.log.rundir import write_json
 from gpcbench.metrics import METRIC_KEYS, TIMING_KEYS
 from gpcbench.storage import Store
 from gpcbench.sweep.gates import evaluate_gates, parse_condition
-from gpcbench.sweep.spec import VARIANT_NAME, format_value
+from gpcbench.sweep.names import VARIANT_NAME, format_value
 
 MANIFEST = "sweep.json"
 RUNS = "runs"
