@@ -11,14 +11,17 @@ worker counts are timed in turn, ``--repeat`` times, and the best time of each i
 
 ``--throughput N`` runs an N-variant sweep (6 s simulated each) on a Dask LocalCluster with 1 and
 2 workers and on the process pool with 2: variants per second, the scheduler overhead per variant
-(worker-seconds not spent inside a variant's task, cluster start included, per variant) and the
+(worker-seconds not spent inside a variant's task, per variant; the Dask cluster is started and
+warmed up before the timed sweep, its start time reported beside) and the
 speed-up; then a cold ``gpcbench sweep --dry-run`` of a 10,000-variant sweep (wall time, peak RSS).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import logging
 import os
 import statistics
 import subprocess
@@ -29,6 +32,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+from distributed import LocalCluster  # noqa: E402
 
 from gpcbench.sweep import run_sweep, sweep_from_dict  # noqa: E402
 
@@ -110,12 +115,24 @@ def bench_throughput(n_variants: int = 200, simulated: float = 6.0) -> dict:
         run_sweep(sweep_from_dict({**bench_spec(1, 1, 0.2), "gates": []}, origin="warm-up"), Path(tmp) / "warm",
                   workers=1)
         for executor, workers in cases:
-            res = run_sweep(plan, Path(tmp) / f"{executor}{workers}", workers=workers, executor=executor)
+            with contextlib.ExitStack() as stack:
+                scheduler, start_s = None, 0.0
+                if executor == "dask":  # the cluster starts (and warms up) outside the timed sweep
+                    t0 = time.perf_counter()
+                    cluster = stack.enter_context(LocalCluster(
+                        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
+                        silence_logs=logging.ERROR, env={"OPENBLAS_NUM_THREADS": "1"}))
+                    scheduler = cluster.scheduler_address
+                    start_s = time.perf_counter() - t0
+                    run_sweep(sweep_from_dict({**bench_spec(1, 2, 0.2), "gates": []}, origin="warm-up"),
+                              Path(tmp) / f"warm-dask{workers}", executor="dask", scheduler=scheduler)
+                res = run_sweep(plan, Path(tmp) / f"{executor}{workers}", workers=workers, executor=executor,
+                                scheduler=scheduler)
             if res.failed_rows:
                 raise SystemExit(f"bench: {len(res.failed_rows)} variants did not complete")
             n, busy = len(res.rows), sum(res.task_time_s)
             out["runs"].append({
-                "executor": executor, "workers": workers, "wall_time_s": res.wall_time_s,
+                "executor": executor, "workers": workers, "wall_time_s": res.wall_time_s, "cluster_start_s": start_s,
                 "variants_per_s": n / res.wall_time_s, "task_median_s": statistics.median(res.task_time_s),
                 "overhead_per_variant_ms": 1e3 * (workers * res.wall_time_s - busy) / n})
     one = out["runs"][0]["wall_time_s"]
@@ -169,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
         for run in results["runs"]:
             print(f"  {run['executor']:5s} {run['workers']} worker(s): {run['wall_time_s']:6.1f} s, "
                   f"{run['variants_per_s']:5.2f} variants/s, overhead {run['overhead_per_variant_ms']:6.1f} ms/variant "
-                  f"(median task {run['task_median_s']:.2f} s)")
+                  f"(median task {run['task_median_s']:.2f} s; cluster start {run['cluster_start_s']:.1f} s)")
         print(f"  speed-up LocalCluster 2 vs 1 worker: {results['speedup_dask_2_vs_1']:.2f}x")
         d = results["dry_run"]
         print(f"  --dry-run of {d['variants']} variants: {d['wall_s']:.2f} s wall, {d['cpu_s']:.2f} s CPU, "
