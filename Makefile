@@ -13,7 +13,7 @@ install: $(STAMP)
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e ".[dev,bench,live]"
+	$(PY) -m pip install --quiet -e ".[dev,bench,live,cloud]"
 	# The Riccati kernel (numba) into its on-disk cache, so that no run compiles it.
 	$(PY) -c "from gpcbench.control.riccati import compile_kernel; compile_kernel()"
 	touch $(STAMP)

@@ -29,11 +29,13 @@ file, the variant's overrides and the field.
 from __future__ import annotations
 
 import copy
+import functools
 import hashlib
 import itertools
 import json
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
@@ -45,19 +47,14 @@ from gpcbench.config.load import config_from_dict, format_validation_error, read
 from gpcbench.errors import ConfigError
 from gpcbench.log.rundir import check_run_name
 from gpcbench.sweep.gates import Condition, parse_condition
+from gpcbench.sweep.names import SEED_FIELD, format_overrides, format_value, variant_name
 
 #: Most variants one sweep may expand to.
 MAX_VARIANTS = 10_000
-#: Longest variant directory name; longer names are cut and end in a hash.
-MAX_NAME_LENGTH = 120
-
 _FIELD = r"[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*"
 _FIELD_RE = re.compile(_FIELD)
-_UNSAFE = re.compile(r"[^A-Za-z0-9._=+-]+")
 _RUN_UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
-#: A variant directory name as :func:`variant_name` makes it (merge checks names read from files).
-VARIANT_NAME = re.compile(r"[0-9][A-Za-z0-9._=+-]{0,119}")
-SEED_FIELD = "simulation.seed"
+
 
 Scalar = str | int | float | bool | None
 
@@ -260,43 +257,6 @@ class SweepPlan:
 
 
 # --------------------------------------------------------------------------- helpers
-def format_value(value: Any) -> str:
-    """Compact text of an override value (YAML spelling for null and booleans)."""
-    if value is None:
-        return "null"
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        return repr(value)
-    if isinstance(value, str):
-        return value
-    return json.dumps(value, separators=(",", ":"), sort_keys=True)
-
-
-def _short_key(key: str) -> str:
-    return "seed" if key == SEED_FIELD else key
-
-
-def format_overrides(overrides: dict[str, Any]) -> str:
-    """``field=value`` pairs separated by spaces (``seed`` for simulation.seed)."""
-    return " ".join(f"{_short_key(k)}={format_value(v)}" for k, v in overrides.items()) or "(base)"
-
-
-def variant_name(index: int, overrides: dict[str, Any]) -> str:
-    """Directory name of a variant: ``003_controller.prediction_horizon=20_seed=1``.
-
-    Only letters, digits and ``. _ = + -`` are kept (others become ``-``); names
-    longer than :data:`MAX_NAME_LENGTH` are cut and end in 8 hex digits of a
-    hash of the overrides, so they stay unique and recognisable.
-    """
-    parts = [f"{_short_key(k)}={format_value(v)}" for k, v in overrides.items()] or ["base"]
-    name = _UNSAFE.sub("-", f"{index:03d}_" + "_".join(parts)).replace("..", ".")
-    if len(name) > MAX_NAME_LENGTH:
-        digest = hashlib.sha256(json.dumps(overrides, sort_keys=True).encode()).hexdigest()[:8]
-        name = name[: MAX_NAME_LENGTH - 10].rstrip("._=+-") + "_h" + digest
-    return name
-
-
 def lookup(config: dict[str, Any], key: str) -> tuple[bool, Any]:
     """``(found, value)`` of a dotted field in a nested mapping."""
     node: Any = config
@@ -393,16 +353,30 @@ def sweep_from_dict(
             "digits, '.', '_' or '-', not starting with '.' and without '..' (set 'name:' in the file)"
         ) from None
     combos = _expand(spec)
-    variants = []
+    variants, dumped = [], []
+    # A variant that differs from one already validated only in its seed is that config with the
+    # seed replaced (the seed field validated): the seed drives the noise and nothing the numerics
+    # checks read, and 10,000 seeded variants validate in the time of their distinct configs.
+    validated: dict[str, tuple[ExperimentConfig, dict[str, Any]]] = {}
     for index, overrides in enumerate(combos):
-        where = f"{origin}: variant {index} ({format_overrides(overrides)})"
-        raw = copy.deepcopy(base)
-        for key, value in overrides.items():
-            set_field(raw, key, value, where)
-        cfg = config_from_dict(raw, origin=where, base_dir=config_dir)
+        rest = {k: v for k, v in overrides.items() if k != SEED_FIELD or spec.seeds is None}
+        key = json.dumps(rest, sort_keys=True, default=repr)
+        if key in validated and key == json.dumps(overrides, sort_keys=True, default=repr):
+            cfg, dump = validated[key]  # the same overrides twice (a repeated grid value): the same config
+        elif key in validated:
+            where_later = functools.partial(_where, origin, index, overrides)
+            cfg, dump = _reseeded(*validated[key], overrides[SEED_FIELD], where_later)
+        else:
+            where = _where(origin, index, overrides)
+            raw = copy.deepcopy(base)
+            for field_key, value in overrides.items():
+                set_field(raw, field_key, value, where)
+            cfg = config_from_dict(raw, origin=where, base_dir=config_dir)
+            dump = cfg.model_dump(mode="json")
+            validated[key] = (cfg, dump)
         variants.append(Variant(index, variant_name(index, overrides), overrides, cfg))
+        dumped.append(dump)
 
-    dumped = [v.config.model_dump(mode="json") for v in variants]
     gate_variants = []
     for i, gate in enumerate(spec.gates):
         for key in gate.when:
@@ -423,6 +397,21 @@ def sweep_from_dict(
         gates=tuple(spec.gates),
         gate_variants=tuple(gate_variants),
     )
+
+
+def _where(origin: str, index: int, overrides: dict[str, Any]) -> str:
+    return f"{origin}: variant {index} ({format_overrides(overrides)})"
+
+
+def _reseeded(cfg: ExperimentConfig, dump: dict[str, Any], seed: Any,
+              where: Callable[[], str]) -> tuple[ExperimentConfig, dict[str, Any]]:
+    """``cfg`` (and its JSON dump) with ``simulation.seed`` replaced, the new seed validated."""
+    try:
+        sim = type(cfg.simulation).model_validate({**cfg.simulation.model_dump(), "seed": seed})
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc, f"{where()}: simulation", type(cfg.simulation))) from None
+    return (cfg.model_copy(update={"simulation": sim}),
+            {**dump, "simulation": {**dump["simulation"], "seed": sim.seed}})
 
 
 def variant_count(spec: SweepFile) -> int:
