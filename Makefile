@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 export OPENBLAS_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: install test test-fast lint demo bench golden clean js fuzz
+.PHONY: install test test-fast lint demo bench golden clean js fuzz mutate
 
 install: $(STAMP)
 
@@ -34,6 +34,18 @@ fuzz: install
 	GPCBENCH_FUZZ_EXAMPLES=2500 $(PY) -m pytest -q -p no:cacheprovider tests/test_fuzz.py tests/test_hardening.py
 	GPCBENCH_FUZZ_TRIALS=200 $(PY) -m pytest -q -p no:cacheprovider tests/test_signals.py
 
+# Mutation testing of the core (README "Hardening"): mutmut ([tool.mutmut] in pyproject.toml) copies
+# the tree into mutants/, mutates every function of the modules below and runs the tests that call
+# it; then the score per module and every mutant not killed. One child, niced: the machine is shared.
+# A subset: make mutate MODULES="gpcbench/safety.py gpcbench/sweep/gates.py". Results are kept in
+# mutants/ and reused (only changed functions and tests are run again); rm -rf mutants to start over.
+CORE := gpcbench/safety.py gpcbench/sweep/gates.py gpcbench/metrics.py gpcbench/sweep/spec.py \
+        $(sort $(wildcard gpcbench/robot/*.py)) gpcbench/plant.py $(sort $(wildcard gpcbench/control/*.py))
+MODULES ?= $(CORE)
+mutate: install
+	nice -n 19 $(VENV)/bin/mutmut run --max-children 1 $(foreach m,$(MODULES),"$(subst /,.,$(m:.py=)).*")
+	PYTHONPATH=tests $(PY) -m support.mutation_score $(MODULES)
+
 lint: install
 	$(VENV)/bin/ruff check gpcbench tests
 	$(VENV)/bin/mypy gpcbench
@@ -50,5 +62,5 @@ golden: install
 	PYTHONPATH=tests $(PY) -m support.golden --write tests/data/golden
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache .mypy_cache .hypothesis build dist *.egg-info bench.json
+	rm -rf $(VENV) mutants .pytest_cache .ruff_cache .mypy_cache .hypothesis build dist *.egg-info bench.json
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +

@@ -32,6 +32,10 @@ __all__ = [
 
 #: Deepest nesting of mappings and sequences accepted in a YAML file (a config needs 4).
 MAX_YAML_DEPTH = 32
+#: Most values (scalars, mappings, sequences) accepted in a YAML file: a config has about a hundred,
+#: a sweep of the most variants (10 000, zipped over a few fields) some tens of thousands. The
+#: pure-Python loader takes about 2 s of CPU for this many; a 1 MB file of 400 000 values took 15 s.
+MAX_YAML_NODES = 50_000
 
 
 class _DuplicateKey(yaml.YAMLError):
@@ -78,14 +82,20 @@ def _yaml_load(text: str, origin: str) -> Any:
 
 
 def _check_structure(text: str, origin: str) -> None:
-    """Refuse aliases ('billion laughs' expansion) and nesting deeper than :data:`MAX_YAML_DEPTH`.
+    """Refuse aliases, deep nesting and too many values before the document is built.
 
-    The event parser is iterative, so this walk cannot overflow the stack; the (recursive)
-    composer then only sees documents of bounded depth.
+    Aliases ('billion laughs' expansion), nesting deeper than :data:`MAX_YAML_DEPTH` and more than
+    :data:`MAX_YAML_NODES` values are refused. The event parser is iterative, so this walk cannot
+    overflow the stack; the (recursive) composer then only sees documents of bounded depth and size.
     """
-    depth = 0
+    depth = nodes = 0
     try:
         for event in yaml.parse(text, Loader=yaml.SafeLoader):
+            if isinstance(event, yaml.NodeEvent):
+                nodes += 1
+                if nodes > MAX_YAML_NODES:
+                    raise ConfigError(f"{origin}: YAML holds more than {MAX_YAML_NODES} values; a config needs a "
+                                      "few hundred")
             if isinstance(event, yaml.AliasEvent):
                 raise ConfigError(f"{origin}: YAML aliases (*name) are not allowed in configs")
             if isinstance(event, yaml.MappingStartEvent | yaml.SequenceStartEvent):
