@@ -31,7 +31,7 @@ test-fast: install
 # The long hardening campaign (README "Hardening"): 4 x 2500 fuzzed configs, sweep files, YAML and CSV
 # mutations, and 200 seeded signal / full-disk trials of run, report, plan and sweep.
 fuzz: install
-	GPCBENCH_FUZZ_EXAMPLES=2500 $(PY) -m pytest -q -p no:cacheprovider tests/test_fuzz.py tests/test_hardening.py
+	GPCBENCH_FUZZ_EXAMPLES=2500 $(PY) -m pytest -q -p no:cacheprovider tests/test_fuzz.py tests/test_hardening.py tests/test_resource_bounds.py
 	GPCBENCH_FUZZ_TRIALS=200 $(PY) -m pytest -q -p no:cacheprovider tests/test_signals.py
 
 # Mutation testing of the core (README "Hardening"): mutmut ([tool.mutmut] in pyproject.toml) copies
