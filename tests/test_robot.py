@@ -397,3 +397,21 @@ def svd_condition_number(jac):
 def test_closed_form_condition_number_equals_the_svd():
     for y in sample_poses(500, seed=9, scale=(0.15, 0.15, 0.5)):
         assert abs(ROBOT.condition_number(y) / svd_condition_number(ROBOT.jacobian(y)) - 1) < 1e-12
+
+
+@pytest.mark.parametrize("inputs", ["drives", "generalized"])
+@pytest.mark.parametrize("feedforward", [True, False])
+def test_actuator_map_is_the_affine_map_the_controller_applies(inputs: str, feedforward: bool) -> None:
+    # The constrained GPC writes its force limits through F = P u + f0; it must be to_actuator exactly.
+    model = RobotModel(ASYMMETRIC, inputs=inputs, gravity_scale=1.1, gravity_feedforward=feedforward)
+    y = np.array([0.02, -0.03, 0.05])
+    P, f0 = model.actuator_map(y)
+    np.testing.assert_allclose(f0, model.gravity_forces(y) if feedforward else np.zeros(4), atol=1e-12)
+    assert (P is None) == (inputs == "drives")
+    rng = np.random.default_rng(3)
+    for u in rng.normal(scale=20.0, size=(3, model.nu)):
+        mapped = (u if P is None else P @ u) + f0
+        np.testing.assert_allclose(mapped, model.to_actuator(u, y), rtol=1e-12, atol=1e-9)
+    if P is not None:  # the minimum-norm distribution: J^T P = I, so the forces realise u exactly
+        np.testing.assert_allclose(ASYMMETRIC.jacobian(y).T @ P, np.eye(3), atol=1e-12)
+        assert P.shape == (4, 3) and P.dtype == np.float64
