@@ -470,3 +470,13 @@ def test_plan_mcap_log_times_are_wall_clock(tmp_path: Path) -> None:
     assert meta["gpcbench.run"]["log_time_start_ns"] == str(start)
     dt_ns = int(meta["gpcbench.run"]["sample_time_ns"])
     assert times == [start + k * dt_ns for k in range(len(times))]
+
+
+def test_report_of_a_plan_directory_redraws_the_plan_figures(tmp_path: Path) -> None:
+    res = CliRunner().invoke(app, ["plan", str(ROOT / "configs/examples/plan.yaml"), "--out", str(tmp_path / "p")])
+    assert res.exit_code == 0, res.output
+    plan_dir = next((tmp_path / "p").glob("*-plan_*"))
+    res = CliRunner().invoke(app, ["report", str(plan_dir), "--out", str(tmp_path / "again")])
+    assert res.exit_code == 0, res.output
+    assert "plan report:" in res.stdout and "path.png" in res.stdout
+    assert {p.name for p in (tmp_path / "again").glob("*.png")} == {p.name for p in (plan_dir / "figures").glob("*.png")}

@@ -24,7 +24,11 @@ def report(
     from gpcbench.report import write_report
     from gpcbench.storage import is_remote
 
-    if not any(is_remote(d) for d in run_dirs) and not (out is not None and is_remote(out)):
+    local = not any(is_remote(d) for d in run_dirs) and not (out is not None and is_remote(out))
+    if local and run_dirs and all(_is_plan_dir(Path(d)) for d in run_dirs):
+        _plan_report([Path(d) for d in run_dirs], out)
+        return
+    if local:
         with bar("report", 3, quiet) as shown:
             result = write_report([Path(d) for d in run_dirs], out=out, formats=formats,
                                   progress=shown.stage if shown else None)
@@ -35,6 +39,27 @@ def report(
     n = sum(len(files) for files in result.figures.values())
     typer.echo(f"report: {where} ({n} figures, metrics.csv, {len(result.runs)} run"
                f"{'s' if len(result.runs) != 1 else ''})")
+
+
+def _is_plan_dir(path: Path) -> bool:
+    """Tell whether `path` is a ``gpcbench plan`` directory (plan.json, plan.mcap) or its plan.mcap."""
+    folder = path.parent if path.name == "plan.mcap" else path
+    return (folder / "plan.json").is_file() and (folder / "plan.mcap").is_file()
+
+
+def _plan_report(plan_dirs: list[Path], out: str | None) -> None:
+    """Redraw the figures of plan directories (``gpcbench plan``'s own, :func:`write_plan_figures`).
+
+    One plan: into ``--out`` or its ``figures/``; several: one sub-folder of ``--out`` each.
+    """
+    from gpcbench.plan.figures import write_plan_figures
+
+    folders = [d.parent if d.name == "plan.mcap" else d for d in plan_dirs]
+    for folder in folders:
+        target = None if out is None else Path(out) / folder.name if len(folders) > 1 else Path(out)
+        files = write_plan_figures(folder, target)
+        names = ", ".join(f.name for f in files if f.suffix == ".png")
+        typer.echo(f"plan report: {files[0].parent} ({names}; plan.json, trajectory.csv)")
 
 
 def _remote_report(run_dirs: list[str], out: str | None, formats: str, tmp: Path):
