@@ -63,3 +63,15 @@ def test_a_stopped_variant_is_crossed_out_where_its_marker_is() -> None:
     marked = [(x, y) for ln in lines if ln.get_marker() != "x"
               for x, y in zip(ln.get_xdata(), ln.get_ydata(), strict=True)]
     assert (cross.get_xdata()[0], cross.get_ydata()[0]) in marked  # on the series' offset, not the category centre
+
+
+def test_sweep_legends_give_the_input_weight_its_unit():
+    # λu is 1/N for the absolute GPC and s/N for the incremental one: a legend says which.
+    from gpcbench.sweep.figures import _field_text
+
+    assert _field_text("controller.input_weight", {"controller": "gpc-absolute",
+                                                   "controller.input_weight": 3e-5}) == "3e-5 1/N"
+    assert _field_text("controller.input_weight", {"controller": "gpc-incremental",
+                                                   "controller.input_weight": 1e-4}) == "1e-4 s/N"
+    assert _field_text("controller.prediction_horizon", {"controller": "gpc-absolute",
+                                                         "controller.prediction_horizon": 10}) == "10"

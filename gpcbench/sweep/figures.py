@@ -54,6 +54,18 @@ def _short(field: str) -> str:
     return "seed" if field == SEED_FIELD else field.split(".")[-1]
 
 
+#: Units of swept fields whose unit depends on the run (λu: 1/N absolute, s/N incremental).
+_WEIGHT_UNITS = {"gpc-absolute": "1/N", "gpc-incremental": "s/N"}
+
+
+def _field_text(field: str, row: dict[str, Any]) -> str:
+    """Return the value of `field` in `row` for a legend, with its unit where it has one (λu)."""
+    text = _text(row.get(field))
+    if field == "controller.input_weight" and row.get("controller") in _WEIGHT_UNITS:
+        text += f" {_WEIGHT_UNITS[row['controller']]}"
+    return text
+
+
 def _text(value: Any) -> str:
     if isinstance(value, float):
         return _tick_labels([value])[0]
@@ -123,7 +135,8 @@ def sweep_figure(
     groups: dict[str, list[dict[str, Any]]] = {}
     for r in rows:
         # One other field: the legend title names it and the labels are its values.
-        key = ", ".join(_text(r.get(o)) if len(others) == 1 else f"{_short(o)}={_text(r.get(o))}" for o in others)
+        key = ", ".join(_field_text(o, r) if len(others) == 1 else f"{_short(o)}={_field_text(o, r)}"
+                        for o in others)
         groups.setdefault(key, []).append(r)
 
     fig = Figure(figsize=(7.5, 4.6), dpi=110, layout="constrained")
@@ -227,7 +240,7 @@ def sweep_figure(
         ax.yaxis.set_major_locator(MaxNLocator(integer=True))
         if values and min(values) >= 0:
             ax.set_ylim(bottom=-0.05 * max(1.0, max(values)), top=1.1 * max(1.0, max(values)))
-    ax.set_xlabel(field)
+    ax.set_xlabel(f"{field} (λu) [1/N absolute, s/N incremental]" if field == "controller.input_weight" else field)
     ax.set_ylabel(metric_label(metric))
     heading = f"{title}: " if title else ""
     notes = []
