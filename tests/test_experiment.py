@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from support.runlog import messages_without_timing
 from typer.testing import CliRunner
 
 from gpcbench.cli import app
@@ -155,18 +156,6 @@ def test_round_trip_matches_the_simulated_arrays(tmp_path: Path) -> None:
     np.testing.assert_array_equal(data.topics["/reference"]["t"], [r.t for r in records])
 
 
-def _messages_without_timing(path: Path) -> list:
-    out = []
-    with open(path, "rb") as fh:
-        for _, channel, message in make_reader(fh).iter_messages(log_time_order=True):
-            body = json.loads(message.data)
-            if channel.topic == "/controller/stats":
-                for key in ("step_time_us", "stages", "deadline_miss"):
-                    body.pop(key)
-            out.append((channel.topic, message.log_time, body))
-    return out
-
-
 def test_same_config_and_seed_give_identical_results(tmp_path: Path) -> None:
     overrides = SHORT + ["plant.encoders.noise=0.5"]
     cfg = load_config(PAPER / "incremental.yaml", overrides)
@@ -176,7 +165,7 @@ def test_same_config_and_seed_give_identical_results(tmp_path: Path) -> None:
     ma, mb = (json.loads((r.run_dir / "metrics.json").read_text()) for r in (a, b))
     ma.pop("timing"), mb.pop("timing")
     assert ma == mb
-    assert _messages_without_timing(a.run_dir / "run.mcap") == _messages_without_timing(b.run_dir / "run.mcap")
+    assert messages_without_timing(a.run_dir / "run.mcap") == messages_without_timing(b.run_dir / "run.mcap")
     c = run_experiment(load_config(PAPER / "incremental.yaml", overrides + ["simulation.seed=7"]), tmp_path / "c",
                        report=False)
     mc = json.loads((c.run_dir / "metrics.json").read_text())

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
+from support.runlog import messages_without_timing
 
 from gpcbench.errors import ConfigError, RunLogError
 from gpcbench.log import TOPICS
@@ -93,20 +94,7 @@ def test_run_live_streams_what_it_writes(tmp_path: Path) -> None:
                          capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=120)
     assert res.returncode == 0, res.stderr
     plain = next(p for p in (tmp_path / "plain").iterdir() if not p.name.startswith("."))
-    assert _file_content(run_dir / "run.mcap") == _file_content(plain / "run.mcap")
-
-
-def _file_content(path: Path) -> list:
-    """Every message as (topic, log time, decoded data), without the measured timings."""
-    out = []
-    with open(path, "rb") as handle:
-        for _, channel, message in make_reader(handle).iter_messages(log_time_order=True):
-            data = json.loads(message.data)
-            if channel.topic == "/controller/stats":
-                for key in ("step_time_us", "deadline_miss", "stages"):
-                    data.pop(key)
-            out.append((channel.topic, message.log_time, data))
-    return out
+    assert messages_without_timing(run_dir / "run.mcap") == messages_without_timing(plain / "run.mcap")
 
 
 @pytest.mark.node

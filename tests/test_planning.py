@@ -479,4 +479,5 @@ def test_report_of_a_plan_directory_redraws_the_plan_figures(tmp_path: Path) -> 
     res = CliRunner().invoke(app, ["report", str(plan_dir), "--out", str(tmp_path / "again")])
     assert res.exit_code == 0, res.output
     assert "plan report:" in res.stdout and "path.png" in res.stdout
-    assert {p.name for p in (tmp_path / "again").glob("*.png")} == {p.name for p in (plan_dir / "figures").glob("*.png")}
+    redrawn = {p.name for p in (tmp_path / "again").glob("*.png")}
+    assert redrawn == {p.name for p in (plan_dir / "figures").glob("*.png")}

@@ -203,3 +203,22 @@ def make_run_file(tmp_path_factory) -> tuple[Path, dict[str, list[dict]]]:
     path = tmp_path_factory.mktemp("runlog") / "run.mcap"
     written = write_run(path, 40)
     return path, written
+
+
+def messages_without_timing(path: Path) -> list:
+    """Every message of a run.mcap as (topic, log time, decoded data), without measured timings.
+
+    Two runs of one config differ only in what the controller measured (step time, deadline
+    miss, stage times); everything else must be equal.
+    """
+    import json
+
+    out = []
+    with open(path, "rb") as handle:
+        for _, channel, message in make_reader(handle).iter_messages(log_time_order=True):
+            data = json.loads(message.data)
+            if channel.topic == "/controller/stats":
+                for key in ("step_time_us", "deadline_miss", "stages"):
+                    data.pop(key)
+            out.append((channel.topic, message.log_time, data))
+    return out
