@@ -42,6 +42,8 @@ controller:
   inputs: drives
   linearization: difference
   discretization: {method: series, order: 12}
+  increment: continuous          # the paper's form and observer, as configs/paper/incremental.yaml
+  observer: {type: triple_integrator}
   constraints:
     drive_force_max: 32.0        # |F_i| <= 32 N on every drive (the plant's limit below)
     drive_force_rate_max: 300.0  # |F_i(k) - F_i(k-1)| / t_s <= 300 N/s

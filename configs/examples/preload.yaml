@@ -34,6 +34,8 @@ controller:
   inputs: drives
   linearization: difference
   discretization: {method: series, order: 12}
+  increment: continuous          # the paper's form and observer, as configs/paper/incremental.yaml
+  observer: {type: triple_integrator}
   constraints:
     preload:
       min_force: 5.0             # s_i F_i >= 5 N; signs: those of the gravity forces at the start
