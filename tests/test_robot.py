@@ -415,3 +415,30 @@ def test_actuator_map_is_the_affine_map_the_controller_applies(inputs: str, feed
     if P is not None:  # the minimum-norm distribution: J^T P = I, so the forces realise u exactly
         np.testing.assert_allclose(ASYMMETRIC.jacobian(y).T @ P, np.eye(3), atol=1e-12)
         assert P.shape == (4, 3) and P.dtype == np.float64
+
+
+@pytest.mark.parametrize("method", ["drive_velocity", "jacobian_dot_ydot"])
+def test_velocity_maps_name_the_argument_of_the_wrong_shape(method):
+    # A user who passes a (4,) vector learns which argument was wrong and what was expected.
+    call = getattr(ROBOT, method)
+    with pytest.raises(ValueError, match=r"^y: expected \(3,\), got \(4,\)"):
+        call(np.zeros(4), np.zeros(3))
+    with pytest.raises(ValueError, match=r"^ydot: expected \(3,\), got \(2,\)"):
+        call(np.zeros(3), np.zeros(2))
+
+
+def test_in_workspace_names_its_arguments_and_accepts_a_zero_half_width():
+    with pytest.raises(ValueError, match=r"^y: expected \(3,\)"):
+        ROBOT.in_workspace(np.zeros(2))
+    with pytest.raises(ValueError, match=r"^limits: expected \(3,\)"):
+        ROBOT.in_workspace(np.zeros(3), [0.1, 0.1])
+    # A zero half-width is a valid (degenerate) limit: the pose must sit exactly on it.
+    assert ROBOT.in_workspace([0.05, 0.0, 0.0], [0.1, 0.1, 0.0])
+    assert not ROBOT.in_workspace([0.05, 0.0, 1e-9], [0.1, 0.1, 0.0])
+    with pytest.raises(ValueError, match="limits must be >= 0"):
+        ROBOT.in_workspace(np.zeros(3), [0.1, -0.1, 0.1])
+
+
+def test_repr_names_the_robot_and_its_parameters():
+    text = repr(ASYMMETRIC)
+    assert text.startswith("SlidingStar(RobotParameters(") and "a=0.3" in text
