@@ -279,10 +279,9 @@ class ActiveSetQP:
         if status == "optimal":
             # The rounding allowance above grows with the active rows' residual; on an
             # ill-conditioned working set that residual can be anything, so the answer is only
-            # called optimal if every row holds to ACCEPT_TOL, whatever the allowance was.
-            excess = C.dot(U)
-            excess -= d
-            excess -= ACCEPT_TOL * np.maximum(np.abs(d), 1.0)
+            # called optimal if every row holds to ACCEPT_TOL, whatever the allowance was
+            # (viol is C U - d of this U: every update of U above updates it).
+            excess = viol - ACCEPT_TOL * np.maximum(np.abs(d), 1.0)
             if (excess > 0.0).any():
                 status, violated = "infeasible", int(excess.argmax())
         info = QPInfo(np.asarray(W, dtype=np.intp), 2.0 * np.asarray(lam, dtype=float), iterations, status,
