@@ -314,7 +314,8 @@ def load_run(path: str | Path) -> RunRecord:
     run_dir = mcap.parent
     if mcap.name == "plan.mcap":
         raise RunLogError(
-            f"{run_dir}: a plan directory (gpcbench plan), not a run: its figures are in {run_dir / 'figures'}; "
+            f"{run_dir}: a plan directory (gpcbench plan), not a run: its figures are in {run_dir / 'figures'} "
+            "(report plan directories on their own to redraw them); "
             "to see the plan tracked, run a config with trajectory: {type: planned} (e.g. "
             "configs/examples/plan-and-track.yaml) and report that run")
     data = read_run(mcap, topics=REPORT_TOPICS)
