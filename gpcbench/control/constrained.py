@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gpcbench._validate import check_array, check_int, check_real
+from gpcbench.control.ldp import one_sided
 from gpcbench.control.qp import ActiveSetQP, QPInfo, solve_factored
 from gpcbench.control.solve import SquareRootSolver
 from gpcbench.errors import DimensionError
@@ -23,6 +24,11 @@ __all__ = ["DriveConstraints", "actuator_map"]
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.intp]
+
+_NO_ROWS: IntArray = np.zeros(0, np.intp)
+_NO_ROWS.setflags(write=False)
+_NO_VALUES: Array = np.zeros(0)
+_NO_VALUES.setflags(write=False)
 
 #: Every bound is tightened by this [N] (rate rows: [N] per sample) so that the rounding of the
 #: solve and of ``u + F_g`` never takes a command past the limit; far below any force resolution.
@@ -115,24 +121,23 @@ class DriveConstraints:
         self._S = S
         self.kinds = ("upper", "lower") + (("rate up", "rate down") if self.rate_dt is not None else ())
         self.rows_per_move = len(self.kinds) * n
-        self._C_identity: Array | None = None
-        # Per row of d: its constant part, the sign of f0 in it and the drive (see build).
+        # Each lower row is minus its upper row (and rate down minus rate up): the rows are kept
+        # as pairs, ``lo <= B U <= hi`` with B = C[plus], hi = d[plus], lo = −d[minus]; pair p of
+        # move j is (j, box or rate, drive). Per pair: its bounds at zero force and offset.
         kinds = len(self.kinds)
-        const = np.zeros((nc, kinds, n))
-        const[:, 0], const[:, 1] = hi - MARGIN, -lo - MARGIN
-        sign = np.zeros((nc, kinds, n))
-        sign[:, 0], sign[:, 1] = 1.0, -1.0
-        if self.rate_dt is not None:
-            const[:, 2] = const[:, 3] = self.rate_dt - MARGIN
-        self._d_const, self._d_sign = const.reshape(-1), sign.reshape(-1)
-        self._d_drive = np.tile(np.arange(n), nc * kinds)
-        # Each lower row is minus its upper row (and rate down minus rate up): the solver can
-        # take the pair as one row with two bounds.
         rows = np.arange(nc * kinds * n).reshape(nc, kinds // 2, 2, n)
         self.pairs = (rows[:, :, 0].reshape(-1), rows[:, :, 1].reshape(-1))
+        hi_c, lo_c = np.empty((nc, kinds // 2, n)), np.empty((nc, kinds // 2, n))
+        hi_c[:, 0], lo_c[:, 0] = hi - MARGIN, lo + MARGIN
+        if self.rate_dt is not None:
+            hi_c[:, 1], lo_c[:, 1] = self.rate_dt - MARGIN, -(self.rate_dt - MARGIN)
+        self._hi_c, self._lo_c = hi_c.reshape(-1), lo_c.reshape(-1)
+        self._shift = np.zeros((nc, kinds // 2, n))
+        self._B_identity: Array | None = None
+        self._C_identity: Array | None = None
         self._qp = ActiveSetQP()
         if self.soft_weight is None:  # the DAQP workspace of this size, before the loop runs
-            self._qp.prepare(self.pairs[0].size, M, two_sided=True)
+            self._qp.prepare(self.pairs[0].size, M)
         self.reset()
 
     @property
@@ -144,22 +149,63 @@ class DriveConstraints:
         """Forget the warm-start active set."""
         self.active: IntArray = np.zeros(0, np.intp)
 
-    def _matrix(self, P: Array | None) -> Array:
-        """C for the map P (None = identity, cached)."""
-        if P is None and self._C_identity is not None:
-            return self._C_identity
+    def _rows(self, P: Array | None) -> Array:
+        """B = C[plus] for the map P (None = identity, cached): per move, box rows then rate rows."""
+        if P is None and self._B_identity is not None:
+            return self._B_identity
         K = self._S if P is None else np.einsum("ab,jbm->jam", P, self._S)
         if K.shape[1] != self.n_act:
             raise DimensionError(f"P: expected ({self.n_act}, {self.nu}), got shape giving {K.shape[1]} drives")
-        blocks = [K, -K]
+        blocks = [K]
         if self.rate_dt is not None:
             dK = K.copy()
             dK[1:] -= K[:-1]
-            blocks += [dK, -dK]
-        C = np.ascontiguousarray(np.stack(blocks, axis=1).reshape(self.n_rows, -1))
+            blocks.append(dK)
+        B = np.ascontiguousarray(np.stack(blocks, axis=1).reshape(self.pairs[0].size, -1))
         if P is None:
-            self._C_identity = C
-        return C
+            self._B_identity = B
+        return B
+
+    def bounds(
+        self, P: Array | None, offset: Array, u_prev: Array, f_prev: Array | None
+    ) -> tuple[Array, Array, Array]:
+        """Return the rows of one sample as two-sided bounds ``lo <= B U <= hi`` (see :meth:`build`).
+
+        Returns
+        -------
+        B : (m/2, Nu·nu) ndarray
+            The rows C[plus] (``pairs[0]``), per move j: box rows, then rate rows.
+        hi, lo : (m/2,) ndarray
+            ``d[plus]`` and ``−d[minus]`` [N] (``±inf``: no bound).
+        """
+        B = self._rows(P)
+        f0 = np.asarray(offset, dtype=float)
+        if self.incremental:
+            f0 = f0 + (u_prev if P is None else P.dot(u_prev))
+        # Box rows: minus the forces at U = 0; rate rows: minus their change (move 0 against
+        # f_prev, later moves against the move before; zero for a held offset).
+        shift = self._shift
+        if f0.ndim == 2:
+            f0 = check_array("offset", f0, (self.nc, self.n_act))
+            shift[:, 0] = f0
+            if self.rate_dt is not None:
+                shift[1:, 1] = f0[1:] - f0[:-1]
+        else:
+            if f0.shape != (self.n_act,):
+                f0 = check_array("offset", f0, (self.n_act,))
+            shift[:, 0] = f0
+        first = f0[0] if f0.ndim == 2 else f0
+        rate = self.rate_dt is not None
+        if rate and f_prev is not None:
+            shift[0, 1] = first - f_prev
+        flat = shift.reshape(-1)
+        hi, lo = self._hi_c - flat, self._lo_c - flat
+        if f0.ndim == 2 and rate:
+            shift[1:, 1] = 0.0
+        if rate and f_prev is None:  # no previous command: no rate bound for move 0
+            n = self.n_act
+            hi[n : 2 * n], lo[n : 2 * n] = np.inf, -np.inf
+        return B, hi, lo
 
     def build(self, P: Array | None, offset: Array, u_prev: Array, f_prev: Array | None) -> tuple[Array, Array]:
         """Constraint rows for one sample.
@@ -181,32 +227,16 @@ class DriveConstraints:
         C : (m, Nu·nu) ndarray
         d : (m,) ndarray
         """
-        C = self._matrix(P)
-        f0 = np.asarray(offset, dtype=float)
-        if self.incremental:
-            f0 = f0 + (u_prev if P is None else P.dot(u_prev))
-        # d = template − sign · f0[drive] (box rows); rate rows: template, move 0 against f_prev.
-        per_move = f0.ndim == 2
-        if per_move:
-            f0 = check_array("offset", f0, (self.nc, self.n_act))
-            d = self._d_const - self._d_sign * np.repeat(f0, len(self.kinds), axis=0).reshape(-1)
-        else:
-            d = self._d_const - self._d_sign * f0[self._d_drive]
-        if self.rate_dt is not None:
-            n, k = self.n_act, 2 * self.n_act
-            first = f0[0] if per_move else f0
-            if f_prev is None:
-                d[k : k + 2 * n] = np.inf
-            else:
-                step = first - f_prev
-                d[k : k + n] -= step
-                d[k + n : k + 2 * n] += step
-            if per_move and self.nc > 1:
-                rows = d.reshape(self.nc, len(self.kinds), n)
-                change = f0[1:] - f0[:-1]
-                rows[1:, 2] -= change
-                rows[1:, 3] += change
-        return C, d
+        return one_sided(*self.bounds(P, offset, u_prev, f_prev), self.pairs, self._matrix(P))
+
+    def _matrix(self, P: Array | None) -> Array | None:
+        """Return the one-sided rows C for the identity map (cached), None for another P (formed on use)."""
+        if P is not None:
+            return None
+        if self._C_identity is None:
+            B = self._rows(None)
+            self._C_identity, _ = one_sided(B, B[:, 0], B[:, 0], self.pairs)
+        return self._C_identity
 
     def describe(self, row: int) -> str:
         """Name a constraint row: ``"drive 2 upper force limit 32 N at move 0"``."""
@@ -260,10 +290,21 @@ class DriveConstraints:
         if solver.qu_min <= 0.0:
             raise ValueError("constrained GPC needs input_weight > 0 on every input")
         P, offset = actuator_map(model, np.array(y, dtype=float), self.nu)
-        C, d = self.build(P, offset, u_prev, f_prev)
+        B, hi, lo = self.bounds(P, offset, u_prev, f_prev)
+        y0 = B.dot(u_star)
+        # u* feasible: it is the solution (count_nonzero: a fraction of the cost of .any() here)
+        if not (np.count_nonzero(y0 > hi) or np.count_nonzero(y0 < lo)):
+            self.active = _NO_ROWS
+            return u_star, cost, QPInfo(_NO_ROWS, _NO_VALUES, 0, "optimal"), (P, offset)
         warm = self.active - self.rows_per_move
-        U, cost, info = solve_factored(self._qp, solver, u_star, cost, C, d, warm[warm >= 0],
-                                       self.soft_weight, self.pairs if self.soft_weight is None else None)
+        warm = warm[warm >= 0]
+        if self.soft_weight is None:
+            U, z, info = self._qp.solve_pairs(solver.factor(), u_star, B, hi, lo, y0, self.pairs, warm,
+                                              self._matrix(P))
+            cost += float(z.dot(z))
+        else:
+            C, d = one_sided(B, hi, lo, self.pairs, self._matrix(P))
+            U, cost, info = solve_factored(self._qp, solver, u_star, cost, C, d, warm, self.soft_weight)
         self.active = info.active
         return U, cost, info, (P, offset)
 

@@ -391,7 +391,7 @@ class GPCController:
                                           dense=constraints is not None)
         if not math.isfinite(cost):
             raise SimulationError("GPC solve produced a non-finite cost; check the model")
-        qp, amap, stage_times = None, None, _stage_times(t)
+        qp, amap, stage_times, unconstrained = None, None, _stage_times(t), U
         if constraints is not None:
             t5 = time.perf_counter()
             U, cost, qp, amap = constraints.solve(self._default.solver, U, cost, self.model, xa[:ny],
@@ -405,7 +405,7 @@ class GPCController:
             du = None
             u = U[:nu].copy()
         self._u_prev = u
-        if qp is not None:  # ŷ = F x + G U of the constrained U; F x is the solver's free response
+        if U is not unconstrained:  # ŷ = F x + G U of the constrained U; F x is the solver's free response
             predicted = self._default.predictor.G.dot(U)
             predicted += self._default.solver.free
         if amap is None:

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import blas, lapack
 
-__all__ = ["ACCEPT", "DAQPLeastDistance"]
+__all__ = ["ACCEPT", "DAQPLeastDistance", "one_sided", "two_sided"]
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -45,21 +45,22 @@ class DAQPLeastDistance:
     Examples
     --------
     >>> import numpy as np
-    >>> R1 = np.asfortranarray(np.eye(2))
+    >>> R1 = np.asfortranarray(np.eye(2)); u_star = np.array([1.0, 2.0]); C = np.array([[1.0, 1.0]])
     >>> U, z, active, mult, its = DAQPLeastDistance().solve(
-    ...     R1, np.array([1.0, 2.0]), np.array([[1.0, 1.0]]), np.array([1.0]), 1e-12, np.zeros(0, int))
+    ...     R1, u_star, *two_sided(C, np.array([1.0]), None, u_star), 1e-12, np.zeros(0, int))
     >>> U.round(12).tolist(), active.tolist(), mult.round(12).tolist()
     ([0.0, 1.0], [0], [2.0])
     """
 
     def __init__(self) -> None:
         self._model: daqp.Model | None = None
-        self._shape: tuple[int, int, bool] = (-1, -1, False)
+        self._shape: tuple[int, int] = (-1, -1)
         self._pairs_of: tuple[IntArray, IntArray] | None = None
-        self._cached: tuple[IntArray, IntArray, IntArray] = (np.zeros(0, np.intp),) * 3
+        self._pair_cache: tuple[IntArray, NDArray[np.intc], IntArray] = (
+            np.zeros(0, np.intp), np.zeros(0, np.intc), np.zeros(0, np.intp))
 
     @staticmethod
-    def _setup(A: Array, upper: Array, lower: Array | None, sense: NDArray[np.intc]) -> daqp.Model:
+    def _setup(A: Array, upper: Array, lower: Array, sense: NDArray[np.intc]) -> daqp.Model:
         """Make a workspace for ``min ½‖z‖²`` s.t. ``lower <= A z <= upper``."""
         M = A.shape[1]
         model = daqp.Model()
@@ -69,31 +70,37 @@ class DAQPLeastDistance:
         model.setup(np.eye(M), np.zeros(M), A, upper, lower, sense)
         return model
 
-    def prepare(self, m: int, M: int, two_sided: bool) -> None:
-        """Allocate the workspace for m rows and M unknowns now, not in the first solve.
+    def prepare(self, m: int, M: int) -> None:
+        """Allocate the workspace for m (two-sided) rows and M unknowns now, not in the first solve.
 
         The first setup of a workspace allocates (milliseconds on a loaded machine); a
         controller calls this when it is built so that its first constrained sample does not.
         """
         A = np.asfortranarray(np.eye(m, M) + 1.0)
-        lower = -np.ones(m) if two_sided else None
-        self._model, self._shape = self._setup(A, np.ones(m), lower, np.zeros(m, dtype=np.intc)), (m, M, two_sided)
+        self._model = self._setup(A, np.ones(m), -np.ones(m), np.zeros(m, dtype=np.intc))
+        self._shape = (m, M)
 
-    def _index(self, pairs: tuple[IntArray, IntArray]) -> tuple[IntArray, IntArray, IntArray]:
-        """Plus rows, plus-then-minus rows, and each row's pair index (kept for the same `pairs`)."""
+    def _pair_index(self, pairs: tuple[IntArray, IntArray]) -> tuple[IntArray, NDArray[np.intc], IntArray]:
+        """Per row of C its pair and DAQP flag (1 plus, 3 minus); the rows of [plus, minus]. Cached."""
         if self._pairs_of is not pairs:
             plus, minus = pairs
             both = np.concatenate([plus, minus])
-            inv = np.zeros(int(both.max()) + 1, dtype=np.intp)
-            inv[plus] = inv[minus] = np.arange(plus.size)
-            self._pairs_of, self._cached = pairs, (plus, both, inv)
-        return self._cached
+            pair_of = np.zeros(int(both.max(initial=-1)) + 1, dtype=np.intp)
+            side = np.zeros(pair_of.shape[0], dtype=np.intc)
+            pair_of[plus] = pair_of[minus] = np.arange(plus.shape[0])
+            side[plus], side[minus] = 1, 3
+            self._pairs_of, self._pair_cache = pairs, (pair_of, side, both)
+        return self._pair_cache
 
     def solve(
-        self, R1: Array, u_star: Array, C: Array, d: Array, feas_tol: float, warm: IntArray,
-        pairs: tuple[IntArray, IntArray] | None = None,
+        self, R1: Array, u_star: Array, B: Array, hi: Array, lo: Array, y0: Array, feas_tol: float,
+        warm: IntArray, pairs: tuple[IntArray, IntArray] | None = None,
     ) -> tuple[Array, Array, IntArray, Array, int] | None:
-        """Minimize ``‖R1 (U − u*)‖²`` s.t. ``C U ≤ d``; None when DAQP's answer is not certified.
+        """Minimize ``‖R1 (U − u*)‖²`` s.t. ``lo ≤ B U ≤ hi``; None when DAQP's answer is not certified.
+
+        The rows are those of ``C U ≤ d`` in two-sided form (:func:`two_sided`): with `pairs`
+        = (plus, minus), row p of B is ``C[plus[p]] = −C[minus[p]]``, ``hi = d[plus]``,
+        ``lo = −d[minus]``; without, B = C, hi = d and lo = −inf.
 
         Parameters
         ----------
@@ -101,18 +108,18 @@ class DAQPLeastDistance:
             Upper-triangular factor (entries below the diagonal are ignored).
         u_star : (M,) ndarray
             Unconstrained optimum.
-        C : (m, M) ndarray
+        B : (h, M) ndarray
             Constraint rows.
-        d : (m,) ndarray
-            Right-hand sides (``+inf``: no constraint).
+        hi, lo : (h,) ndarray
+            Upper and lower bounds (``±inf``: none).
+        y0 : (h,) ndarray
+            ``B u*``.
         feas_tol : float
-            Row i counts as met when ``cᵢᵀ U − dᵢ <= ACCEPT · feas_tol · max(1, |dᵢ|)``.
+            A bound b counts as met to ``ACCEPT · feas_tol · max(1, |b|)``.
         warm : (k,) ndarray of int
-            Rows to start DAQP's working set with.
+            Rows of C to start DAQP's working set with.
         pairs : (plus, minus) index arrays, optional
-            ``C[minus] == −C[plus]`` (e.g. the upper and lower force rows): DAQP gets each
-            such row once with two bounds, ``−d[minus] <= C[plus] U <= d[plus]`` (half the
-            rows to transform and factor). Every row of C must be in one of them.
+            See above; every row of C is in one of them.
 
         Returns
         -------
@@ -120,62 +127,80 @@ class DAQPLeastDistance:
             ``z = R1 (U − u*)``; `active` indexes rows of C; `multipliers` (of the criterion
             J, i.e. 2λ) of those rows; `iterations` as DAQP counts them.
         """
+        h, M = B.shape
+        hi = np.minimum(hi, DAQP_INF)
+        lo = np.maximum(lo, -DAQP_INF)
+        sense = np.zeros(h, dtype=np.intc)
         if pairs is None:
-            B, hi, lo = C, d, None
-            tol = np.abs(d)
+            sense[warm] = 1
         else:
-            plus, both, inv = self._index(pairs)
-            B, dd = C[plus], d[both]
-            h = plus.size
-            hi, lo = dd[:h], -dd[h:]
-            tol = np.abs(dd)
-        np.maximum(tol, 1.0, out=tol)
-        tol *= ACCEPT * feas_tol
-        m, M = B.shape
-        A = blas.dtrsm(1.0, R1, B, side=1)  # B R1⁻¹, (m, M): one triangular solve
-        y0 = B.dot(u_star)
-        upper = hi - y0
-        np.minimum(upper, DAQP_INF, out=upper)
-        lower = None
-        if lo is not None:
-            lower = lo - y0
-            np.maximum(lower, -DAQP_INF, out=lower)
-        sense = np.zeros(m, dtype=np.intc)
-        if warm.size:
-            sense[warm if pairs is None else inv[warm]] = 1
+            pair_of, side, both = self._pair_index(pairs)
+            sense[pair_of[warm]] = side[warm]  # active at the upper bound (1) or the lower one (3)
+        A = blas.dtrsm(1.0, R1, B, side=1)  # B R1⁻¹, (h, M): one triangular solve
+        upper, lower = hi - y0, lo - y0
         model = self._model
-        if model is None or self._shape != (m, M, lower is not None):
+        if model is None or self._shape != (h, M):
             model = self._model = self._setup(A, upper, lower, sense)
-            self._shape = (m, M, lower is not None)
+            self._shape = (h, M)
         else:
             model.update(A=A, bupper=upper, blower=lower, sense=sense)
         z, _, exitflag, info = model.solve()
-        lam = info["lam"]
-        if exitflag != 1 or (pairs is None and lam.min() < 0.0):
+        if exitflag != 1:
             return None
         x, ok = lapack.dtrtrs(R1, z)
-        U = u_star + x
-        y = B.dot(U)
-        # KKT of our problem. Primal feasibility on every row (and bound):
-        over = y - hi
-        if ok != 0 or (over - tol[:m]).max() > 0.0:
+        if ok != 0:
             return None
-        if lo is not None:
-            under = lo - y
-            if (under - tol[m:]).max() > 0.0:
-                return None
-        # complementarity: the rows with λ != 0 are met with equality (to the tolerance),
-        nz = lam.nonzero()[0]
-        lam_nz = lam[nz]
-        gap = over[nz] if lo is None else np.where(lam_nz > 0.0, over[nz], under[nz])
-        if nz.size and (gap + tol[nz]).min() < 0.0:
+        U = u_star + x
+        # KKT of our problem on the one-sided rows [B; −B] U <= [hi; −lo] (multipliers
+        # [max(λ, 0); max(−λ, 0)]), each to ACCEPT · feas_tol · max(1, |bound|):
+        y = B.dot(U)
+        bound = np.concatenate((hi, -lo))
+        gap = np.concatenate((y, -y))
+        gap -= bound
+        tol = np.abs(bound)
+        np.maximum(tol, 1.0, out=tol)
+        tol *= ACCEPT * feas_tol
+        # primal feasibility of every row,
+        if np.count_nonzero(gap > tol):  # (count_nonzero: a fraction of the cost of .any() here)
+            return None
+        # complementarity: every row with a multiplier > 0 is met with equality (no
+        # multiplier of a lower bound of −inf, so dual feasibility of the one-sided rows too),
+        lam = info["lam"]
+        mu = np.concatenate((lam, -lam))
+        act = (mu > 0.0).nonzero()[0]
+        if np.count_nonzero(gap[act] < -tol[act]):
             return None
         # stationarity: z + (B R1⁻¹)ᵀ λ = 0.
         stationarity = A.T.dot(lam)
         stationarity += z
         if float(stationarity.dot(stationarity)) > (STATIONARITY * STATIONARITY) * float(z.dot(z)):
             return None
-        its = int(info["iterations"])
-        if pairs is None:
-            return U, z, nz, 2.0 * lam_nz, its
-        return U, z, np.where(lam_nz > 0.0, plus[nz], pairs[1][nz]), 2.0 * np.abs(lam_nz), its
+        rows = act if pairs is None else both[act]
+        return U, z, rows, 2.0 * mu[act], int(info["iterations"])
+
+
+def two_sided(
+    C: Array, d: Array, pairs: tuple[IntArray, IntArray] | None, u_star: Array
+) -> tuple[Array, Array, Array, Array]:
+    """``C U ≤ d`` as ``lo ≤ B U ≤ hi`` (see :meth:`DAQPLeastDistance.solve`) and ``y0 = B u*``."""
+    if pairs is None:
+        B, hi, lo = C, d, np.full(d.shape[0], -np.inf)
+    else:
+        B, hi, lo = C[pairs[0]], d[pairs[0]], -d[pairs[1]]
+    return B, hi, lo, B.dot(u_star)
+
+
+def one_sided(
+    B: Array, hi: Array, lo: Array, pairs: tuple[IntArray, IntArray], C: Array | None = None
+) -> tuple[Array, Array]:
+    """Write the two-sided ``lo ≤ B U ≤ hi`` as rows ``C U ≤ d`` (``C[plus] = B``, ``C[minus] = −B``).
+
+    `C`, if given, is taken as that matrix (one formed before from the same B) and only d is made.
+    """
+    plus, minus = pairs
+    if C is None:
+        C = np.empty((plus.shape[0] + minus.shape[0], B.shape[1]))
+        C[plus], C[minus] = B, -B
+    d = np.empty(C.shape[0])
+    d[plus], d[minus] = hi, -lo
+    return C, d

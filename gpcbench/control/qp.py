@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import lapack
 
 from gpcbench._validate import check_array, check_choice, check_int, check_real
-from gpcbench.control.ldp import DAQPLeastDistance
+from gpcbench.control.ldp import DAQPLeastDistance, one_sided, two_sided
 from gpcbench.control.solve import SquareRootSolver, problem_arrays
 from gpcbench.control.working_set import DEP_TOL, WorkingSet, dual_feasible_start, trsolve
 
@@ -164,7 +164,8 @@ class ActiveSetQP:
         warm : sequence of int, optional
             Rows to try as the initial active set (the previous sample's).
         pairs : (plus, minus) index arrays, optional
-            Rows with ``C[minus] == −C[plus]``, which DAQP takes as two-sided bounds.
+            Rows with ``C[minus] == −C[plus]``, which DAQP takes as two-sided bounds
+            ``−d[minus] <= C[plus] U <= d[plus]`` (half the rows to transform and factor).
 
         Returns
         -------
@@ -178,21 +179,45 @@ class ActiveSetQP:
         w = np.asarray(warm, dtype=np.intp).ravel()
         if w.size and (w.min() < 0 or w.max() >= m):
             w = w[(w >= 0) & (w < m)]
-        tol: Array | None = None
         if not w.size:
             viol = C.dot(u_star)
             viol -= d
-            tol = _tolerance(d)
-            if not (viol > tol).any():
+            if not (viol > _tolerance(d)).any():
                 return u_star, np.zeros(M), QPInfo(_NO_ROWS, _NO_VALUES, 0, "optimal")
         if self.engine == "daqp":
-            out = self._daqp.solve(R1, u_star, C, d, FEAS_TOL, w, pairs)
+            out = self._daqp.solve(R1, u_star, *two_sided(C, d, pairs, u_star), FEAS_TOL, w, pairs)
             if out is not None:
-                U, z, active, mult, its = out
-                return U, z, QPInfo(active, mult, its, "optimal", engine="daqp")
+                return out[0], out[1], QPInfo(out[2], out[3], out[4], "optimal", engine="daqp")
             self.fallbacks += 1
-        if tol is None:
-            tol = _tolerance(d)
+        return self._goldfarb_idnani(R1, u_star, C, d, w)
+
+    def solve_pairs(
+        self, R1: Array, u_star: Array, B: Array, hi: Array, lo: Array, y0: Array, pairs: tuple[IntArray, IntArray],
+        warm: IntArray, C: Array | None = None,
+    ) -> tuple[Array, Array, QPInfo]:
+        """:meth:`solve` for rows already in two-sided form, ``lo ≤ B U ≤ hi``, with u* infeasible.
+
+        The form of :func:`~gpcbench.control.ldp.two_sided` (``y0 = B u*``) as
+        :meth:`DriveConstraints.solve <gpcbench.control.constrained.DriveConstraints.solve>`
+        builds it; `warm` and the result's active rows index the one-sided rows ``C U ≤ d``
+        of :func:`~gpcbench.control.ldp.one_sided`, which only the Goldfarb–Idnani method
+        (engine or fallback) needs: `C`, if given, is its matrix (e.g. cached), else it is
+        formed then.
+        """
+        if self.engine == "daqp":
+            out = self._daqp.solve(R1, u_star, B, hi, lo, y0, FEAS_TOL, warm, pairs)
+            if out is not None:
+                return out[0], out[1], QPInfo(out[2], out[3], out[4], "optimal", engine="daqp")
+            self.fallbacks += 1
+        C_rows, d = one_sided(B, hi, lo, pairs, C)
+        return self._goldfarb_idnani(R1, u_star, C_rows, d, warm)
+
+    def _goldfarb_idnani(
+        self, R1: Array, u_star: Array, C: Array, d: Array, w: IntArray
+    ) -> tuple[Array, Array, QPInfo]:
+        """Run the dual method from the warm-start guess w (valid row indices)."""
+        M, m = u_star.shape[0], d.shape[0]
+        tol = _tolerance(d)
         max_iter = self.max_iter or 5 * (M + m)
         W = [i for i in dict.fromkeys(w.tolist()) if d[i] < math.inf]
         norms = self._row_norms(C)
@@ -288,10 +313,10 @@ class ActiveSetQP:
                       violated)
         return U, z, info
 
-    def prepare(self, m: int, M: int, two_sided: bool = False) -> None:
-        """Allocate the DAQP workspace for m rows (pairs when `two_sided`) and M unknowns now."""
+    def prepare(self, m: int, M: int) -> None:
+        """Allocate the DAQP workspace for m (two-sided) rows and M unknowns now."""
         if self.engine == "daqp":
-            self._daqp.prepare(m, M, two_sided)
+            self._daqp.prepare(m, M)
 
     def _row_norms(self, C: Array) -> Array:
         """‖cᵢ‖ (0 taken as 1) for the choice of the most violated row; kept while C is the same array.
