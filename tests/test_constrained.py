@@ -10,6 +10,7 @@ import scipy.sparse as sp
 
 from gpcbench.control import DriveConstraints, discretize, prediction_matrices, solve_constrained, solve_square_root
 from gpcbench.control.qp import ActiveSetQP
+from gpcbench.control.solve import problem_arrays
 from gpcbench.errors import DimensionError
 
 DT = 0.02
@@ -18,14 +19,15 @@ DT = 0.02
 # --------------------------------------------------------------------------- random GPC problems
 
 
-def gpc_problem(rng: np.random.Generator):
+def gpc_problem(rng: np.random.Generator, parts: dict | None = None):
     """A QP of the GPC's shapes: a random 3-DOF, 4-input model through the real prediction pipeline.
 
     Incremental ([y, ẏ, ÿ], nx = 9, input ũ) or absolute ([y, ẏ], nx = 6) continuous model with a
     random input matrix g and damping, discretized at 20 ms; N = 5..30, random No, Nu; λu
     log-uniform in 1e-8..1e-2; drive-force box, preload-like one-sided and rate rows from
     :class:`DriveConstraints` around the unconstrained forces (so that many rows are active),
-    sometimes with duplicated, scaled and looser (redundant) copies of rows.
+    sometimes with duplicated, scaled and looser (redundant) copies of rows. `parts`, if given,
+    receives the DriveConstraints and the arguments of its rows (``duplicated``: rows were added).
     """
     N = int(rng.integers(5, 31))
     No = int(rng.integers(0, min(3, N)))
@@ -64,7 +66,10 @@ def gpc_problem(rng: np.random.Generator):
     f_prev = np.clip(forces[0] + rng.standard_normal(4), 0.9 * lower + 0.1 * upper, 0.1 * lower + 0.9 * upper) \
         if rate else None
     A_in, b_in = dc.build(None, offset, u_prev, f_prev)
-    if rng.random() < 0.3:  # degenerate and redundant rows
+    duplicated = rng.random() < 0.3
+    if parts is not None:
+        parts.update(dc=dc, offset=offset, u_prev=u_prev, f_prev=f_prev, duplicated=duplicated)
+    if duplicated:  # degenerate and redundant rows
         k = rng.choice(A_in.shape[0], size=min(6, A_in.shape[0]), replace=False)
         A_in = np.vstack([A_in, A_in[k], 2.0 * A_in[k[:2]], A_in[k[2:4]]])
         b_in = np.concatenate([b_in, b_in[k], 2.0 * b_in[k[:2]], b_in[k[2:4]] + 1.0])
@@ -147,6 +152,56 @@ def test_solve_constrained_matches_clarabel_and_satisfies_kkt_on_500_gpc_problem
     else:
         assert engines["daqp"] == 0
     print(f"[kkt] {engine}: worst stationarity {worst:.2e}, {n_active} of 500 with active rows, {engines}")
+
+
+def test_two_sided_path_of_the_loop_matches_the_checked_solve():
+    """The closed loop's path (:meth:`ActiveSetQP.solve_pairs` on the two-sided rows of
+    :meth:`DriveConstraints.bounds`, DAQP and Goldfarb–Idnani, cold and warm) against
+    :func:`solve_constrained` on the one-sided rows of the same problems (itself held to
+    Clarabel and the KKT conditions above): the same cost to 1e-9 relative, every row within
+    1e-9 N (1e-11 relative above 100 N), multipliers >= 0 of rows met with equality. The exact warm start, with its
+    lower-bound rows flagged as such, takes DAQP no more iterations than the cold start.
+    """
+    rng = np.random.default_rng(20261216)
+    checked, its_cold, its_warm, fallbacks = 0, 0, 0, 0
+    for _ in range(300):
+        parts: dict = {}
+        F, G, x, w, qu, A_in, b_in = gpc_problem(rng, parts)
+        if parts["duplicated"]:
+            continue
+        dc = parts["dc"]
+        u_ref, cost_ref, info_ref = solve_constrained(F, G, x, w, 1.0, qu, A_in, b_in)
+        solver, F_a, G_a, x_a, w_a = problem_arrays(F, G, x, w, 1.0, qu)
+        u_star, c2, _ = solver.solve(F_a, G_a, x_a, w_a)
+        B, hi, lo = dc.bounds(None, parts["offset"], parts["u_prev"], parts["f_prev"])
+        y0 = B @ u_star
+        if not ((y0 > hi).any() or (y0 < lo).any()):
+            continue
+        R1 = solver.factor()
+        for engine in ("daqp", "goldfarb-idnani"):
+            for warm in (np.zeros(0, np.intp), info_ref.active):
+                qp = ActiveSetQP(engine=engine)
+                U, z, info = qp.solve_pairs(R1, u_star, B, hi, lo, y0, dc.pairs, warm)
+                assert info.status == "optimal"
+                cost = c2 + float(z @ z)
+                assert cost == pytest.approx(cost_ref, rel=1e-9)
+                assert cost == pytest.approx(criterion(F, G, x, w, qu, U), rel=1e-9)
+                viol = A_in @ U - b_in  # as in the test above: 1e-9 N up to 100 N, else 1e-11 relative
+                assert np.max(viol[np.abs(b_in) <= 100.0], initial=0.0) <= 1e-9
+                assert np.max(viol / np.maximum(1.0, np.abs(b_in))) <= 1e-11
+                assert np.all(info.multipliers >= 0.0)
+                rows = info.active
+                assert np.all(np.abs(viol[rows]) <= 1e-9 * np.maximum(1.0, np.abs(b_in[rows])))
+                if engine == "daqp":
+                    fallbacks += qp.fallbacks
+                    if info.engine == "daqp":
+                        its_warm += info.iterations if warm.size else 0
+                        its_cold += 0 if warm.size else info.iterations
+        checked += 1
+    assert checked > 150, checked
+    assert fallbacks <= 0.05 * 2 * checked, fallbacks
+    assert its_warm <= its_cold, (its_warm, its_cold)
+    print(f"[pairs] {checked} problems, DAQP iterations cold {its_cold} warm {its_warm}, fallbacks {fallbacks}")
 
 
 def test_no_active_constraint_returns_the_unconstrained_solution_exactly():
