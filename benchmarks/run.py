@@ -222,8 +222,9 @@ def bench_constrained(N: int, steps: int, warmup: int, rounds: int = 8, limit: f
     unconstrained, with a 160 N box (never active) and with a `limit` box (active on part of the
     S). Interleaved in rounds like :func:`bench_controllers`. Ratios: the median step of the
     active case over the samples where the active set is not empty, and of the inactive case,
-    to the unconstrained median. The active case runs twice: with the default engine (DAQP,
-    KKT-checked, Goldfarb–Idnani fallback) and with the Goldfarb–Idnani method alone.
+    to the unconstrained median; overheads in µs as the median per-sample difference to the
+    unconstrained step on the same state. The active case runs twice: with the default engine
+    (DAQP, KKT-checked, Goldfarb–Idnani fallback) and with the Goldfarb–Idnani method alone.
     """
     from gpcbench.control import DriveConstraints
     from gpcbench.control.qp import ActiveSetQP
@@ -273,6 +274,7 @@ def bench_constrained(N: int, steps: int, warmup: int, rounds: int = 8, limit: f
         gi = cases["active_gi"]
         on_gi = np.asarray(gi["active"]) > 0
         t_gi = np.asarray(gi["t"])
+        t_unc = np.asarray(cases["unconstrained"]["t"])
 
         def round_ratios(t: np.ndarray, on_: np.ndarray, case: dict) -> list[float]:
             """Per round: median active step / median unconstrained step of the same round."""
@@ -290,6 +292,10 @@ def bench_constrained(N: int, steps: int, warmup: int, rounds: int = 8, limit: f
             "iterations_median_active": float(np.median(its[on])) if on.any() else None,
             "iterations_max": int(its.max()),
             "active_set_max": int(np.max(act["active"])),
+            # Absolute overheads [µs]: medians of the per-sample differences to the unconstrained
+            # step on the same state in the same round (paired, so load that hits both cancels).
+            "overhead_inactive_us": float(np.median(np.asarray(cases["inactive"]["t"]) - t_unc)) * 1e6,
+            "overhead_active_us": float(np.median(t_act[on] - t_unc[on])) * 1e6 if on.any() else None,
             "ratio_inactive": float(np.median(cases["inactive"]["t"])) / base,
             "ratio_active": float(np.median(t_act[on])) / base if on.any() else None,
             "ratio_all_samples_of_active_case": float(np.median(t_act)) / base,
@@ -298,6 +304,7 @@ def bench_constrained(N: int, steps: int, warmup: int, rounds: int = 8, limit: f
             "goldfarb_idnani": {
                 "active_steps": summary(t_gi[on_gi]) if on_gi.any() else None,
                 "ratio_active": float(np.median(t_gi[on_gi])) / base if on_gi.any() else None,
+                "overhead_active_us": float(np.median(t_gi[on_gi] - t_unc[on_gi])) * 1e6 if on_gi.any() else None,
                 "iterations_median_active": float(np.median(np.asarray(gi["iterations"])[on_gi]))
                 if on_gi.any() else None,
                 "ratio_active_round_medians": round_ratios(t_gi, on_gi, gi),
@@ -700,6 +707,13 @@ def targets(res: dict) -> list[dict]:
         if c["ratio_active"] is not None:
             add(f"constrained GPC step N=10 {c['variant']}, active: ratio to unconstrained",
                 c["ratio_active"], "<=", 1.5, "x")
+        # The same as absolute overheads (paired per-sample differences), which do not shrink
+        # when the unconstrained step gets faster: ~5 µs none active, ~35 µs active.
+        add(f"constrained GPC step N=10 {c['variant']}, none active: overhead", c["overhead_inactive_us"],
+            "<=", 5, "us")
+        if c["overhead_active_us"] is not None:
+            add(f"constrained GPC step N=10 {c['variant']}, active: overhead", c["overhead_active_us"],
+                "<=", 35, "us")
     for p in res.get("peers", {}).get("solve_ocp", []):
         add(f"vs solve_ocp warm, N={p['N']} {p['variant']}: ratio", p["ratio_median"], ">=", 100, "x")
     if "loop" in res:

@@ -11,7 +11,7 @@ multiplier would turn negative, so every iterate is the optimum of the constrain
 Only triangular solves with R1 are needed (GᵀG is never formed), a warm start from a guessed
 active set (the previous sample's) costs one small QR, and with no violated constraint the
 result *is* the unconstrained solution. By default the same least-distance problem goes first
-to DAQP (:mod:`~gpcbench.control.ldp`, in C; ~40 µs at N = 10 with the transform and the
+to DAQP (:mod:`~gpcbench.control.ldp`, in C; ~30 µs at N = 10 with the transform and the
 check, whatever the number of active-set changes), whose answer is kept
 only when it passes a direct KKT check; this method is the fallback and the reference.
 """
@@ -105,7 +105,7 @@ class ActiveSetQP:
         ``"daqp"`` (default): DAQP on the least-distance form (:mod:`~gpcbench.control.ldp`),
         its answer taken only when it passes a KKT check, else the Goldfarb–Idnani method
         below (counted in :attr:`fallbacks`). ``"goldfarb-idnani"``: only the method below.
-        At N = 10 (isolated, repeated): DAQP with its transform and check ~40 µs per solve,
+        At N = 10 (isolated, repeated): DAQP with its transform and check ~30 µs per solve,
         nearly independent of the number of active-set changes; the Goldfarb–Idnani method
         here ~30 µs with an exact warm start plus ~20 µs per further change (Python steps).
 
