@@ -78,13 +78,21 @@ def check_array(
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{name}: expected a numeric array, got {type(value).__name__}") from exc
-    if arr.shape != shape and (arr.ndim != len(shape) or any(
-        s is not None and s != a for s, a in zip(shape, arr.shape, strict=False)
-    )):
-        raise DimensionError(f"{name}: expected {format_shape(shape)}, got {format_shape(arr.shape)}")
-    # Small arrays (states, references): math.isfinite beats the ufunc's call overhead.
+    found = arr.shape
+    if found != shape:
+        # A loop, not any(generator): this runs in every checked call of the control loop.
+        ok = len(found) == len(shape)
+        if ok:
+            for s, a in zip(shape, found, strict=True):
+                if s is not None and s != a:
+                    ok = False
+                    break
+        if not ok:
+            raise DimensionError(f"{name}: expected {format_shape(shape)}, got {format_shape(found)}")
+    # Small arrays (states, references, previews): math.isfinite on a list beats the ufunc's
+    # call overhead up to a few dozen entries.
     if finite and not (
-        all(map(math.isfinite, arr.ravel().tolist())) if arr.size <= 16 else np.isfinite(arr).all()
+        all(map(math.isfinite, arr.ravel().tolist())) if arr.size <= 64 else np.isfinite(arr).all()
     ):
         raise ValueError(f"{name} must be finite (no NaN or inf)")
     return arr

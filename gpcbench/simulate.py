@@ -9,7 +9,8 @@ kinematics from the encoder counts, observer, policy) is timed with
 Sample k, at t_k = k dt:
 
 1. the encoders are read and the pose y is found by least-squares forward
-   kinematics (warm-started from the previous pose);
+   kinematics (from its closed-form start, one Gauss-Newton step for consistent counts;
+   the previous pose as a warm start needs three);
 2. the observer estimates [y, y', y''];
 3. the policy (GPC or PSD) computes the drive-force command for [t_k, t_k+1);
 4. the safety logic clips it (the controller's own limit) and checks the true state; the observer
@@ -184,7 +185,6 @@ def simulate(
     safety.reset()
     # w(t_k) by lookup in blocks evaluated at once (bit-for-bit the trajectory's values).
     grid = SampledReference(reference, dt)
-    y_guess: np.ndarray | None = None
     status, reason = "completed", None
     steps = 0
     first = -int(settle_steps)
@@ -199,8 +199,7 @@ def simulate(
             # The controller's step, as a real one does it each sample: encoders -> forward
             # kinematics -> observer -> policy (reading the encoders is the plant's, not timed).
             t_fk = time.perf_counter()
-            y_meas, fk_residual = robot.forward_kinematics(q_meas, y_guess=y_guess)
-            y_guess = y_meas
+            y_meas, fk_residual = robot.forward_kinematics(q_meas)
             t0 = time.perf_counter()
             if k == first:
                 observer.reset(y_meas)

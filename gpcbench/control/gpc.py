@@ -398,9 +398,11 @@ class GPCController:
                                                   self._u_prev, self._f_prev)
             stage_times["solve"] += time.perf_counter() - t5
 
+        # Fresh arrays only: U and ŷ are buffers of the window, u is kept as u(k-1).
         if self.incremental:
             du = U[:nu].copy()
-            u = self._u_prev + self.dt * du
+            u = self.dt * du
+            u += self._u_prev
         else:
             du = None
             u = U[:nu].copy()
@@ -412,7 +414,8 @@ class GPCController:
             actuator = np.asarray(self.model.to_actuator(u.copy(), xa[:ny].copy()), dtype=float)
         else:  # the affine map the constraints were written with: the same forces, computed once
             actuator = amap[1] + (u if amap[0] is None else amap[0].dot(u))
-        self._f_prev = actuator.copy()
+        if constraints is not None:  # the previous forces, for the constraints' rate limits
+            self._f_prev = actuator.copy()
         return GPCStep(actuator=actuator, u=u.copy(), du=du, cost=cost, stage_times=stage_times,
                        predicted=predicted.reshape(self.N - self.No, ny).copy(), qp=qp)
 

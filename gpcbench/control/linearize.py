@@ -148,7 +148,18 @@ def _telescope(
     """
     n = v.shape[0]
     vl = v.tolist()  # scalar logic on Python floats: cheaper than numpy at n = 3
-    path = [j for j in range(n) if vl[j] != 0.0]
+    if f_start is None and min(map(abs, vl)) >= kappa:
+        # No zero or tiny component (the common case): the points are the path itself,
+        # P_{-1} = v, ..., P_{n-1} = 0, built as one flat list.
+        flat = [c if j >= i else 0.0 for i in range(n + 1) for j, c in enumerate(vl)]
+        vals = np.asarray(evaluate(np.array(flat).reshape(n + 1, n)), dtype=float)
+        if vals.ndim != 2 or vals.shape[0] != n + 1:
+            raise DimensionError(
+                f"{name}: expected a result of shape ({n + 1}, m), got {format_shape(vals.shape)}"
+            )
+        cols = np.subtract(vals[:-1], vals[1:]).T
+        cols /= v
+        return cols, vals[n]
     tiny = [j for j in range(n) if abs(vl[j]) < kappa]
     # The points as Python lists (a handful of floats: cheaper than numpy row writes).
     rows = [vl] if f_start is None else []
@@ -171,24 +182,19 @@ def _telescope(
             f"{name}: expected a result of shape ({k}, m), got {format_shape(res.shape)}"
         )
     m = res.shape[1]
-    if f_start is None and not tiny and len(path) == n:
-        # No zero or tiny component (the common case): the rows are the path itself.
-        vals = res
-        row = k
+    vals = np.empty((n + 1, m))
+    if f_start is None:
+        vals[0] = res[0]
+        row = 1
     else:
-        vals = np.empty((n + 1, m))
-        if f_start is None:
-            vals[0] = res[0]
-            row = 1
+        vals[0] = f_start
+        row = 0
+    for j in range(n):
+        if vl[j] != 0.0:
+            vals[j + 1] = res[row]
+            row += 1
         else:
-            vals[0] = f_start
-            row = 0
-        for j in range(n):
-            if vl[j] != 0.0:
-                vals[j + 1] = res[row]
-                row += 1
-            else:
-                vals[j + 1] = vals[j]
+            vals[j + 1] = vals[j]
     numer = vals[:-1] - vals[1:]
     for j in tiny:
         numer[j] = res[row] - vals[j + 1]

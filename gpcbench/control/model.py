@@ -136,9 +136,12 @@ class RobotModel:
             inputs = check_array("u", u, (4,), finite=False)
             if not self.gravity_feedforward:
                 return inputs.copy()
-            # u + (1 + e) F_g(y).
-            forces: Array = inputs + self.gravity_forces(y)
-            return forces
+            # u + (1 + e) F_g(y), on floats (the same products and sums as the arrays).
+            s = self.gravity_scale
+            x, z, psi = check_array("y", y, (3,)).tolist()
+            g1, g2, g3, g4 = self.robot.gravity_forces_at(x, z, psi)
+            u1, u2, u3, u4 = inputs.tolist()
+            return np.array([u1 + s * g1, u2 + s * g2, u3 + s * g3, u4 + s * g4])
         # Minimum-norm distribution of the generalized force: F = J (J^T J)^-1 Q.
         generalized = check_array("u", u, (3,), finite=False)
         jac = self.robot.jacobian(y)

@@ -109,8 +109,11 @@ class SampleModel:
         t1 = clock()
 
         # Model composition: g(y) and the continuous model (eq. 14 / 21-22).
-        # Shape only: a non-finite g shows up as a non-finite cost.
-        g = check_array("model.input_matrix(y)", self.model.input_matrix(y), (ny, nu), finite=False)
+        # Shape only (a non-finite g shows up as a non-finite cost); a float ndarray of the
+        # right shape, the model's usual answer, skips the checker.
+        g = self.model.input_matrix(y)
+        if type(g) is not np.ndarray or g.shape != (ny, nu) or g.dtype != np.float64:
+            g = check_array("model.input_matrix(y)", g, (ny, nu), finite=False)
         self.last = (a1, a2, g, d)
         if self._discrete:
             self._ss2.compose(a1, a2, self._eye)

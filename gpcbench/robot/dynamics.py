@@ -208,9 +208,13 @@ class SlidingStar(Kinematics):
         J^T F_g = G exactly and F_g has no null-space (internal) component
         (plant.md §3.2).
         """
-        pose = self.jacobian_factor(*_pose("y", y))
+        return np.array(self.gravity_forces_at(*_pose("y", y)))
+
+    def gravity_forces_at(self, x: float, z: float, psi: float) -> tuple[float, float, float, float]:
+        """:meth:`gravity_drive_forces` at a pose given as floats (no validation) [N]."""
+        pose = self.jacobian_factor(x, z, psi)
         grav = gravity_terms(pose, self._g_platform, self._g_carriage)
-        return np.array(jacobian_times(pose, *solve_arrow(pose, *grav)))
+        return jacobian_times(pose, *solve_arrow(pose, *grav))
 
     # ------------------------------------------------------------------ dynamics
     def mass_matrix(self, y: Any) -> Array:
@@ -304,10 +308,12 @@ class SlidingStar(Kinematics):
         v = check_array("ydot", ydot, (None, 3))
         p = np.asarray(y, dtype=float)
         md = self._md
-        if p.ndim == 1:
-            poses = [self.mass_factor(*_pose("y", p))] * v.shape[0]
-        else:
-            poses = [self.mass_factor(*row) for row in check_array("y", p, v.shape).tolist()]
+        if p.ndim == 1:  # the controller's case: one factor, one flat list of results
+            pose = self.mass_factor(*_pose("y", p))
+            flat = [a for xd, zd, psid in v.tolist()
+                    for a in solve_motion(pose, md, _ZERO3, xd, zd, psid, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)]
+            return np.array(flat, dtype=float).reshape(v.shape)
+        poses = [self.mass_factor(*row) for row in check_array("y", p, v.shape).tolist()]
         rows = [solve_motion(pose, md, _ZERO3, xd, zd, psid, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
                 for pose, (xd, zd, psid) in zip(poses, v.tolist(), strict=True)]
         return np.array(rows, dtype=float).reshape(v.shape)
@@ -319,8 +325,10 @@ class SlidingStar(Kinematics):
         back-substitution with the arrow factor of M for the column J^T e_i.
         """
         pose = self.mass_factor(*_pose("y", y))
-        cols = [solve_arrow(pose, *jacobian_transpose_times(pose, *unit)) for unit in _UNITS]
-        return np.array(cols).T.copy()
-
-
-_UNITS = ((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 1.0))
+        # J^T e_i is row i of J, (-t, 1, A1), (-t, 1, A2), (1, t, A3), (1, t, A4) (what
+        # jacobian_transpose_times gives for a unit vector, bit for bit).
+        t, _, a1, a2, a3, a4, _, _, _, _, _ = pose
+        c1, c2, c3, c4 = (solve_arrow(pose, -t, 1.0, a1), solve_arrow(pose, -t, 1.0, a2),
+                          solve_arrow(pose, 1.0, t, a3), solve_arrow(pose, 1.0, t, a4))
+        return np.array([c1[0], c2[0], c3[0], c4[0], c1[1], c2[1], c3[1], c4[1],
+                         c1[2], c2[2], c3[2], c4[2]]).reshape(3, 4)
