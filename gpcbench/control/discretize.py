@@ -59,9 +59,25 @@ class SeriesEvaluator:
     def __init__(self, nx: int, nu: int, order: int):
         n = nx + nu
         self.nx = nx
-        self.powers = np.empty((order + 1, n, n))
-        self.powers[0] = np.eye(n)
+        self.powers = P = np.empty((order + 1, n, n))
+        P[0] = np.eye(n)
         self.coef = 1.0 / np.array([math.factorial(k) for k in range(order + 1)], dtype=float)
+        # The doubling schedule's views, made once: step i multiplies the stacked powers
+        # P[:cnt] (one 2-D (cnt·n, n) block: ndarray.dot has half the call overhead of a
+        # batched matmul at these sizes) by M^filled = P[filled-1] M into P[filled:filled+cnt].
+        k1 = order + 1
+        self._steps: list[tuple[Array, Array, Array]] = []
+        filled = 2
+        while filled < k1:
+            cnt = min(filled, k1 - filled)
+            self._steps.append((P[filled - 1], P[:cnt].reshape(cnt * n, n),
+                                P[filled : filled + cnt].reshape(cnt * n, n)))
+            filled += cnt
+        self._power = np.empty((n, n))
+        self._flat = P.reshape(k1, n * n)
+        self._sum = np.empty(n * n)
+        E = self._sum.reshape(n, n)
+        self._A, self._B = E[:nx, :nx], E[:nx, nx:]
 
     def run(self, aug: Array, dt: float) -> tuple[Array, Array]:
         """Evaluate the series of ``aug·dt``.
@@ -80,20 +96,14 @@ class SeriesEvaluator:
         B : (nx, nu) ndarray
             View of an internal buffer.
         """
-        P = self.powers
-        k1 = P.shape[0]
-        n = P.shape[1]
-        np.multiply(aug, dt, out=P[1])
-        filled = 2
-        while filled < k1:
-            # 2-D ndarray.dot (the stacked powers as one (cnt·n, n) block): half the call
-            # overhead of a batched matmul at these sizes.
-            power = P[filled - 1].dot(P[1])
-            cnt = min(filled, k1 - filled)
-            P[:cnt].reshape(cnt * n, n).dot(power, out=P[filled : filled + cnt].reshape(cnt * n, n))
-            filled += cnt
-        E = self.coef.dot(P.reshape(k1, -1)).reshape(n, n)
-        return E[: self.nx, : self.nx], E[: self.nx, self.nx :]
+        M = self.powers[1]
+        np.multiply(aug, dt, out=M)
+        power = self._power
+        for last, block, out in self._steps:
+            last.dot(M, out=power)
+            block.dot(power, out=out)
+        self.coef.dot(self._flat, out=self._sum)
+        return self._A, self._B
 
 
 def discretize_augmented(series: SeriesEvaluator, aug: Array, dt: float, method: str) -> tuple[Array, Array]:

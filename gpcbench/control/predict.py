@@ -106,9 +106,22 @@ class Predictor:
         # Cumulative sums S_k are only gathered for move blocking (absolute, Nu < N).
         self.blocking = not incremental and Nu < N
         self.idx = _g_index(N, No, Nu, incremental, ny, nu)
-        self.O = np.empty((N + 1, ny, nx))  # O[k] = C A^k
-        self.Z = np.zeros((2 * N + 1, ny, nu))
+        self.O = O = np.empty((N + 1, ny, nx))  # O[k] = C A^k
+        self.Z = Z = np.zeros((2 * N + 1, ny, nu))
         self.G = np.empty(self.idx.shape)
+        # The doubling schedule's views, made once: O[filled:filled+cnt] = O[:cnt] A^filled,
+        # the stacked blocks as one 2-D (cnt·ny, nx) matrix (ndarray.dot: half the call
+        # overhead of a batched matmul at these sizes).
+        self._steps: list[tuple[Array, Array]] = []
+        filled = 1
+        while filled <= N:
+            cnt = min(filled, N + 1 - filled)
+            self._steps.append((O[:cnt].reshape(cnt * ny, nx), O[filled : filled + cnt].reshape(cnt * ny, nx)))
+            filled += cnt
+        self._powers = [np.empty((nx, nx)) for _ in self._steps[1:]]  # A^2, A^4, ...
+        self._markov = (O[:N].reshape(N * ny, nx), Z[1 : N + 1].reshape(N * ny, nu))
+        self._z_flat = Z.reshape(-1)
+        self._F = O[No + 1 :].reshape(-1, nx)
 
     def build(self, A: Array, B: Array, C: Array) -> tuple[Array, Array]:
         """Fill F and G for the model (A, B, C).
@@ -129,29 +142,22 @@ class Predictor:
         G : ((N-No)·ny, Nu·nu) ndarray
             Internal buffer, overwritten by the next call.
         """
-        N, O, Z = self.N, self.O, self.Z
-        ny, nx = O.shape[1], O.shape[2]
-        # Powers C A^k by doubling: O[n:2n] = O[0:n] A^n (log2 N products). The stacked
-        # blocks are multiplied as one 2-D (cnt·ny, nx) matrix with ndarray.dot, which has
-        # half the call overhead of a batched matmul at these sizes.
-        O[0] = C
+        N, Z = self.N, self.Z
+        # Powers C A^k by doubling: O[n:2n] = O[0:n] A^n (log2 N products).
+        self.O[0] = C
         power = A
-        filled = 1
-        while True:
-            cnt = min(filled, N + 1 - filled)
-            O[:cnt].reshape(cnt * ny, nx).dot(power, out=O[filled : filled + cnt].reshape(cnt * ny, nx))
-            filled += cnt
-            if filled > N:
-                break
-            power = power.dot(power)
+        steps = self._steps
+        steps[0][0].dot(power, out=steps[0][1])
+        for (block, out), square in zip(steps[1:], self._powers, strict=True):
+            power = power.dot(power, out=square)
+            block.dot(power, out=out)
         # Markov parameters H_k = C A^k B once; cumulative sums for move blocking.
-        O[:N].reshape(N * ny, nx).dot(B, out=Z[1 : N + 1].reshape(N * ny, -1))
+        self._markov[0].dot(B, out=self._markov[1])
         if self.blocking:
             np.cumsum(Z[1 : N + 1], axis=0, out=Z[N + 1 :])
         # mode="clip" (the indices are valid) skips numpy's buffered bounds-checked path.
-        Z.reshape(-1).take(self.idx, out=self.G, mode="clip")
-        F = O[self.No + 1 :].reshape(-1, nx)
-        return F, self.G
+        self._z_flat.take(self.idx, out=self.G, mode="clip")
+        return self._F, self.G
 
 
 def prediction_matrices(

@@ -128,6 +128,11 @@ class SquareRootSolver:
         #: Free response F x of the last solve (the prediction reuses it).
         self.free = np.empty(rows)
         self._qr = self.stack
+        # The blocks of the stack, as views made once (dgeqrf factors it in place).
+        st = self.stack
+        self._g_block, self._lower_block = st[:rows, :cols], st[rows:, :cols]
+        self._rhs_top, self._rhs_bottom = st[:rows, cols], st[rows:, cols]
+        self._lhs, self._rhs = st[:, :cols], st[:, cols:]
         work, _ = lapack.dgeqrf_lwork(rows + cols, cols + 1)
         self.lwork = max(int(work), 1)
 
@@ -170,16 +175,16 @@ class SquareRootSolver:
         R, M = self.R, self.M
         a = self.stack
         if self.unit_qy:
-            a[:R, :M] = G
+            self._g_block[...] = G
         else:
-            np.multiply(self.qy_col, G, out=a[:R, :M])
-        a[R:, :M] = self.lower
-        r_top = a[:R, M]
+            np.multiply(self.qy_col, G, out=self._g_block)
+        self._lower_block[...] = self.lower
+        r_top = self._rhs_top
         F.dot(x, out=self.free)
         np.subtract(w, self.free, out=r_top)
         if not self.unit_qy:
             r_top *= self.qy
-        a[R:, M] = 0.0
+        self._rhs_bottom.fill(0.0)
         # Cheap sufficient test for a well-conditioned R1 (see _well_posed).
         well_posed = self._well_posed(G)
         qr, _, _, info = lapack.dgeqrf(a, lwork=self.lwork, overwrite_a=1)
@@ -189,8 +194,10 @@ class SquareRootSolver:
             rcond, _ = lapack.dtrcon(np.asfortranarray(qr[:M, :M]), norm="1", uplo="U", diag="N")
             well_posed = rcond > RCOND_TOL
         if info == 0 and well_posed:
-            # R1 u = c1 on the leading M rows (lda = R + M: no copy of R1).
-            sol, info = lapack.dtrtrs(qr[:, :M], qr[:, M:], lda=R + M)
+            # R1 u = c1 on the leading M rows (lda = R + M: no copy of R1). dgeqrf factors the
+            # stack in place (qr is `a`), so its views made once are those of qr.
+            lhs, rhs = (self._lhs, self._rhs) if qr is a else (qr[:, :M], qr[:, M:])
+            sol, info = lapack.dtrtrs(lhs, rhs, lda=R + M)
             if info == 0:
                 c2 = float(qr[M, M])
                 return sol[:M, 0], c2 * c2, False
