@@ -69,6 +69,12 @@ class StateSpace:
         self.x = np.zeros(nx)
         if self.affine:
             self.x[-1] = 1.0
+        # The blocks compose() and set_state() refill, as views made once (the slicing costs
+        # as much as the copy at these sizes).
+        acc = self._acc
+        self._a1_block, self._a2_block = self.Ac[acc, self._a1], self.Ac[acc, self._a2]
+        self._d_block, self._g_block = self.Ac[acc, -1], self.Bc[acc]
+        self._x_head = self.x[: 3 * ny if incremental else 2 * ny]
 
     def compose(self, a1: Array, a2: Array, g: Array, d: Array | None = None) -> None:
         """Write the coefficient blocks of ÿ = a1 y + a2 ẏ (+ d) + g u (no checks).
@@ -83,12 +89,11 @@ class StateSpace:
             Affine remainder; used by an ``affine`` absolute model only (the incremental
             model differentiates it away, eq. 20).
         """
-        Ac, acc = self.Ac, self._acc
-        Ac[acc, self._a1] = a1
-        Ac[acc, self._a2] = a2
+        self._a1_block[...] = a1
+        self._a2_block[...] = a2
         if self.affine:
-            Ac[acc, -1] = d
-        self.Bc[acc] = g
+            self._d_block[...] = d
+        self._g_block[...] = g
 
     def set_state(self, x_hat: Array) -> Array:
         """Fill :attr:`x` from an estimate [y, ẏ, ÿ] (no checks) and return it.
@@ -103,10 +108,9 @@ class StateSpace:
         (nx,) ndarray
             :attr:`x` itself, overwritten by the next call.
         """
-        ny, x = self.ny, self.x
-        n = 3 * ny if self.incremental else 2 * ny
-        x[:n] = x_hat[:n]
-        return x
+        head = self._x_head
+        head[...] = x_hat[: head.shape[0]]
+        return self.x
 
 
 def continuous_model(
