@@ -303,15 +303,19 @@ class SlidingStar(Kinematics):
         -----
         M and J depend on the pose only, so for a shared pose the pose factor is
         computed once and each row costs one h and one back-substitution. The kernels
-        are those of :meth:`drift`, so the rows equal it bit for bit.
+        are those of :meth:`drift`, so the rows equal it exactly (a row at rest is zero without
+        evaluating them: c is quadratic in y'; the kernels give that zero up to its sign).
         """
         v = check_array("ydot", ydot, (None, 3))
         p = np.asarray(y, dtype=float)
         md = self._md
         if p.ndim == 1:  # the controller's case: one factor, one flat list of results
             pose = self.mass_factor(*_pose("y", p))
+            # c is quadratic in y', so a row at rest is zero without solving (the last point
+            # of the difference linearization's path).
             flat = [a for xd, zd, psid in v.tolist()
-                    for a in solve_motion(pose, md, _ZERO3, xd, zd, psid, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)]
+                    for a in (solve_motion(pose, md, _ZERO3, xd, zd, psid, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+                              if xd or zd or psid else _ZERO3)]
             return np.array(flat, dtype=float).reshape(v.shape)
         poses = [self.mass_factor(*row) for row in check_array("y", p, v.shape).tolist()]
         rows = [solve_motion(pose, md, _ZERO3, xd, zd, psid, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
