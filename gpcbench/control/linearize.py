@@ -19,6 +19,7 @@ without one gets a loop over its scalar drift (:func:`batch_of`).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 import numpy as np
@@ -127,6 +128,14 @@ def batch_of(fe: Evaluator) -> BatchDrift:
     return fb
 
 
+@functools.lru_cache(maxsize=8)
+def _staircase(n: int) -> Array:
+    """(n+1, n) read-only: row i is ones from column i on (the path P_{i-1} = staircase[i] * v)."""
+    mask: Array = np.triu(np.ones((n + 1, n)))
+    mask.setflags(write=False)
+    return mask
+
+
 def _telescope(
     evaluate: Callable[[Array], ArrayLike],
     v: Array,
@@ -150,9 +159,9 @@ def _telescope(
     vl = v.tolist()  # scalar logic on Python floats: cheaper than numpy at n = 3
     if f_start is None and min(map(abs, vl)) >= kappa:
         # No zero or tiny component (the common case): the points are the path itself,
-        # P_{-1} = v, ..., P_{n-1} = 0, built as one flat list.
-        flat = [c if j >= i else 0.0 for i in range(n + 1) for j, c in enumerate(vl)]
-        vals = np.asarray(evaluate(np.array(flat).reshape(n + 1, n)), dtype=float)
+        # P_{-1} = v, ..., P_{n-1} = 0, in one product with the staircase of ones (a zeroed
+        # negative component is -0.0, which no drift tells from 0.0 but by the sign of a zero).
+        vals = np.asarray(evaluate(_staircase(n) * v), dtype=float)
         if vals.ndim != 2 or vals.shape[0] != n + 1:
             raise DimensionError(
                 f"{name}: expected a result of shape ({n + 1}, m), got {format_shape(vals.shape)}"
