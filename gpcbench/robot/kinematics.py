@@ -52,6 +52,8 @@ Array = NDArray[np.float64]
 PoseFactor = tuple[float, float, float, float, float, float, float, float, float, float, float]
 
 _tan = math.tan
+#: Defaults of :meth:`Kinematics.forward_kinematics`: step tolerance [m or rad], iteration cap.
+_FK_TOL, _FK_MAX_ITER = 1e-13, 30
 
 
 def pose_factor(
@@ -269,8 +271,8 @@ class Kinematics:
         self,
         q: Any,
         y_guess: Any | None = None,
-        tol: float = 1e-13,
-        max_iter: int = 30,
+        tol: float = _FK_TOL,
+        max_iter: int = _FK_MAX_ITER,
     ) -> tuple[Array, float]:
         """Platform pose from the 4 drive positions, in the least-squares sense.
 
@@ -312,8 +314,10 @@ class Kinematics:
         ([0.01, -0.02, 0.05], True)
         """
         q1, q2, q3, q4 = check_array("q", q, (4,)).tolist()
-        check_real("tol", tol, lo=0.0, lo_open=True)
-        check_int("max_iter", max_iter, 1)
+        # The defaults (every sample of the loop) need no check.
+        if not (type(tol) is float and tol == _FK_TOL and type(max_iter) is int and max_iter == _FK_MAX_ITER):
+            check_real("tol", tol, lo=0.0, lo_open=True)
+            check_int("max_iter", max_iter, 1)
         a, b = self._a, self._b
         if y_guess is None:
             t = (2.0 * a * (q2 - q1) + 2.0 * b * (q4 - q3)) / (4.0 * (a * a + b * b))
