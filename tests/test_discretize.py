@@ -122,3 +122,33 @@ def test_zoh_step_invariance_against_integration():
 def test_invalid_arguments(args, kwargs, match):
     with pytest.raises(ValueError, match=match):
         discretize(*args, **kwargs)
+
+
+@pytest.mark.parametrize("order", [1, 2, 5, DEFAULT_SERIES_ORDER, 16])
+def test_reused_series_and_predictor_equal_fresh_ones_bit_for_bit(order):
+    """The views made once at construction give, call after call, what fresh buffers give."""
+    from gpcbench.control.discretize import SeriesEvaluator
+    from gpcbench.control.predict import Predictor
+
+    rng = np.random.default_rng(order)
+    series = SeriesEvaluator(9, 4, order)
+    horizons = {N: (min(1, N - 1), max(N - 1, 1)) for N in (1, 2, 7, 10)}  # N: (No, Nu)
+    predictors = {N: Predictor(N, No, Nu, True, 9, 3, 4) for N, (No, Nu) in horizons.items()}
+    C = np.hstack([np.eye(3), np.zeros((3, 6))])
+    for _ in range(3):
+        Ac, Bc = robot_like(rng, incremental=True)
+        aug = np.zeros((13, 13))
+        aug[:9, :9], aug[:9, 9:] = Ac, Bc
+        A, B = series.run(aug, DT)
+        A_fresh, B_fresh = SeriesEvaluator(9, 4, order).run(aug, DT)
+        np.testing.assert_array_equal(A, A_fresh)
+        np.testing.assert_array_equal(B, B_fresh)
+        for N, pred in predictors.items():
+            F, G = pred.build(A, B, C)
+            No, Nu = horizons[N]
+            F_fresh, G_fresh = Predictor(N, No, Nu, True, 9, 3, 4).build(A.copy(), B.copy(), C)
+            np.testing.assert_array_equal(F, F_fresh)
+            np.testing.assert_array_equal(G, G_fresh)
+            powers = [C @ np.linalg.matrix_power(A, k) for k in range(No + 1, N + 1)]
+            np.testing.assert_allclose(F, np.vstack(powers), rtol=1e-12, atol=1e-15)
+            assert G.shape == ((N - No) * 3, Nu * 4)
