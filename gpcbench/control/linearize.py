@@ -19,6 +19,7 @@ without one gets a loop over its scalar drift (:func:`batch_of`).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 import numpy as np
@@ -127,6 +128,14 @@ def batch_of(fe: Evaluator) -> BatchDrift:
     return fb
 
 
+@functools.lru_cache(maxsize=8)
+def _staircase(n: int) -> Array:
+    """(n+1, n) read-only: row i is ones from column i on (the path P_{i-1} = staircase[i] * v)."""
+    mask: Array = np.triu(np.ones((n + 1, n)))
+    mask.setflags(write=False)
+    return mask
+
+
 def _telescope(
     evaluate: Callable[[Array], ArrayLike],
     v: Array,
@@ -148,7 +157,18 @@ def _telescope(
     """
     n = v.shape[0]
     vl = v.tolist()  # scalar logic on Python floats: cheaper than numpy at n = 3
-    path = [j for j in range(n) if vl[j] != 0.0]
+    if f_start is None and min(map(abs, vl)) >= kappa:
+        # No zero or tiny component (the common case): the points are the path itself,
+        # P_{-1} = v, ..., P_{n-1} = 0, in one product with the staircase of ones (a zeroed
+        # negative component is -0.0, which no drift tells from 0.0 but by the sign of a zero).
+        vals = np.asarray(evaluate(_staircase(n) * v), dtype=float)
+        if vals.ndim != 2 or vals.shape[0] != n + 1:
+            raise DimensionError(
+                f"{name}: expected a result of shape ({n + 1}, m), got {format_shape(vals.shape)}"
+            )
+        cols = np.subtract(vals[:-1], vals[1:]).T
+        cols /= v
+        return cols, vals[n]
     tiny = [j for j in range(n) if abs(vl[j]) < kappa]
     # The points as Python lists (a handful of floats: cheaper than numpy row writes).
     rows = [vl] if f_start is None else []
@@ -171,24 +191,19 @@ def _telescope(
             f"{name}: expected a result of shape ({k}, m), got {format_shape(res.shape)}"
         )
     m = res.shape[1]
-    if f_start is None and not tiny and len(path) == n:
-        # No zero or tiny component (the common case): the rows are the path itself.
-        vals = res
-        row = k
+    vals = np.empty((n + 1, m))
+    if f_start is None:
+        vals[0] = res[0]
+        row = 1
     else:
-        vals = np.empty((n + 1, m))
-        if f_start is None:
-            vals[0] = res[0]
-            row = 1
+        vals[0] = f_start
+        row = 0
+    for j in range(n):
+        if vl[j] != 0.0:
+            vals[j + 1] = res[row]
+            row += 1
         else:
-            vals[0] = f_start
-            row = 0
-        for j in range(n):
-            if vl[j] != 0.0:
-                vals[j + 1] = res[row]
-                row += 1
-            else:
-                vals[j + 1] = vals[j]
+            vals[j + 1] = vals[j]
     numer = vals[:-1] - vals[1:]
     for j in tiny:
         numer[j] = res[row] - vals[j + 1]
