@@ -623,6 +623,34 @@ def bench_planning(repeats: int) -> dict:
             "ratio": best["obstacles"] / best["free"], "repeats": repeats}
 
 
+def bench_plan_200(repeats: int) -> dict:
+    """The 200-sample plan: configs/examples/plan.yaml's move with plan.duration = 4.0 s (N 200 -> 15).
+
+    Best of `repeats` (planning is deterministic: the spread is the machine's other tenants),
+    median beside it; issue 17's target is <= 0.3 s. Also the 2.5 s plan of the same move in
+    the same rounds, whose ratio shows the growth in N (linear solves: N solves of O(N) each).
+    """
+    from gpcbench.build import _plan_cached
+    from gpcbench.config.load import load_config
+
+    cfgs = {n: load_config(ROOT / "configs" / "examples" / "plan.yaml", [f"plan.duration={d}"])
+            for n, d in ((200, 4.0), (125, 2.5))}
+    times: dict[int, list[float]] = {200: [], 125: []}
+    solves = 0
+    for _ in range(repeats):
+        for n, cfg in cfgs.items():
+            assert cfg.plan is not None
+            _plan_cached.cache_clear()
+            t0 = time.perf_counter()
+            plan = _plan_cached(cfg.plan, cfg.robot, cfg.simulation.sample_time)
+            times[n].append(time.perf_counter() - t0)
+            if n == 200:
+                solves = int(plan.horizons.size)
+    return {"plan_200_samples_s": min(times[200]), "plan_200_samples_median_s": float(np.median(times[200])),
+            "plan_125_samples_s": min(times[125]), "ratio_200_125": min(times[200]) / min(times[125]),
+            "solves": solves, "repeats": repeats}
+
+
 def bench_script(name: str, args: list[str], timeout: float) -> dict:
     """Run benchmarks/<name> with --json into a temp file; {"skipped": why} when absent or failing."""
     path = ROOT / "benchmarks" / name
@@ -727,6 +755,10 @@ def targets(res: dict) -> list[dict]:
         add("gpcbench --help, cold (best run)", c["help_s_best"], "<=", 0.5, "s", c["help_s_median"])
     if "planning" in res:
         add("plan 2.5 s with two obstacles / without: ratio (best runs)", res["planning"]["ratio"], "<=", 3, "x")
+    if "plan_200" in res:  # issue 17.4: planning linear in N per solve
+        p = res["plan_200"]
+        add("plan of 200 samples, plan.yaml's move in 4 s (best run)", p["plan_200_samples_s"], "<=", 0.3, "s",
+            p["plan_200_samples_median_s"])
     if "memory" in res:
         add(f"peak RSS, {res['memory']['simulated_s']:g} s simulated run", res["memory"]["peak_rss_mb"],
             "<=", 200, "MB")
@@ -893,6 +925,7 @@ def main(argv: list[str] | None = None) -> int:
         res["memory"] = bench_memory(args.memory_duration)
     if "planning" not in skip:
         res["planning"] = bench_planning(1 if args.quick else 3)
+        res["plan_200"] = bench_plan_200(1 if args.quick else 5)
     if "sweep" not in skip:
         res["sweep"] = bench_script("bench_sweep.py", [], timeout=900)
         res["throughput"] = bench_script("bench_sweep.py", ["--throughput", "200"], timeout=1800)

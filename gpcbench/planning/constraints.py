@@ -1,7 +1,9 @@
 """Inequality rows of one planning solve: obstacles, workspace and drive limits (``C U <= d``).
 
 Every solve of the shrinking-horizon planner (:mod:`gpcbench.planning.shrinking`) predicts the
-whole remaining motion, X = Φ x + Γ U, and constrains it with rows built here:
+whole remaining motion x(1..r) and constrains it with rows built here, on the predicted poses
+(state rows ``c · x(step) <= bound``, which :mod:`~gpcbench.planning.window` turns into rows
+over U only where the optimum needs them) or on the moves U:
 
 - **obstacles**, as half-planes linearized about the previous plan (sequential convex
   programming): for the segment [p_a, p_a+1] of the previous plan and each obstacle, the
@@ -22,6 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -32,7 +35,8 @@ from gpcbench.control.gpc import ControllerModel
 from gpcbench.errors import SimulationError
 from gpcbench.planning.obstacles import Obstacle, segment_closest
 
-__all__ = ["BOW_FACTOR", "PlanBlocked", "PlanLimits", "blocked", "check_ends", "obstacle_rows", "solve_rows"]
+__all__ = ["BOW_FACTOR", "PlanBlocked", "PlanLimits", "PlanRows", "blocked", "check_ends", "obstacle_rows",
+           "solve_rows"]
 
 Array = NDArray[np.float64]
 
@@ -221,32 +225,53 @@ class PlanBlocked(SimulationError):
 WORKSPACE, DRIVES = -1, -2
 
 
-def solve_rows(limits: PlanLimits, model: ControllerModel, X0: Array, Gb: Array, prev: Array, bow: Array,
-          sides: Array, u: Array, f_prev: Array | None, incremental: bool, dt: float
-          ) -> tuple[Array, Array, NDArray[np.intp]]:
-    """Return ``C U <= d`` of one solve and the kind of every row (obstacle index, WORKSPACE, DRIVES).
+class PlanRows(NamedTuple):
+    """The rows of one solve: state rows ``coef · x(step) <= bound`` and input rows ``C U <= d``.
 
-    X0 (r, nx) is the free response at steps 1..r, Gb (r, nx, M) the forced one, prev (r+1, ny)
-    the previous plan at steps 0..r (step 0: now) and bow (r+1,) its bow allowance.
+    ``kinds`` holds the kind of every row (obstacle index, WORKSPACE, DRIVES), the state rows
+    first; :class:`~gpcbench.planning.window.PlanWindow` takes both forms.
     """
-    r, M = Gb.shape[0], Gb.shape[2]
-    Cs: list[Array] = [np.zeros((0, M))]
-    ds: list[Array] = [np.zeros(0)]
+
+    step: NDArray[np.intp]
+    coef: Array
+    bound: Array
+    C: Array
+    d: Array
+    kinds: NDArray[np.intp]
+
+
+def solve_rows(limits: PlanLimits, model: ControllerModel, nx: int, prev: Array, bow: Array,
+               sides: Array, u: Array, f_prev: Array | None, incremental: bool, dt: float) -> PlanRows:
+    """Return the rows of one solve of r moves on the nx model states (:class:`PlanRows`).
+
+    prev (r+1, ny) is the previous plan at steps 0..r (step 0: now) and bow (r+1,) its bow
+    allowance; obstacle and workspace rows act on the pose x(step)[:ny], drive rows on U.
+    """
+    r = prev.shape[0] - 1
+    steps: list[NDArray[np.intp]] = [np.zeros(0, np.intp)]
+    coefs: list[Array] = [np.zeros((0, nx))]
+    bounds: list[Array] = [np.zeros(0)]
     kinds: list[NDArray[np.intp]] = [np.zeros(0, np.intp)]
     if limits.obstacles:
         margin = limits.margin + BOW_FACTOR * np.maximum(bow[:-1], bow[1:]) + PREDICTION_MARGIN
         step, normal, bound, which = obstacle_rows(limits.obstacles, prev[:, :2], margin, sides)
-        # n·p[step] >= bound  <=>  −nᵀ Γ U <= nᵀ Φ x − bound
-        Cs.append(-np.einsum("qc,qcm->qm", normal, Gb[step - 1, :2]))
-        ds.append(np.einsum("qc,qc->q", normal, X0[step - 1, :2]) - bound)
+        coef = np.zeros((step.size, nx))
+        coef[:, :2] = -normal  # n·p[step] >= bound  <=>  −n·p[step] <= −bound
+        steps.append(step)
+        coefs.append(coef)
+        bounds.append(-bound)
         kinds.append(which)
     wstep, coord, sb = limits.workspace_rows(prev, BOW_FACTOR * bow)
     if wstep.size:
-        Cs.append(sb[:, :1] * Gb[wstep - 1, coord])
-        ds.append(sb[:, 1] - sb[:, 0] * X0[wstep - 1, coord])
+        coef = np.zeros((wstep.size, nx))
+        coef[np.arange(wstep.size), coord] = sb[:, 0]
+        steps.append(wstep)
+        coefs.append(coef)
+        bounds.append(sb[:, 1])
         kinds.append(np.full(wstep.size, WORKSPACE, np.intp))
+    nu = u.size
+    C, d = np.zeros((0, r * nu)), np.zeros(0)
     if limits.forces:
-        nu = u.size
         dc = limits.drive_rows(nu, r, incremental, dt)
         P, _ = actuator_map(model, prev[0].copy(), nu)
         # The gravity share of move j where the force of move j is applied: absolute at step j
@@ -254,10 +279,9 @@ def solve_rows(limits: PlanLimits, model: ControllerModel, X0: Array, Gb: Array,
         poses = prev[1:] if incremental else prev[:-1]
         offsets = np.array([actuator_map(model, p.copy(), nu)[1] for p in poses])
         C, d = dc.build(P, offsets, u, f_prev)
-        Cs.append(C)
-        ds.append(d)
         kinds.append(np.full(d.size, DRIVES, np.intp))
-    return np.vstack(Cs), np.concatenate(ds), np.concatenate(kinds)
+    return PlanRows(np.concatenate(steps).astype(np.intp), np.vstack(coefs), np.concatenate(bounds), C, d,
+                    np.concatenate(kinds))
 
 
 def blocked(limits: PlanLimits, kind: int, i: int, dt: float) -> PlanBlocked:

@@ -28,12 +28,11 @@ from threadpoolctl import threadpool_limits
 from gpcbench._validate import check_array, check_int
 from gpcbench.control.constrained import actuator_map
 from gpcbench.control.gpc import SOLVE_STAGES, ControllerModel, GPCController
-from gpcbench.control.predict import Predictor
-from gpcbench.control.qp import solve_constrained
 from gpcbench.errors import SimulationError
 from gpcbench.integrate import rk4
 from gpcbench.planning.constraints import PlanBlocked, PlanLimits, blocked, check_ends, solve_rows
 from gpcbench.planning.result import PlanResult, model_order
+from gpcbench.planning.window import PlanWindow, row_keys
 
 if TYPE_CHECKING:
     from gpcbench.robot import SlidingStar
@@ -265,9 +264,11 @@ def plan_trajectory(
     Solve i takes the discrete model of the closed loop's pipeline at the planned state
     (:meth:`GPCController.discrete_model <gpcbench.control.gpc.GPCController.discrete_model>`,
     eqs. 4-15), predicts the r = N_max − i remaining samples (eqs. 23-24) and minimizes the
-    criterion of eq. 31 with the terminal window at N_max (:func:`plan_schedule`) by the
-    square-root solve of the controller (:func:`~gpcbench.control.qp.solve_constrained`: QR,
-    then the dual active-set method when `limits` has rows). The window holds the k terminal
+    criterion of eq. 31 with the terminal window at N_max (:func:`plan_schedule`) by
+    :class:`~gpcbench.planning.window.PlanWindow`: the controller's square-root QP
+    (:func:`~gpcbench.control.qp.solve_constrained`) in the subspace that holds the optimum,
+    O(r) per solve, with only the rows the optimum violates formed over the moves (the
+    previous solve's active rows as the warm start). The window holds the k terminal
     quantities of the state at N_max — the pose, its velocity and (incremental) its
     acceleration, all to rest — so the plan arrives at rest and the hold continues it
     without a jump. Moves after the window only carry their penalty, so they are zero, and
@@ -297,9 +298,10 @@ def plan_trajectory(
     """
     order = model_order(variant)
     N_s, No_s, last_s = plan_schedule(max_horizon, min_horizon, order, shrinking)
-    # The closed loop's GPC pipeline (linearization, composition, discretization).
+    # The closed loop's GPC pipeline (linearization, composition, discretization); the windows
+    # are solved here (PlanWindow), so the controller's own horizon is one sample (no O(N²) buffers).
     ctrl = GPCController(
-        model, dt, prediction_horizon=int(N_s[0]), insensitivity_horizon=int(No_s[0]),
+        model, dt, prediction_horizon=1,
         output_weight=output_weight, input_weight=input_weight, variant=variant,
         discretization=discretization, series_order=series_order, kappa=kappa,
     )
@@ -322,7 +324,6 @@ def plan_trajectory(
     # λy on the pose, TERMINAL_TIME λy on the velocity, TERMINAL_TIME² λy on the acceleration at N_max.
     q_term = np.concatenate([qy * TERMINAL_TIME**j for j in range(terms)])
     target = np.concatenate([y_end] + [np.zeros(ny)] * (terms - 1))
-    eye = np.eye(nx)
     lim = limits if limits is not None and limits.active else None
     n, n_solves = int(last_s[0]), N_s.size
     n_kinds = (len(lim.obstacles) if lim else 0) + 2
@@ -345,6 +346,7 @@ def plan_trajectory(
     u = np.zeros(nu)  # GPC input; the incremental state starts at rest with ÿ = 0
     sequence = np.zeros((0, nu))
     solved_at = 0
+    warm_keys = np.zeros(0, np.int64)
     clock = time.perf_counter
     # One BLAS thread: the small QR solves are several times slower with more (DESIGN.md).
     with threadpool_limits(limits=1, user_api="blas"):
@@ -359,19 +361,22 @@ def plan_trajectory(
                     raise SimulationError(f"planning solve {i}: non-finite acceleration")
                 x, A, B, times = ctrl.discrete_model(xa)
                 t3 = clock()
-                Fx, Gx = Predictor(r, 0 if lim else r - 1, r, incremental, nx, nx, nu).build(A, B, eye)
+                window = PlanWindow(A, B, x, r, q_term, target, qu)
                 if lim is not None:
-                    X0 = (Fx @ x).reshape(r, nx)
-                    Gb = Gx.reshape(r, nx, r * nu)
                     prev = prev_abs[i : i + r + 1].copy()
                     prev[0] = y
-                    C, d, kinds = solve_rows(lim, model, X0, Gb, prev, bow_abs[i : i + r + 1], sides, u, f_prev,
-                                        incremental, dt)
-                else:
-                    C, d, kinds = np.zeros((0, r * nu)), np.zeros(0), np.zeros(0, np.intp)
+                    rows = solve_rows(lim, model, nx, prev, bow_abs[i : i + r + 1], sides, u, f_prev,
+                                      incremental, dt)
                 t4 = clock()
-                U, cost[i], info = solve_constrained(Fx[-nx:], Gx[-nx:], x, target, q_term, np.tile(qu, r), C, d)
+                if lim is not None:
+                    keys = row_keys(rows.step, rows.kinds, rows.d.size, r, i)
+                    warm = np.flatnonzero(np.isin(keys, warm_keys))  # the previous solve's active rows
+                    res = window.solve(rows.step, rows.coef, rows.bound, rows.C, rows.d, warm)
+                    kinds, warm_keys = rows.kinds, keys[res.info.active]
+                else:
+                    res, kinds = window.solve(), np.zeros(0, np.intp)
                 t5 = clock()
+                U, cost[i], info = res.U, res.cost, res.info
                 if not (np.isfinite(cost[i]) and np.all(np.isfinite(U))):
                     raise SimulationError(f"planning solve {i} (N = {r}) produced non-finite values")
                 if info.status != "optimal":
@@ -383,7 +388,7 @@ def plan_trajectory(
                                   t4 - t3, t5 - t4]
                 sequence = U.reshape(r, nu)
                 if lim is not None:
-                    X = (X0.reshape(-1) + Gx @ U).reshape(r, nx)
+                    X = res.X[1:]
                     prev_abs[i + 1 : i + r + 1] = X[:, :ny]
                     if incremental:
                         a_xz = X[:, 2 * ny : 2 * ny + 2]
