@@ -207,21 +207,23 @@ def segment_closest(obstacle: Obstacle, a: ArrayLike, b: ArrayLike, iterations: 
     m = A.shape[0]
 
     def f(s: Array) -> Array:
-        return obstacle.distance(A + s[:, None] * D)
+        """Distances at the parameters s (k, m): one obstacle call for all k·m points."""
+        return obstacle.distance((A + s[:, :, None] * D).reshape(-1, 2)).reshape(s.shape)
 
     # Coarse grid, then a ternary search on the bracket of the best grid point (the signed
     # distance of a convex set is convex along a segment).
     grid_s = np.linspace(0.0, 1.0, grid)
-    vals = np.stack([f(np.full(m, g)) for g in grid_s])
+    vals = f(np.repeat(grid_s[:, None], m, axis=1))
     j = np.argmin(vals, axis=0)
     lo, hi = grid_s[np.maximum(j - 1, 0)], grid_s[np.minimum(j + 1, grid - 1)]
     for _ in range(iterations):
         x1, x2 = lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0
-        left = f(x1) < f(x2)
+        probe = f(np.stack([x1, x2]))
+        left = probe[0] < probe[1]
         hi = np.where(left, x2, hi)
         lo = np.where(left, lo, x1)
     s_best = 0.5 * (lo + hi)
-    best = f(s_best)
+    best = f(s_best[None, :])[0]
     return np.asarray(A + s_best[:, None] * D, dtype=float), np.asarray(best, dtype=float)
 
 

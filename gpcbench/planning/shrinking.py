@@ -28,6 +28,7 @@ from threadpoolctl import threadpool_limits
 from gpcbench._validate import check_array, check_int
 from gpcbench.control.constrained import actuator_map
 from gpcbench.control.gpc import SOLVE_STAGES, ControllerModel, GPCController
+from gpcbench.control.model import RobotModel
 from gpcbench.errors import SimulationError
 from gpcbench.integrate import rk4
 from gpcbench.planning.constraints import PlanBlocked, PlanLimits, blocked, check_ends, solve_rows
@@ -116,14 +117,39 @@ def robot_dynamics(robot: SlidingStar, model: ControllerModel) -> Dynamics:
     -------
     callable
         ``dynamics(y, ydot, u) -> yddot``: ÿ from M(y) ÿ + c(y, ẏ) + G(y) = Jᵀ F with
-        F = ``model.to_actuator(u, y)`` [m/s², m/s², rad/s²].
-    """
+        F = ``model.to_actuator(u, y)`` [m/s², m/s², rad/s²], as 3 floats.
 
-    def dynamics(y: Array, ydot: Array, u: Array) -> Array:
-        return np.asarray(robot.acceleration(y, ydot, model.to_actuator(u, y)), dtype=float)
+    Notes
+    -----
+    The scalar forward dynamics of the robot (:meth:`SlidingStar.accelerations`), without the
+    array checks of :meth:`SlidingStar.acceleration` (the planner's RK4 calls it 40 times a
+    sample). When the model is the robot's own with drive inputs and exact gravity feed-forward
+    (F = u + F_g, Jᵀ F_g = G: the planner's nominal model), the gravity terms cancel and
+    ÿ = M⁻¹ (Jᵀ u − c) is evaluated without forming F_g.
+
+    Examples
+    --------
+    >>> from gpcbench.control.model import RobotModel
+    >>> from gpcbench.robot import SlidingStar
+    >>> robot = SlidingStar()
+    >>> dyn = robot_dynamics(robot, RobotModel(robot, inputs="drives", gravity_scale=1.0))
+    >>> y, v, u = np.array([0.01, 0.02, 0.1]), np.array([0.1, 0.0, 0.2]), np.ones(4)
+    >>> F = RobotModel(robot, inputs="drives", gravity_scale=1.0).to_actuator(u, y)
+    >>> bool(np.allclose(dyn(y, v, u), robot.acceleration(y, v, F), rtol=1e-12, atol=1e-12))
+    True
+    """
+    cancels = (isinstance(model, RobotModel) and model.robot is robot and model.inputs == "drives"
+               and model.gravity_feedforward and model.gravity_scale == 1.0)
+
+    def dynamics(y: Array, ydot: Array, u: Array) -> tuple[float, float, float]:
+        x, z, psi = y.tolist()
+        xd, zd, psid = ydot.tolist()
+        if cancels:
+            return robot.accelerations(x, z, psi, xd, zd, psid, u.tolist(), gravity=False)
+        forces = np.asarray(model.to_actuator(u, y), dtype=float).tolist()
+        return robot.accelerations(x, z, psi, xd, zd, psid, forces)
 
     return dynamics
-
 
 
 #: Time scale [s] of the terminal velocity and acceleration rows: with λy = 1, λu = 1e-7 the plan

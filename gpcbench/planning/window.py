@@ -258,6 +258,14 @@ class PlanWindow:
             raise RuntimeError(f"LAPACK geqrf/ormqr failed ({fail}, {fail2})")
         return V[:, 0] * self._scale, cost, info
 
+    def _subset(self, step: IntArray, coef: Array, bound: Array, C_in: Array, d_all: Array, chosen: IntArray,
+                warm: IntArray) -> tuple[Array, float, QPInfo]:
+        """Solve the QP with the rows `chosen` (state rows < q, then input rows) of :meth:`solve`."""
+        q = step.size
+        st, inp = chosen[chosen < q], chosen[chosen >= q] - q
+        C = np.vstack([self.input_rows(step[st], coef[st], bound[st])[0], C_in[inp]])
+        return self._reduced(C, d_all[chosen], warm)
+
     def solve(self, step: IntArray = _EMPTY_ROWS, coef: Array | None = None, bound: Array | None = None,
               C_in: Array | None = None, d_in: Array | None = None, warm: IntArray = _EMPTY_ROWS) -> WindowResult:
         """Minimize J(U) subject to the state rows and the input rows ``C_in U <= d_in``.
@@ -285,7 +293,6 @@ class PlanWindow:
             The optimum; ``info.status`` ``"infeasible"`` when the rows have no common point
             (``info.violated`` the row that could not be met).
         """
-        q = step.size
         coef = np.zeros((0, self.nx)) if coef is None else coef
         bound = np.zeros(0) if bound is None else bound
         C_in = np.zeros((0, self.M)) if C_in is None else C_in
@@ -293,32 +300,33 @@ class PlanWindow:
         d_state = bound - np.einsum("qa,qa->q", coef, self.free[step])  # rows over U: C U <= d
         d_all = np.concatenate([d_state, d_in])
         tol = FEAS_TOL * np.maximum(np.abs(d_all), 1.0)
-        U, cost, info = self._reduced(np.zeros((0, self.M)), np.zeros(0), _EMPTY_ROWS)
-        chosen = active = _EMPTY_ROWS  # rows in the QP and its active ones (sorted: state rows first)
+        # Rows in the QP and its active ones (sorted: state rows first). With a warm start the QP
+        # starts from the previous solve's active rows, not from every row the unconstrained
+        # optimum violates (along an obstacle: most rows, few of them active).
+        chosen = active = np.unique(warm[d_all[warm] < np.inf])
         solves = 0
-        while True:
+        if chosen.size:
+            U, cost, info = self._subset(step, coef, bound, C_in, d_all, chosen, np.arange(chosen.size))
+            solves, active = 1, chosen[info.active]
+        else:
+            U, cost, info = self._reduced(np.zeros((0, self.M)), np.zeros(0), _EMPTY_ROWS)
+        while info.status == "optimal":
             X = self.trajectory(U)
-            if info.status != "optimal":
-                break
             lhs = np.concatenate([np.einsum("qa,qa->q", coef, X[step] - self.free[step]), C_in @ U])
-            # The first check is exact, as the dense solve's; later ones take the QP's tolerance.
+            # The check of the unconstrained optimum is exact, as the dense solve's; the others
+            # take the QP's tolerance.
             over = lhs - d_all > (tol if solves else 0.0)
             over[chosen] = False
             if not over.any():
                 break
-            add = np.flatnonzero(over)
-            if not solves and warm.size:
-                # The previous solve's active rows instead of every row the unconstrained optimum
-                # violates (along an obstacle: most of the rows, few of them active).
-                add = active = np.unique(warm[d_all[warm] < np.inf])
-            chosen = np.union1d(chosen, add)
+            chosen = np.union1d(chosen, np.flatnonzero(over))
             if 2 * chosen.size > self.M:  # most moves constrained (tight drive limits): no subspace to gain
                 chosen = np.flatnonzero(d_all < np.inf)
-            st, inp = chosen[chosen < q], chosen[chosen >= q] - q
-            C = np.vstack([self.input_rows(step[st], coef[st], bound[st])[0], C_in[inp]])
-            U, cost, info = self._reduced(C, d_all[chosen], np.searchsorted(chosen, active))
+            U, cost, info = self._subset(step, coef, bound, C_in, d_all, chosen, np.searchsorted(chosen, active))
             solves += 1
             active = chosen[info.active]
+        else:
+            X = self.trajectory(U)
             if info.violated is not None:
                 info.violated = int(chosen[info.violated])
         info.active, info.iterations = active, solves
