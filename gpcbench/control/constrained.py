@@ -107,12 +107,11 @@ class DriveConstraints:
         if self.soft_weight is not None:
             self.soft_weight = check_real("soft_weight", self.soft_weight, lo=0.0, lo_open=True)
         nc, M = self.nc, Nu * nu
-        S = np.zeros((nc, nu, M))
-        for j in range(nc):
-            for i in range(j + 1 if self.incremental else 1):
-                col = j - i if self.incremental else j
-                S[j, :, col * nu : (col + 1) * nu] = np.eye(nu) * (self.dt if self.incremental else 1.0)
-        self._S = S
+        # Move j's force: absolute u_j (block j), incremental u + dt Σ_{i<=j} ũ_i (blocks 0..j).
+        j, col = np.arange(nc)[:, None], np.arange(Nu)[None, :]
+        on = (col <= j) if self.incremental else (col == j)
+        unit = np.eye(nu) * (self.dt if self.incremental else 1.0)
+        self._S = (on[:, None, :, None] * unit[None, :, None, :]).reshape(nc, nu, M)
         self.kinds = ("upper", "lower") + (("rate up", "rate down") if self.rate_dt is not None else ())
         self.rows_per_move = len(self.kinds) * n
         self._C_identity: Array | None = None
