@@ -153,3 +153,68 @@ def test_bad_inputs_raise() -> None:
         PlanWindow(A, B, np.zeros(4), 5, np.ones(4), np.zeros(4), np.zeros(3))
     with pytest.raises(ValueError, match="x"):
         PlanWindow(A, B, np.zeros(3), 5, np.ones(4), np.zeros(4), np.ones(3))
+
+
+# --------------------------------------------------------------------------- plan horizon cap
+
+
+def _plan_cfg(**plan: object) -> dict:
+    base = {"start": [-0.05, 0.0, 0.0], "end": [0.05, 0.0, 0.0]}
+    return {"plan": {**base, **plan}, "simulation": {"sample_time": 0.02}}
+
+
+def test_plans_beyond_the_controller_horizon_validate_up_to_max_plan_horizon() -> None:
+    from gpcbench.config import ExperimentConfig
+    from gpcbench.config._base import MAX_PLAN_HORIZON, MAX_PREDICTION_HORIZON
+
+    assert MAX_PLAN_HORIZON > MAX_PREDICTION_HORIZON
+    cfg = ExperimentConfig.model_validate(_plan_cfg(duration=MAX_PLAN_HORIZON * 0.02))
+    assert cfg.plan is not None and cfg.plan.horizon(0.02) == MAX_PLAN_HORIZON
+    with pytest.raises(ValueError, match=f"plan.max_horizon is {MAX_PLAN_HORIZON + 1} samples; at most "
+                                         f"{MAX_PLAN_HORIZON}"):
+        ExperimentConfig.model_validate(_plan_cfg(duration=(MAX_PLAN_HORIZON + 1) * 0.02))
+    with pytest.raises(ValueError, match=f"exceeds the supported maximum {MAX_PLAN_HORIZON}"):
+        ExperimentConfig.model_validate(_plan_cfg(max_horizon=MAX_PLAN_HORIZON + 1))
+
+
+@pytest.mark.parametrize(("limits", "largest"), [({"drive_force_max": 100.0}, 408),
+                                                 ({"drive_force_rate_max": 1e3}, 316)])
+def test_plans_with_drive_limits_are_capped_by_their_row_memory(limits: dict, largest: int) -> None:
+    from gpcbench.config import ExperimentConfig
+    from gpcbench.config._base import MAX_PREDICTION_BYTES
+    from gpcbench.planning.constraints import PlanLimits
+
+    ExperimentConfig.model_validate(_plan_cfg(max_horizon=largest, **limits))
+    with pytest.raises(ValueError, match="MB of prediction matrices; at most 64 MB"):
+        ExperimentConfig.model_validate(_plan_cfg(max_horizon=largest + 1, **limits))
+    # The estimate the cap uses is the memory the rows take: C (kinds·4·N x 4N) and S (N x 4 x 4N).
+    N = 30
+    dc = PlanLimits(**limits).drive_rows(4, N, True, 0.02)
+    C, _ = dc.build(None, np.zeros((N, 4)), np.zeros(4), np.zeros(4))
+    kinds = 4 if "drive_force_rate_max" in limits else 2
+    assert C.nbytes + dc._S.nbytes == (kinds + 1) * 16 * N * N * 8
+    assert (kinds + 1) * 16 * largest**2 * 8 <= MAX_PREDICTION_BYTES < (kinds + 1) * 16 * (largest + 1) ** 2 * 8
+
+
+def test_a_plan_longer_than_the_old_cap_reaches_the_end() -> None:
+    # 1200 samples (the old cap was 500): every solve is O(N), so this is ~1 s; the double
+    # integrator's plan is 3s² − 2s³ (paper §3.3) to O(1/N).
+    from gpcbench.planning import plan_trajectory
+
+    class DoubleIntegrator:
+        ny = nu = 1
+
+        def drift(self, y: np.ndarray, v: np.ndarray) -> np.ndarray:
+            return np.zeros(1)
+
+        def input_matrix(self, y: np.ndarray) -> np.ndarray:
+            return np.eye(1)
+
+        def to_actuator(self, u: np.ndarray, y: np.ndarray) -> np.ndarray:
+            return u
+
+    n = 1200
+    plan = plan_trajectory(DoubleIntegrator(), [0.0], [1.0], 0.01, n, 5, input_weight=1e-8, substeps=1)
+    s = np.arange(n + 1) / n
+    assert abs(plan.pos[-1, 0] - 1.0) < 1e-9 and abs(plan.vel[-1, 0]) < 1e-9
+    assert np.abs(plan.pos[:, 0] - s * s * (3 - 2 * s)).max() < 5.0 / n

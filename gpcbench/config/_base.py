@@ -11,19 +11,27 @@ from typing import Annotated, Any
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 
 __all__ = [
-    "MAX_MAGNITUDE", "MAX_PREDICTION_BYTES", "MAX_PREDICTION_HORIZON", "MAX_STEPS", "MAX_TEXT_LENGTH",
+    "MAX_MAGNITUDE", "MAX_PLAN_HORIZON", "MAX_PREDICTION_BYTES", "MAX_PREDICTION_HORIZON", "MAX_STEPS",
+    "MAX_TEXT_LENGTH",
     "MAX_TOTAL_TIME", "FiniteFloat", "NonNegFloat", "NonNegSeconds", "PositiveFloat", "Seconds", "Vec3", "Vec4",
 ]
 
-#: Largest prediction horizon accepted; G alone is (3N x 4N) doubles and the
-#: step cost grows as N^3, so N = 500 already takes seconds per sample.
+#: Largest prediction horizon of the controller; without the compiled Riccati kernel its dense
+#: solve holds G, (3N x 4N) doubles (24 MB at N = 500), and costs O(N^3) a step.
 MAX_PREDICTION_HORIZON = 500
+#: Largest plan (plan.max_horizon, or plan.duration / sample_time) [samples]. A solve costs O(N)
+#: time and memory (planning/window.py), a plan of N solves O(N^2) time: about 0.3 s at N = 200,
+#: 2 s at 500, 4 s at 1000 and 13 s at 2000 on the 2-core machine of the benchmarks, < 100 MB.
+#: Drive-force limits add dense rows, O(N^2) memory, checked against MAX_PREDICTION_BYTES.
+MAX_PLAN_HORIZON = 2000
 #: Largest number of simulated samples, the settle phase included (a 2-hour run at 50 Hz).
 MAX_STEPS = 360_000
 #: Longest simulated time [s] (the settle phase included), and the cap of every time field.
 MAX_TOTAL_TIME = 7200.0
-#: Largest memory of the prediction matrices of one horizon (G: 3N x n_u N doubles) [bytes]; with
-#: N <= 500 and 4 drives it is 24 MB, so the cap (64 MB) holds for every accepted horizon.
+#: Largest memory of the prediction matrices of one horizon [bytes]: the controller's G (3N x n_u N
+#: doubles; with N <= 500 and 4 drives 24 MB, so the cap holds for every accepted horizon) and a
+#: plan's drive-limit rows (kinds·4·N x 4N doubles, kinds 2 or 4 with rate limits, plus the
+#: 4N x 4N move-to-force map: refused above the cap, i.e. N > 408, or N > 316 with a rate limit).
 MAX_PREDICTION_BYTES = 64_000_000
 #: Largest magnitude of any other real-valued field (weights, offsets, limits); SI units.
 MAX_MAGNITUDE = 1e12

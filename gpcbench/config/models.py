@@ -21,6 +21,7 @@ from pydantic import Field, PrivateAttr, model_validator
 
 from gpcbench.config._base import (
     _NB,
+    MAX_PLAN_HORIZON,
     MAX_PREDICTION_BYTES,
     MAX_PREDICTION_HORIZON,
     MAX_STEPS,
@@ -198,21 +199,33 @@ class ExperimentConfig(_Model):
         return self
 
     def _check_prediction_size(self) -> None:
-        """Refuse horizons whose prediction matrices (3N x n_u N doubles) exceed :data:`MAX_PREDICTION_BYTES`."""
-        horizons = []
+        """Refuse horizons whose prediction matrices exceed :data:`MAX_PREDICTION_BYTES`.
+
+        The controller's G is 3N x n_u N doubles; a plan forms no G (O(N) per solve), but its
+        drive-limit rows are dense: kinds·4·N rows of 4N doubles (kinds 2, or 4 with a rate
+        limit) and the 4N x 4N move-to-force map.
+        """
         if isinstance(self.controller, GPCConfig):
+            n = self.controller.prediction_horizon
             n_u = 4 if self.controller.inputs == "drives" else 3
-            horizons.append(("controller.prediction_horizon", self.controller.prediction_horizon, n_u))
-        if self.plan is not None:
-            horizons.append(("plan.max_horizon", self.plan.horizon(self.simulation.sample_time), 4))
-        for field, n, n_u in horizons:
             if n > MAX_PREDICTION_HORIZON:
-                raise ValueError(f"{field} is {n} samples; at most {MAX_PREDICTION_HORIZON} are supported "
-                                 "(for the plan: shorten plan.duration or raise simulation.sample_time)")
-            size = 3 * n * n_u * n * 8
-            if size > MAX_PREDICTION_BYTES:
-                raise ValueError(f"{field} = {n} needs {size / 1e6:.0f} MB of prediction matrices; "
-                                 f"at most {MAX_PREDICTION_BYTES / 1e6:.0f} MB are supported")
+                raise ValueError(f"controller.prediction_horizon is {n} samples; at most {MAX_PREDICTION_HORIZON} "
+                                 "are supported")
+            self._check_bytes("controller.prediction_horizon", n, 3 * n * n_u * n * 8)
+        if self.plan is not None:
+            n = self.plan.horizon(self.simulation.sample_time)
+            if n > MAX_PLAN_HORIZON:
+                raise ValueError(f"plan.max_horizon is {n} samples; at most {MAX_PLAN_HORIZON} are supported "
+                                 "(shorten plan.duration or raise simulation.sample_time)")
+            if self.plan.drive_force_max is not None or self.plan.drive_force_rate_max is not None:
+                kinds = 4 if self.plan.drive_force_rate_max is not None else 2
+                self._check_bytes("plan.max_horizon (with drive limits)", n, (kinds + 1) * 16 * n * n * 8)
+
+    @staticmethod
+    def _check_bytes(field: str, n: int, size: int) -> None:
+        if size > MAX_PREDICTION_BYTES:
+            raise ValueError(f"{field} = {n} needs {size / 1e6:.1f} MB of prediction matrices; "
+                             f"at most {MAX_PREDICTION_BYTES / 1e6:.0f} MB are supported")
 
     @property
     def total_time(self) -> float:

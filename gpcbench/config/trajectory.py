@@ -12,7 +12,7 @@ from pydantic import BeforeValidator, Field, model_validator
 
 from gpcbench._files import MAX_CSV_BYTES, read_text_bounded
 from gpcbench.config._base import (
-    MAX_PREDICTION_HORIZON,
+    MAX_PLAN_HORIZON,
     MAX_TOTAL_TIME,
     FiniteFloat,
     NonNegFloat,
@@ -203,9 +203,9 @@ class PlanConfig(_Model):
     def _horizons(self) -> PlanConfig:
         if self.duration is None and self.max_horizon is None:
             raise ValueError("give plan.duration or plan.max_horizon")
-        if self.max_horizon is not None and self.max_horizon > MAX_PREDICTION_HORIZON:
+        if self.max_horizon is not None and self.max_horizon > MAX_PLAN_HORIZON:
             raise ValueError(
-                f"max_horizon ({self.max_horizon}) exceeds the supported maximum {MAX_PREDICTION_HORIZON}"
+                f"max_horizon ({self.max_horizon}) exceeds the supported maximum {MAX_PLAN_HORIZON}"
             )
         k = 2 if self.variant == "absolute" else 3
         if self.min_horizon <= k:

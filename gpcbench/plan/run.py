@@ -311,10 +311,10 @@ def plan_or_explain(cfg: ExperimentConfig) -> PlanResult:
     SimulationError
         One line: the blocking obstacle (or workspace, or drive limits), and the shortest of
         the durations 1.25, 1.5, 2, 3, 4 × ``plan.duration`` (at most
-        :data:`~gpcbench.config._base.MAX_PREDICTION_HORIZON` samples) that plans, or that
+        :data:`~gpcbench.config._base.MAX_PLAN_HORIZON` samples) that plans, or that
         none does.
     """
-    from gpcbench.config._base import MAX_PREDICTION_HORIZON
+    from gpcbench.config._base import MAX_PLAN_HORIZON
 
     assert cfg.plan is not None
     dt = cfg.simulation.sample_time
@@ -340,7 +340,7 @@ def plan_or_explain(cfg: ExperimentConfig) -> PlanResult:
     n_max = cfg.plan.horizon(dt)
     for factor in _SEARCH_FACTORS:
         n = int(round(n_max * factor))
-        if n > MAX_PREDICTION_HORIZON:
+        if n > MAX_PLAN_HORIZON:
             break
         if isinstance(_try(cfg, n * dt), PlanResult):
             lo = int(round(n_max * (_SEARCH_FACTORS[_SEARCH_FACTORS.index(factor) - 1]
@@ -350,7 +350,7 @@ def plan_or_explain(cfg: ExperimentConfig) -> PlanResult:
                 lo, n = (lo, mid) if isinstance(_try(cfg, mid * dt), PlanResult) else (mid, n)
             raise SimulationError(f"{message}; the shortest duration that plans is about {n * dt:g} s "
                                   f"(--set plan.duration={n * dt:g})")
-    longest = min(MAX_PREDICTION_HORIZON, int(n_max * _SEARCH_FACTORS[-1])) * dt
+    longest = min(MAX_PLAN_HORIZON, int(n_max * _SEARCH_FACTORS[-1])) * dt
     raise SimulationError(f"{message}; no duration up to {longest:g} s "
                           "plans (move the start, the end or the obstacle)")
 
