@@ -267,7 +267,8 @@ class PlanWindow:
         return self._reduced(C, d_all[chosen], warm)
 
     def solve(self, step: IntArray = _EMPTY_ROWS, coef: Array | None = None, bound: Array | None = None,
-              C_in: Array | None = None, d_in: Array | None = None, warm: IntArray = _EMPTY_ROWS) -> WindowResult:
+              C_in: Array | None = None, d_in: Array | None = None, warm: IntArray = _EMPTY_ROWS,
+              near: IntArray = _EMPTY_ROWS) -> WindowResult:
         """Minimize J(U) subject to the state rows and the input rows ``C_in U <= d_in``.
 
         Parameters
@@ -286,6 +287,9 @@ class PlanWindow:
             Rows (state rows 0..q−1, then input rows) likely active, e.g. the previous solve's
             (:func:`row_keys`): taken into the QP from its first solve and as its initial active
             set, when the unconstrained optimum violates any row. Only the speed depends on it.
+        near : (v,) ndarray of int, optional
+            Rows that may become active (e.g. the neighbours of `warm` along the path): taken into
+            the first QP with `warm`, but not into its initial active set.
 
         Returns
         -------
@@ -303,10 +307,11 @@ class PlanWindow:
         # Rows in the QP and its active ones (sorted: state rows first). With a warm start the QP
         # starts from the previous solve's active rows, not from every row the unconstrained
         # optimum violates (along an obstacle: most rows, few of them active).
-        chosen = active = np.unique(warm[d_all[warm] < np.inf])
+        active = np.unique(warm[d_all[warm] < np.inf])
+        chosen = np.union1d(active, near[d_all[near] < np.inf]) if active.size else active
         solves = 0
         if chosen.size:
-            U, cost, info = self._subset(step, coef, bound, C_in, d_all, chosen, np.arange(chosen.size))
+            U, cost, info = self._subset(step, coef, bound, C_in, d_all, chosen, np.searchsorted(chosen, active))
             solves, active = 1, chosen[info.active]
         else:
             U, cost, info = self._reduced(np.zeros((0, self.M)), np.zeros(0), _EMPTY_ROWS)
