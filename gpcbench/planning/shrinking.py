@@ -398,9 +398,9 @@ def plan_trajectory(
                     keys = row_keys(rows.step, rows.kinds, rows.d.size, r, i)
                     # The previous solve's active rows, and on the path their neighbours (the active
                     # arc along an obstacle moves by about a step a sample).
-                    path = warm_keys[warm_keys >= 2**32]
+                    on_path = warm_keys[warm_keys >= 2**32]
                     warm = np.flatnonzero(np.isin(keys, warm_keys))
-                    near = np.flatnonzero(np.isin(keys, np.concatenate([path - 1, path + 1])))
+                    near = np.flatnonzero(np.isin(keys, np.concatenate([on_path - 1, on_path + 1])))
                     res = window.solve(rows.step, rows.coef, rows.bound, rows.C, rows.d, warm, near)
                     kinds, warm_keys = rows.kinds, keys[res.info.active]
                 else:
