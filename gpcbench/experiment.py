@@ -328,6 +328,10 @@ def run_experiment(
         rundir.write_json(temp / "metrics.json", metrics)
         if loop.analysis is not None:  # the linearized loop, for the report's Bode/Nyquist figure
             rundir.write_json(temp / "loop.json", loop.analysis.record())
+        # The loop's per-sample buffers (metrics accumulator, trace) are not needed any more:
+        # freed before drawing, which reads everything back from run.mcap (peak memory).
+        steps = loop.steps
+        del loop
         report_error = None
         if report and (temp / "run.mcap").exists() and status in ("completed", "safety_stop"):
             try:
@@ -345,7 +349,7 @@ def run_experiment(
             metrics = {**metrics, "status": status, "stop_reason": reason}
             simulation = dataclasses.replace(simulation, metrics=metrics, status=status, stop_reason=reason)
         rundir.write_json(temp / "metrics.json", metrics)
-        meta.update(status=status, stop_reason=reason, finished_utc=rundir.utc_iso(), steps=loop.steps)
+        meta.update(status=status, stop_reason=reason, finished_utc=rundir.utc_iso(), steps=steps)
         if failure_trace:
             meta["traceback"] = failure_trace
         rundir.write_json(temp / "meta.json", meta)

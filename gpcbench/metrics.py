@@ -35,6 +35,7 @@ delay margin below :data:`DELAY_MARGIN_MIN_S` is a ``stability`` warning.
 
 from __future__ import annotations
 
+import array
 import math
 
 import numpy as np
@@ -116,32 +117,34 @@ class MetricsAccumulator:
         self.window = float(steady_state_window)
         self.count_size = float(count_size)
         self._limits = constraints
-        self._err_xz: list[np.ndarray] = []
-        self._estimate: list[float] = []
-        self._commanded: list[np.ndarray] = []
+        # Per-sample values as packed float64 (8 bytes each, no object per value or per
+        # sample: a 10-minute run has 30 000 samples); vectors flattened row after row.
+        self._err_xz = array.array("d")
+        self._estimate = array.array("d")
+        self._commanded = array.array("d")
         self._active_steps = 0
         self._iterations_max = 0
-        self._pos: list[float] = []
-        self._rot: list[float] = []
-        self._force: list[np.ndarray] = []
-        self._internal: list[float] = []
-        self._step: list[float] = []
+        self._pos = array.array("d")
+        self._rot = array.array("d")
+        self._force = array.array("d")
+        self._internal = array.array("d")
+        self._step = array.array("d")
         self._saturated = 0
 
     def __call__(self, rec: StepRecord) -> None:
         """Record one sample."""
         err = rec.ref - rec.y
-        self._err_xz.append(err[:2])
+        self._err_xz.frombytes(_row(err[:2], 2))
         self._estimate.append(math.hypot(rec.x_hat[0] - rec.y[0], rec.x_hat[1] - rec.y[1]))
         self._pos.append(math.hypot(err[0], err[1]))
         self._rot.append(abs(err[2]))
-        self._force.append(rec.applied)
+        self._force.frombytes(_row(rec.applied, 4))
         self._internal.append(rec.internal_force)
         self._step.append(rec.step_time)
         if rec.saturated.any():
             self._saturated += 1
         if self._limits is not None:
-            self._commanded.append(rec.commanded)
+            self._commanded.frombytes(_row(rec.commanded, 4))
             if rec.active_set:
                 self._active_steps += 1
             if rec.qp_iterations is not None:
@@ -175,7 +178,7 @@ class MetricsAccumulator:
         n = self.steps
         pos = np.asarray(self._pos)
         rot = np.asarray(self._rot)
-        forces = np.asarray(self._force).reshape(-1, 4) if n else np.zeros((0, 4))
+        forces = np.asarray(self._force).reshape(-1, 4)
         internal = np.asarray(self._internal)
         step_us = np.asarray(self._step) * 1e6
         tail = max(1, int(round(self.window / self.dt)))
@@ -229,7 +232,7 @@ class MetricsAccumulator:
         n = self.steps
         amplitude: float | None = None
         frequency: float | None = None
-        window = np.asarray(self._err_xz[-tail:]).reshape(-1, 2)
+        window = np.asarray(self._err_xz[-2 * tail:]).reshape(-1, 2)
         if window.shape[0] >= 2 and np.all(np.isfinite(window)):
             centred = window - window.mean(axis=0)
             half_pp = 0.5 * (centred.max(axis=0) - centred.min(axis=0))
@@ -294,6 +297,14 @@ class MetricsAccumulator:
         values = (self._active_steps, _finite_or_none(viol),
                   None if rate_viol is None else _finite_or_none(rate_viol), self._iterations_max)
         return dict(zip(keys, values, strict=True))
+
+
+def _row(values: np.ndarray, n: int) -> bytes:
+    """The float64 bytes of one sample's vector of `n` values (for the packed buffers)."""
+    row = np.asarray(values, dtype=float)
+    if row.size != n:
+        raise ValueError(f"expected {n} values per sample, got shape {row.shape}")
+    return row.tobytes()
 
 
 #: Keys of the ``stability`` section, in order.

@@ -171,7 +171,7 @@ def read_run(path: str | Path, topics: Iterable[str] | None = None) -> RunData:
         if topic not in wanted and topic != "/log":
             continue
         # pop: each topic's payloads are freed once decoded (peak memory of long runs).
-        times, packed, ends = raw.pop(channel_id, ([], bytearray(b"["), array.array("Q")))
+        times, packed, ends = raw.pop(channel_id, (array.array("q"), bytearray(b"["), array.array("Q")))
         schema = _schema(topic)
         try:
             if topic == "/log":
@@ -187,7 +187,7 @@ def read_run(path: str | Path, topics: Iterable[str] | None = None) -> RunData:
         del packed, ends
         if topic in wanted and columns is not None:
             data.topics[topic] = columns
-            data.log_time_ns[topic] = np.array(times, dtype=np.int64)
+            data.log_time_ns[topic] = np.frombuffer(times, dtype=np.int64).copy()
     for topic in sorted(wanted - set(data.topics)):  # declared, without a message
         data.topics[topic] = _empty_columns(_schema(topic).get("properties", {}), "")
         data.log_time_ns[topic] = np.empty(0, dtype=np.int64)
@@ -310,7 +310,7 @@ def _decode_packed(packed: bytearray, ends: array.array) -> list:
     return [json.loads(bytes(packed[a:b])) for a, b in zip(starts, ends, strict=True)]
 
 
-_Raw = dict[int, tuple[list[int], bytearray, array.array]]
+_Raw = dict[int, tuple[array.array, bytearray, array.array]]
 
 
 def _read_records(stream: IO[bytes], keep: Callable[[str], bool] | None = None,
@@ -324,8 +324,9 @@ def _read_records(stream: IO[bytes], keep: Callable[[str], bool] | None = None,
     whose channel record has not been seen yet is kept).
     """
     dropped: set[int] = set()
-    # Per channel: log times, the payloads packed as "[p0,p1,..." (no object per message:
-    # a 10-minute run holds ~240k of them) and the offset past each payload.
+    # Per channel: log times (int64, not an int object each), the payloads packed as
+    # "[p0,p1,..." (no object per message: a 10-minute run holds ~240k of them) and the offset
+    # past each payload.
     raw: _Raw = {}
     channel_topics: dict[int, str] = {}
     metadata: dict[str, dict[str, str]] = {}
@@ -337,7 +338,7 @@ def _read_records(stream: IO[bytes], keep: Callable[[str], bool] | None = None,
                 continue
             entry = raw.get(record.channel_id)
             if entry is None:
-                entry = raw[record.channel_id] = ([], bytearray(b"["), array.array("Q"))
+                entry = raw[record.channel_id] = (array.array("q"), bytearray(b"["), array.array("Q"))
             entry[0].append(record.log_time)
             packed = entry[1]
             packed += record.data

@@ -24,6 +24,7 @@ Report the run directory shipped with the tests into a temporary folder:
 
 from __future__ import annotations
 
+import gc
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -198,6 +199,10 @@ def write_report(
             progress(stem, i, len(builders))
         fig = build()
         saved[stem] = [save_figure(fig, out_dir / f"{stem}.{fmt}") for fmt in fmts]
+        # A figure is a web of reference cycles (artists <-> axes <-> canvas and its pixel
+        # buffer): collected now, so that the figures of a report are not all held at once.
+        del fig
+        gc.collect()
     if progress is not None:
         progress("report.md", len(builders), len(builders))
     csv_path = write_metrics_csv(out_dir / "metrics.csv", runs)
