@@ -257,10 +257,7 @@ def _carriage_xz(q, a: float, b: float) -> list[tuple[float, float]]:
 
 def _floats(values, n: int, name: str) -> list[float]:
     # Plain Python floats: cheaper than numpy round trips for a handful of numbers per step.
-    if type(values) is list and all(type(v) is float for v in values):
-        out = values
-    else:
-        out = values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
+    out = values.tolist() if isinstance(values, np.ndarray) else [*map(float, values)]
     if len(out) != n:
         raise ValueError(f"{name} must have {n} elements, got {len(out)}")
     return out
@@ -313,13 +310,14 @@ def dynamic_scene_numbers(t_ns: int, q, a: float, b: float, forces, max_force: f
     # Written out for speed (it runs every sample): the carriages' x, z, colour, then ref_xz.
     if not max_force > 0:
         raise ValueError(f"max_force must be > 0, got {max_force}")
-    (x1, z1), (x2, z2), (x3, z3), (x4, z4) = _carriage_xz(q, a, b)
+    q1, q2, q3, q4 = _floats(q, 4, "q")
     f1, f2, f3, f4 = _floats(forces, 4, "forces")
     rx, rz = _floats(ref_xz, 2, "ref_xz")
-    scale = float(max_force)
+    a, b, scale = float(a), float(b), float(max_force)
+    # The carriages at (-a, q1), (a, q2), (q3, b), (q4, -b), as _carriage_xz places them.
     return (*_stamp(t_ns), float(carriage_size), float(marker_size),
-            x1, z1, *_ratio_color(abs(f1) / scale), x2, z2, *_ratio_color(abs(f2) / scale),
-            x3, z3, *_ratio_color(abs(f3) / scale), x4, z4, *_ratio_color(abs(f4) / scale), rx, rz)
+            -a, q1, *_ratio_color(abs(f1) / scale), a, q2, *_ratio_color(abs(f2) / scale),
+            q3, b, *_ratio_color(abs(f3) / scale), q4, -b, *_ratio_color(abs(f4) / scale), rx, rz)
 
 
 def dynamic_scene(

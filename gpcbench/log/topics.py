@@ -57,6 +57,10 @@ ERROR = ("ex", "ez", "epsi")
 #: kinematics → observer → GPC (:data:`gpcbench.control.gpc.STAGES`).
 STATS_STAGES = STAGES
 
+_SOLVE_STAGES = STATS_STAGES[2:]
+if STATS_STAGES[:2] != ("kinematics", "observer"):  # controller_stats relies on this order
+    raise AssertionError(f"unexpected stage order {STATS_STAGES}")
+
 #: Topics :func:`gpcbench.log.read_run` skips unless asked for (large, and only for the 3D panel).
 DEFAULT_SKIPPED_TOPICS = ("/tf", "/robot/scene")
 
@@ -314,8 +318,9 @@ def controller_stats(t: float, cost: float | None, step_time: float, sample_time
     deadline miss when ``step_time > sample_time``. ``active_set`` and ``qp_iterations`` (the
     constrained GPC's active-set size and iterations) are null without constraints.
     """
-    seconds = {**stage_times, "kinematics": kinematics_time, "observer": observer_time}
-    stages = [None if (value := seconds.get(name)) is None else value * 1e6 for name in STATS_STAGES]
+    # STATS_STAGES is (kinematics, observer, *SOLVE_STAGES); no dict per sample.
+    times = (kinematics_time, observer_time, *map(stage_times.get, _SOLVE_STAGES))
+    stages = [None if value is None else value * 1e6 for value in times]
     return (t, cost, step_time * 1e6, step_time > sample_time, *stages, active_set, qp_iterations)
 
 
