@@ -300,7 +300,7 @@ class MetricsAccumulator:
 
 
 def _row(values: np.ndarray, n: int) -> bytes:
-    """The float64 bytes of one sample's vector of `n` values (for the packed buffers)."""
+    """Return the float64 bytes of one sample's vector of `n` values (for the packed buffers)."""
     row = np.asarray(values, dtype=float)
     if row.size != n:
         raise ValueError(f"expected {n} values per sample, got shape {row.shape}")
