@@ -71,6 +71,7 @@ def bench_sweep(workers: list[int], executor: str = "local", repeat: int = 3, du
     warm = sweep_from_dict({**bench_spec(1, 1, 0.2), "gates": []}, origin="warm-up")
     times: dict[int, list[float]] = {n: [] for n in workers}
     medians: dict[int, list[float]] = {n: [] for n in workers}
+    client_ms: dict[int, list[float]] = {n: [] for n in workers}
     with tempfile.TemporaryDirectory(prefix="bench-sweep-") as tmp:
         run_sweep(warm, Path(tmp) / "warm", workers=1, executor=executor)
         for k in range(repeat):
@@ -82,9 +83,11 @@ def bench_sweep(workers: list[int], executor: str = "local", repeat: int = 3, du
                 times[n].append(res.wall_time_s)
                 per_variant = sorted(r["timing.wall_time_s"] for r in res.rows)
                 medians[n].append(per_variant[len(per_variant) // 2])
+                client_ms[n].append(1e3 * res.client_cpu_s / len(res.rows))
     first = min(times[workers[0]])
     runs = [{"workers": n, "wall_time_s": min(times[n]), "wall_time_median_s": statistics.median(times[n]),
-             "variant_median_s": statistics.median(medians[n]), "speedup": first / min(times[n])}
+             "variant_median_s": statistics.median(medians[n]), "speedup": first / min(times[n]),
+             "client_cpu_ms_per_variant": statistics.median(client_ms[n])}
             for n in workers]
     # Other processes competing for the CPUs lower the speed-up: the load average says how many.
     return {"variants": len(plan.variants), "simulated_s": 2 * duration, "executor": executor,
@@ -197,10 +200,11 @@ def main(argv: list[str] | None = None) -> int:
     results = bench_sweep(args.workers, args.executor, args.repeat, args.simulated / 2)
     print(f"sweep of {results['variants']} variants x {results['simulated_s']:g} s simulated "
           f"({results['executor']}, {results['cpus']} CPUs, load {results['load_before']:.1f}, "
-          f"best of {results['repeat']})")
+          f"best of {results['repeat']}; load after {results['load_after']:.1f})")
     for run in results["runs"]:
         print(f"  {run['workers']} worker(s): {run['wall_time_s']:6.2f} s (median {run['wall_time_median_s']:.2f} s)"
-              f"   speed-up {run['speedup']:.2f}x   (median variant {run['variant_median_s']:.2f} s)")
+              f"   speed-up {run['speedup']:.2f}x   (median variant {run['variant_median_s']:.2f} s; "
+              f"client CPU {run['client_cpu_ms_per_variant']:.1f} ms/variant)")
     if args.json:
         args.json.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
     return 0

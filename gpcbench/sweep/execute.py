@@ -28,6 +28,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import multiprocessing
+import multiprocessing.spawn
 import os
 import signal
 import sys
@@ -46,7 +47,7 @@ from gpcbench.config import ExperimentConfig
 from gpcbench.errors import ConfigError
 from gpcbench.experiment import run_experiment
 from gpcbench.storage import STAGING, Store
-from gpcbench.sweep.lifeline import OWNER_ENV, arm_worker
+from gpcbench.sweep.lifeline import MAIN_ENV, OWNER_ENV, arm_worker
 from gpcbench.sweep.lock import sweep_lock
 from gpcbench.sweep.spec import SweepPlan, load_sweep, parse_shard, select_shard
 from gpcbench.sweep.summary import (
@@ -147,11 +148,10 @@ def _init_worker() -> None:
 
 
 @contextlib.contextmanager
-def _single_thread_blas() -> Iterator[None]:
-    """Set OPENBLAS/OMP/MKL_NUM_THREADS=1 while workers start (they inherit the environment)."""
-    names = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-    saved = {n: os.environ.get(n) for n in names}
-    os.environ.update({n: "1" for n in names})
+def _environ(values: dict[str, str]) -> Iterator[None]:
+    """Set environment variables for the block (the forkserver and workers started in it inherit them)."""
+    saved = {n: os.environ.get(n) for n in values}
+    os.environ.update(values)
     try:
         yield
     finally:
@@ -160,6 +160,20 @@ def _single_thread_blas() -> Iterator[None]:
                 os.environ.pop(n, None)
             else:
                 os.environ[n] = value
+
+
+def _pool_env() -> dict[str, str]:
+    """Return what the forkserver and the workers inherit from the environment.
+
+    One BLAS thread each (OPENBLAS/OMP/MKL_NUM_THREADS=1), this process as the pool's owner
+    (:mod:`~gpcbench.sweep.lifeline`) and this process's main script, which the forkserver
+    imports once for all workers (:mod:`~gpcbench.sweep.warmup`).
+    """
+    env = dict.fromkeys(("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"), "1")
+    env[OWNER_ENV] = str(os.getpid())
+    # the path exactly as each worker is told it (a worker whose __main__ has it skips the import)
+    env[MAIN_ENV] = multiprocessing.spawn.get_preparation_data("sweep").get("init_main_from_path", "")
+    return env
 
 
 def _mp_context() -> multiprocessing.context.BaseContext:
@@ -182,7 +196,7 @@ def _execute_local(tasks: list[VariantTask], workers: int, scheduler: str | None
                    on_pids: Pids = None) -> None:
     ctx = _mp_context()
     pending = list(tasks)
-    with _single_thread_blas(), _owner_env(), _sigterm_interrupts():
+    with _environ(_pool_env()), _sigterm_interrupts():
         # A worker that dies (segfault, OOM kill) breaks the whole pool: the variants still
         # pending get one more try in a fresh pool, then count as failed.
         for _attempt in range(2):
@@ -214,20 +228,6 @@ def _execute_local(tasks: list[VariantTask], workers: int, scheduler: str | None
             pending = sorted(broken, key=lambda t: t.index)
     for task in pending:
         done(_failure(task, "worker process died (twice)"))
-
-
-@contextlib.contextmanager
-def _owner_env() -> Iterator[None]:
-    """Name this process as the pool's owner in the environment the forkserver and workers inherit."""
-    saved = os.environ.get(OWNER_ENV)
-    os.environ[OWNER_ENV] = str(os.getpid())
-    try:
-        yield
-    finally:
-        if saved is None:
-            os.environ.pop(OWNER_ENV, None)
-        else:
-            os.environ[OWNER_ENV] = saved
 
 
 @contextlib.contextmanager
@@ -455,7 +455,7 @@ def run_sweep(
             if on_result is not None:
                 on_result(row)
 
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), time.process_time()
         if tasks:
             try:
                 _RUNNERS[executor](tasks, workers, scheduler, done, on_pids=lock.add_pids)
@@ -463,7 +463,7 @@ def run_sweep(
                 if executor != "dask":  # the local workers have ended: what they left is garbage
                     with contextlib.suppress(Exception):  # (the storage may be what failed)
                         store.clean_staging(RUNS)
-        wall = time.perf_counter() - t0
+        wall, client_cpu = time.perf_counter() - t0, time.process_time() - cpu0
         ordered = [rows[i] for i in sorted(rows)]
         gates, figures = write_outputs(store, manifest, ordered)
         return SweepResult(
@@ -475,4 +475,5 @@ def run_sweep(
             ran=[t.index for t in tasks],
             skipped=skipped,
             task_time_s=task_times,
+            client_cpu_s=client_cpu,
         )

@@ -20,10 +20,12 @@ import os
 import signal
 import sys
 
-__all__ = ["OWNER_ENV", "arm_worker", "die_with_parent"]
+__all__ = ["MAIN_ENV", "OWNER_ENV", "arm_worker", "die_with_parent"]
 
 #: Environment variable holding the pid of the sweep process that owns the pool.
 OWNER_ENV = "GPCBENCH_SWEEP_OWNER"
+#: Environment variable holding the path of the sweep process's main script (:mod:`gpcbench.sweep.warmup`).
+MAIN_ENV = "GPCBENCH_SWEEP_MAIN"
 _PR_SET_PDEATHSIG = 1
 #: Pid of the process that imported this module (the forkserver, for forked workers).
 _IMPORTER = os.getpid()

@@ -51,6 +51,9 @@ class SweepResult:
     skipped: list[int] = field(default_factory=list)
     task_time_s: list[float] = field(default_factory=list)
     """Wall time of each variant that ran, measured on its worker [s] (scheduler overhead: the rest)."""
+    client_cpu_s: float = 0.0
+    """CPU time of the sweep process (all its threads) while the variants ran [s]: receiving their
+    results and writing their run directories (the summary and figures after them excluded)."""
 
     @property
     def failed_rows(self) -> list[dict[str, Any]]:
