@@ -28,6 +28,7 @@ optional extra ``gpcbench[cloud]``.
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
 import shutil
@@ -278,10 +279,7 @@ class Store:
                 umask = os.umask(0)
                 os.umask(umask)
                 temp.chmod(0o777 & ~umask)  # mkdtemp's 0700 would make the run private
-                target = self.local_path(rel)
-                if replace and os.path.lexists(target):
-                    self.remove(rel)
-                os.rename(temp, target)  # refuses a non-empty existing target: a winner is never replaced
+                self._rename_into(temp, rel, replace)
             except BaseException:
                 shutil.rmtree(temp, ignore_errors=True)
                 raise
@@ -304,6 +302,43 @@ class Store:
             finally:
                 with contextlib.suppress(Exception):
                     self.fs.rm(stage, recursive=True)
+
+    def _rename_into(self, temp: Path, rel: str, replace: bool) -> None:
+        target = self.local_path(rel)
+        if replace and os.path.lexists(target):
+            self.remove(rel)
+        try:
+            os.rename(temp, target)  # refuses a non-empty existing target: a winner is never replaced
+        except OSError as exc:
+            if exc.errno in (errno.EEXIST, errno.ENOTEMPTY):  # which of the two is the platform's choice
+                raise FileExistsError(errno.EEXIST, "already published", str(target)) from None
+            raise
+
+    def publish_staged(self, rel: str, staged: Path, *, replace: bool = False) -> None:
+        """Publish a finished folder that already lies in the staging area beside ``rel``: one rename, no copy.
+
+        For writers on this store's own file system (a local sweep's worker processes): ``staged``
+        must be inside ``<parent of rel>/.staging`` of a local store (ValueError otherwise), so
+        that the rename is atomic and what a killed publisher leaves is removed by
+        :meth:`clean_staging` (hence ``staged`` itself is left there if publishing fails). Raises
+        FileExistsError as :meth:`publish` does.
+
+        Examples
+        --------
+        >>> import tempfile
+        >>> store = Store(tempfile.mkdtemp())
+        >>> staged = store.local_path(".staging/.incomplete-1/run")
+        >>> staged.mkdir(parents=True)
+        >>> _ = (staged / "metrics.json").write_bytes(b"{}")
+        >>> store.publish_staged("run-1", staged)
+        >>> store.complete("run-1"), store.listdir("run-1"), store.listdir(".staging/.incomplete-1")
+        (True, ['metrics.json'], [])
+        """
+        parent = rel.rpartition("/")[0]
+        base = self.local_path(f"{parent}/{STAGING}" if parent else STAGING).resolve() if self.local else None
+        if base is None or base not in Path(staged).resolve().parents:
+            raise ValueError(f"{staged}: not in the staging area of {self.url}/{rel}")
+        self._rename_into(Path(staged), rel, replace)
 
     def publish_dir(self, rel: str, local_dir: Path, *, replace: bool = False) -> None:
         """Publish the files of the local folder ``local_dir`` as the directory ``rel`` (see :meth:`publish`)."""

@@ -301,16 +301,16 @@ def test_non_completed_variant_is_recorded_and_the_rest_complete(tmp_path: Path)
 
 
 def test_variant_that_raises_is_failed_and_never_stops_the_others(tmp_path: Path, monkeypatch) -> None:
-    import gpcbench.sweep.execute as execute
+    import gpcbench.sweep.variant as variant
 
-    real = execute.run_experiment
+    real = variant.run_experiment
 
     def flaky(cfg, out, **kw):
         if cfg.controller.prediction_horizon == 12 and cfg.controller.variant == "absolute":
             raise RuntimeError("injected failure")
         return real(cfg, out, **kw)
 
-    monkeypatch.setattr(execute, "run_experiment", flaky)
+    monkeypatch.setattr(variant, "run_experiment", flaky)
     res = run_sweep(sweep_from_dict(sweep_dict(seeds=None)), tmp_path / "o", executor="serial")
     status = {r["index"]: (r["status"], r["stop_reason"]) for r in res.rows}
     assert status[1] == ("failed", "RuntimeError: injected failure")

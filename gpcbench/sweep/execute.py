@@ -1,13 +1,15 @@
 """Running a sweep: resume, sharding, and the executors (local processes, Dask, serial).
 
 Each variant runs through :func:`gpcbench.experiment.run_experiment` on a worker, into a scratch
-folder of the worker's own (its temporary directory; ``DIR/runs/.staging`` for local workers of a
-local ``DIR``). The task returns the metrics, the status and the run directory's files as bytes
-(which files: ``artefacts``); the client alone writes ``DIR``: it publishes each variant as
+folder of the worker's own, and the client alone writes ``DIR``: it publishes each variant as
 ``DIR/runs/<variant name>`` (complete or absent, :mod:`gpcbench.storage`), then the summary, the
 gates and the figures. ``DIR`` may be a local folder or an fsspec URL (``s3://bucket/prefix``);
-the workers never see it. A sweep killed half-way leaves at most hidden staging folders, which
-``--resume`` ignores and the next sweep removes.
+Dask workers never see it: their task returns the metrics, the status and the run directory's
+files as bytes (which files: ``artefacts``). Workers of the local process pool share the client's
+file system by construction; for a local ``DIR`` they write the run in ``DIR/runs/.staging`` and
+return its path, and the client publishes it with one rename (no copy, no second write). A sweep
+killed half-way leaves at most hidden staging folders, which ``--resume`` ignores and the next
+sweep removes.
 
 Executors
 ---------
@@ -32,20 +34,16 @@ import multiprocessing.spawn
 import os
 import signal
 import sys
-import tempfile
 import threading
 import time
 import uuid
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from gpcbench.config import ExperimentConfig
 from gpcbench.errors import ConfigError
-from gpcbench.experiment import run_experiment
 from gpcbench.storage import STAGING, Store
 from gpcbench.sweep.lifeline import MAIN_ENV, OWNER_ENV, arm_worker
 from gpcbench.sweep.lock import sweep_lock
@@ -59,77 +57,11 @@ from gpcbench.sweep.summary import (
     read_variant,
     write_outputs,
 )
+from gpcbench.sweep.variant import ARTEFACTS, VariantTask, failure, run_variant
 
 EXECUTORS = ("local", "dask", "serial")
-#: What a variant's run directory keeps: ``metrics`` (config.yaml, meta.json, metrics.json),
-#: ``run`` (those and run.mcap; the default) or ``figures`` (also its figures/, drawn on the worker).
-ARTEFACTS = ("metrics", "run", "figures")
 #: Seconds to wait for a Dask scheduler given by address.
 CONNECT_TIMEOUT_S = 10.0
-
-
-@dataclass(frozen=True)
-class VariantTask:
-    """Everything a worker needs to run one variant (picklable; no path of the sweep directory)."""
-
-    index: int
-    name: str
-    config: ExperimentConfig
-    run_name: str
-    argv: tuple[str, ...]
-    analyze: bool = False
-    """Fill the ``stability`` metrics (a gate names one; it costs about 0.3 s per variant)."""
-    artefacts: str = "run"
-    """Which files travel back (:data:`ARTEFACTS`)."""
-    scratch: str | None = None
-    """Folder for the run while it is written (None: the worker's temporary directory)."""
-
-
-def run_variant(task: VariantTask) -> dict[str, Any]:
-    """Run one variant in a scratch folder of the worker's and return what it produced; never raises.
-
-    Returns
-    -------
-    dict
-        ``index``, ``status``, ``stop_reason``, ``metrics`` (None if the run raised before
-        writing any) and ``files`` (relative path -> bytes of the run directory, per
-        ``task.artefacts``; empty if the run raised) and ``task_s`` (wall time on the worker [s]).
-    """
-    t0 = time.perf_counter()
-    try:
-        if task.scratch is not None:
-            os.makedirs(task.scratch, exist_ok=True)
-        with tempfile.TemporaryDirectory(prefix=".incomplete-", dir=task.scratch) as scratch:
-            res = run_experiment(task.config, out=scratch, name=task.run_name, argv=list(task.argv),
-                                 report=task.artefacts == "figures", analyze=task.analyze)
-            return {
-                "index": task.index,
-                "status": res.status,
-                "stop_reason": res.metrics.get("stop_reason"),
-                "metrics": res.metrics,
-                "files": _artefacts(res.run_dir, task.artefacts),
-                "task_s": time.perf_counter() - t0,
-            }
-    except Exception as exc:  # noqa: BLE001 - a failing variant is recorded, never fatal
-        return _failure(task, exc)
-
-
-def _artefacts(run_dir: Path, which: str) -> dict[str, bytes]:
-    keep = {"config.yaml", "meta.json", "metrics.json"} | ({"run.mcap"} if which != "metrics" else set())
-    return {p.relative_to(run_dir).as_posix(): p.read_bytes() for p in sorted(run_dir.rglob("*"))
-            if p.is_file() and (p.name in keep and p.parent == run_dir or which == "figures" and p.parent != run_dir)}
-
-
-def _failure(task: VariantTask, exc: BaseException | str) -> dict[str, Any]:
-    reason = exc if isinstance(exc, str) else f"{type(exc).__name__}: {exc}"
-    return {
-        "index": task.index,
-        "status": "failed",
-        "stop_reason": reason,
-        "metrics": None,
-        "files": {},
-        "task_s": None,
-    }
 
 
 # --------------------------------------------------------------------------- executors
@@ -214,7 +146,7 @@ def _execute_local(tasks: list[VariantTask], workers: int, scheduler: str | None
                         broken.append(task)
                         continue
                     except Exception as exc:  # noqa: BLE001 - e.g. an unpicklable result
-                        outcome = _failure(task, exc)
+                        outcome = failure(task, exc)
                     done(outcome)
             except BaseException:
                 # Ctrl-C or SIGTERM: stop the workers now; their half-written runs stay hidden.
@@ -227,7 +159,7 @@ def _execute_local(tasks: list[VariantTask], workers: int, scheduler: str | None
                 return
             pending = sorted(broken, key=lambda t: t.index)
     for task in pending:
-        done(_failure(task, "worker process died (twice)"))
+        done(failure(task, "worker process died (twice)"))
 
 
 @contextlib.contextmanager
@@ -283,7 +215,7 @@ def _execute_dask(tasks: list[VariantTask], workers: int, scheduler: str | None,
                 try:
                     outcome = fut.result()
                 except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker
-                    outcome = _failure(task, exc)
+                    outcome = failure(task, exc)
                 fut.release()  # the worker drops the variant's files once the client has them
                 done(outcome)
     finally:
@@ -416,9 +348,10 @@ def run_sweep(
                     rows[v.index] = make_row(entries[v.index], fields, metrics, run_dir=f"{RUNS}/{v.name}")
                     skipped.append(v.index)
         todo = [v for v in selected if v.index not in rows]
-        # Local workers of a local sweep directory stage in it (the lock holder cleans it up after a
-        # kill); any other worker stages in its own temporary directory.
-        scratch = str((store.local_path() / RUNS / STAGING).resolve()) if store.local and executor != "dask" else None
+        # Local workers of a local sweep directory write their runs into its staging folder, from
+        # where the client renames them into place (the lock holder cleans it up after a kill); any
+        # other worker writes in its own temporary directory and sends the files.
+        staging = str((store.local_path() / RUNS / STAGING).resolve()) if store.local and executor != "dask" else None
         recorded_argv = tuple(argv if argv is not None else sys.argv)
         # The loop analysis costs more than a short variant's simulation: only when a gate reads
         # it (a stability.* key, or health.warning_count, which counts the margin warnings too).
@@ -426,7 +359,7 @@ def run_sweep(
                       for g in plan.gates)
         tasks = [
             VariantTask(v.index, v.name, v.config, f"{plan.name}-{v.index:03d}", recorded_argv, analyze,
-                        artefacts, scratch)
+                        artefacts, staging)
             for v in todo
         ]
         if on_start is not None:
@@ -437,10 +370,13 @@ def run_sweep(
         def done(outcome: dict[str, Any]) -> None:
             entry = entries[outcome["index"]]
             run_dir = None
-            if outcome["files"]:
+            if outcome["files"] or outcome["staged"]:
                 run_dir = f"{RUNS}/{entry['name']}"
                 # replaces a stale failed or outdated run of this variant (--resume)
-                store.publish(run_dir, outcome["files"], replace=True)
+                if outcome["staged"]:
+                    store.publish_staged(run_dir, Path(outcome["staged"]), replace=True)
+                else:
+                    store.publish(run_dir, outcome["files"], replace=True)
             row = make_row(
                 entry,
                 fields,
