@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -62,9 +63,12 @@ def run_variant(task: VariantTask) -> dict[str, Any]:
     t0 = time.perf_counter()
     try:
         if task.staging is None:
-            with tempfile.TemporaryDirectory(prefix=TEMP_PREFIX) as scratch:
+            scratch = tempfile.mkdtemp(prefix=TEMP_PREFIX)
+            try:
                 res = _run(task, scratch)
                 return _outcome(task, res, t0, files=_artefacts(res.run_dir, task.artefacts))
+            finally:
+                _discard(scratch)
         os.makedirs(task.staging, exist_ok=True)
         scratch = tempfile.mkdtemp(prefix=TEMP_PREFIX, dir=task.staging)  # the lock holder removes it
         try:
@@ -77,6 +81,16 @@ def run_variant(task: VariantTask) -> dict[str, Any]:
         return _outcome(task, res, t0, staged=str(res.run_dir))
     except Exception as exc:  # noqa: BLE001 - a failing variant is recorded, never fatal
         return failure(task, exc)
+
+
+def _discard(path: str) -> None:
+    """Remove a scratch folder in a background thread, while the worker goes on to its next variant.
+
+    Removing a run directory is mostly waiting: on ext4 the unlink of a file that was renamed
+    over (meta.json, metrics.json) waits for the writeback that rename started, ~15 ms per run.
+    """
+    threading.Thread(target=shutil.rmtree, args=(path,), kwargs={"ignore_errors": True},
+                     name="gpcbench-discard", daemon=True).start()
 
 
 def _run(task: VariantTask, out: str) -> RunResult:
