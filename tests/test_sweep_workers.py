@@ -40,13 +40,18 @@ if __name__ == "__main__":
 
 @pytest.mark.skipif("forkserver" not in get_all_start_methods(), reason="workers are spawned: each imports itself")
 def test_the_sweep_script_is_imported_once_for_all_workers(tmp_path: Path) -> None:
-    script = tmp_path / "my_sweep.py"
+    script = tmp_path / "scripts" / "my_sweep.py"
+    script.parent.mkdir()
     script.write_text(textwrap.dedent(SCRIPT), encoding="utf-8")
+    # another gpcbench in the working directory: the forkserver must import the script's, not this one
+    (tmp_path / "gpcbench").mkdir()
+    (tmp_path / "gpcbench" / "__init__.py").write_text("raise SystemExit('the wrong gpcbench')\n")
     log = tmp_path / "imports.log"
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", MPLBACKEND="Agg", PYTHONPATH=str(ROOT), IMPORT_LOG=str(log))
     res = subprocess.run([sys.executable, str(script), str(ROOT / "configs/paper/incremental.yaml"),
-                          str(tmp_path / "out")], env=env, capture_output=True, text=True, timeout=300)
+                          str(tmp_path / "out")], env=env, capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert res.returncode == 0, res.stderr[-2000:]
+    assert "wrong gpcbench" not in res.stderr
     lines = [line.split() for line in log.read_text().splitlines()]
     client = [pid for pid, name in lines if name == "__main__"]
     others = [pid for pid, name in lines if name != "__main__"]

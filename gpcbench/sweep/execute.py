@@ -97,12 +97,17 @@ def _environ(values: dict[str, str]) -> Iterator[None]:
 def _pool_env() -> dict[str, str]:
     """Return what the forkserver and the workers inherit from the environment.
 
-    One BLAS thread each (OPENBLAS/OMP/MKL_NUM_THREADS=1), this process as the pool's owner
-    (:mod:`~gpcbench.sweep.lifeline`) and this process's main script, which the forkserver
-    imports once for all workers (:mod:`~gpcbench.sweep.warmup`).
+    One BLAS thread each (OPENBLAS/OMP/MKL_NUM_THREADS=1), this process's gpcbench first on the
+    path, this process as the pool's owner (:mod:`~gpcbench.sweep.lifeline`) and its main
+    script, which the forkserver imports once for all workers (:mod:`~gpcbench.sweep.warmup`).
     """
     env = dict.fromkeys(("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"), "1")
     env[OWNER_ENV] = str(os.getpid())
+    # The forkserver (``python -c``) would put the working directory first on its sys.path and
+    # import the gpcbench found there, whatever this process runs: it is told where this one's is.
+    here = str(Path(__file__).resolve().parents[2])
+    env["PYTHONSAFEPATH"] = "1"
+    env["PYTHONPATH"] = os.pathsep.join([here, *([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else [])])
     # the path exactly as each worker is told it (a worker whose __main__ has it skips the import)
     env[MAIN_ENV] = multiprocessing.spawn.get_preparation_data("sweep").get("init_main_from_path", "")
     return env

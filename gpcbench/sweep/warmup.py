@@ -17,7 +17,9 @@ ignored: it only costs time (the workers then import the script themselves, as w
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
 
 from gpcbench.sweep.lifeline import MAIN_ENV
 
@@ -56,12 +58,15 @@ def import_main() -> None:
 
     current = process.current_process()
     current._inheriting = True  # type: ignore[attr-defined]
+    sys.path.insert(0, os.path.dirname(path))  # as when the script runs: its folder first
     try:
         spawn.import_main_path(path)
     except BaseException:  # noqa: BLE001, S110 - even SystemExit: the workers then import it themselves
         pass
     finally:
         del current._inheriting  # type: ignore[attr-defined]
+        with contextlib.suppress(ValueError):
+            sys.path.remove(os.path.dirname(path))
 
 
 warm_up()
