@@ -365,7 +365,8 @@ class Store:
         if self.local:
             base = self.local_path(staging)
             if base.is_dir() and not base.is_symlink():
-                for leftover in base.glob(".incomplete-*"):
+                # half-written folders, and whole ones a local worker staged for a client that died
+                for leftover in base.iterdir():
                     if leftover.is_dir() and not leftover.is_symlink():
                         shutil.rmtree(leftover, ignore_errors=True)
             return

@@ -367,6 +367,8 @@ def test_resume_runs_only_the_missing_variants(tmp_path: Path) -> None:
     metrics = json.loads(metrics_path.read_text())
     metrics_path.write_text(json.dumps({**metrics, "status": "interrupted"}))
     (runs / ".staging" / ".incomplete-abc").mkdir(parents=True)
+    # a whole run a worker staged for a client that was killed before it renamed it into place
+    shutil.copytree(runs / first.rows[0]["name"], runs / ".staging" / "20261215-000000_t-000_0123abcd")
     (out / "summary.json").unlink()
 
     res = runner.invoke(app, ["sweep", str(path), "--out", str(out), "--resume", "--workers", "2"])
@@ -376,6 +378,7 @@ def test_resume_runs_only_the_missing_variants(tmp_path: Path) -> None:
     assert [r["status"] for r in summary["rows"]] == ["completed"] * 8
     for r in summary["rows"]:
         assert (started(r) == starts[r["index"]]) == (r["index"] not in (2, 5, 6))
+    assert not list((runs / ".staging").iterdir())
     # a changed sweep is not resumed into the same directory
     other = write_sweep(tmp_path, sweep_dict(seeds=[0, 1, 2]), "other.yaml")
     res = runner.invoke(app, ["sweep", str(other), "--out", str(out), "--resume"])

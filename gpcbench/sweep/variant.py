@@ -69,15 +69,12 @@ def run_variant(task: VariantTask) -> dict[str, Any]:
                 return _outcome(task, res, t0, files=_artefacts(res.run_dir, task.artefacts))
             finally:
                 _discard(scratch)
+        # run_experiment writes under a hidden name there and renames the run when whole; what a
+        # killed worker or client leaves there, the lock holder removes (Store.clean_staging)
         os.makedirs(task.staging, exist_ok=True)
-        scratch = tempfile.mkdtemp(prefix=TEMP_PREFIX, dir=task.staging)  # the lock holder removes it
-        try:
-            res = _run(task, scratch)
-            for path in _kept(res.run_dir, task.artefacts)[1]:
-                path.unlink()
-        except BaseException:
-            shutil.rmtree(scratch, ignore_errors=True)
-            raise
+        res = _run(task, task.staging)
+        for path in _kept(res.run_dir, task.artefacts)[1]:
+            path.unlink()
         return _outcome(task, res, t0, staged=str(res.run_dir))
     except Exception as exc:  # noqa: BLE001 - a failing variant is recorded, never fatal
         return failure(task, exc)
