@@ -730,6 +730,12 @@ def targets(res: dict) -> list[dict]:
     if "memory" in res:
         add(f"peak RSS, {res['memory']['simulated_s']:g} s simulated run", res["memory"]["peak_rss_mb"],
             "<=", 200, "MB")
+    sweep = res.get("sweep", {})
+    if len(sweep.get("runs", [])) == 2:  # benchmarks/bench_sweep.py: 1 and 2 workers, best of 3 each
+        one, two = sweep["runs"]
+        add(f"{sweep['variants']}-variant sweep, process pool 2 vs 1 worker", two["speedup"], ">=", 1.8, "x")
+        add(f"{sweep['variants']}-variant sweep: the client's CPU per variant", two["client_cpu_ms_per_variant"],
+            "<=", 5, "ms")
     tp = res.get("throughput", {})
     if "speedup_dask_2_vs_1" in tp:  # benchmarks/bench_sweep.py --throughput
         add(f"{tp['variants']}-variant sweep, LocalCluster 2 vs 1 worker", tp["speedup_dask_2_vs_1"], ">=", 1.8, "x")
