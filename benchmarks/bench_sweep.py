@@ -72,6 +72,7 @@ def bench_sweep(workers: list[int], executor: str = "local", repeat: int = 3, du
     times: dict[int, list[float]] = {n: [] for n in workers}
     medians: dict[int, list[float]] = {n: [] for n in workers}
     client_ms: dict[int, list[float]] = {n: [] for n in workers}
+    busy: dict[int, list[float]] = {n: [] for n in workers}
     with tempfile.TemporaryDirectory(prefix="bench-sweep-") as tmp:
         run_sweep(warm, Path(tmp) / "warm", workers=1, executor=executor)
         for k in range(repeat):
@@ -84,11 +85,18 @@ def bench_sweep(workers: list[int], executor: str = "local", repeat: int = 3, du
                 per_variant = sorted(r["timing.wall_time_s"] for r in res.rows)
                 medians[n].append(per_variant[len(per_variant) // 2])
                 client_ms[n].append(1e3 * res.client_cpu_s / len(res.rows))
+                busy[n].append(sum(res.task_time_s) / (n * res.wall_time_s))
     first = min(times[workers[0]])
     runs = [{"workers": n, "wall_time_s": min(times[n]), "wall_time_median_s": statistics.median(times[n]),
              "variant_median_s": statistics.median(medians[n]), "speedup": first / min(times[n]),
-             "client_cpu_ms_per_variant": statistics.median(client_ms[n])}
+             "client_cpu_ms_per_variant": statistics.median(client_ms[n]),
+             "busy_fraction": max(busy[n])}
             for n in workers]
+    # The workers' share of the wall time spent inside variants (best repeat): what the sweep
+    # machinery costs (start, dispatch, tail), apart from the variants slowing down when other
+    # load takes the cores. n x busy(n) / busy(1): the speed-up if they did not.
+    for run in runs:
+        run["speedup_at_equal_variant_time"] = run["workers"] * run["busy_fraction"] / runs[0]["busy_fraction"]
     # Other processes competing for the CPUs lower the speed-up: the load average says how many.
     return {"variants": len(plan.variants), "simulated_s": 2 * duration, "executor": executor,
             "cpus": os.cpu_count(), "load_before": load_before, "load_after": os.getloadavg()[0],
@@ -204,7 +212,8 @@ def main(argv: list[str] | None = None) -> int:
     for run in results["runs"]:
         print(f"  {run['workers']} worker(s): {run['wall_time_s']:6.2f} s (median {run['wall_time_median_s']:.2f} s)"
               f"   speed-up {run['speedup']:.2f}x   (median variant {run['variant_median_s']:.2f} s; "
-              f"client CPU {run['client_cpu_ms_per_variant']:.1f} ms/variant)")
+              f"client CPU {run['client_cpu_ms_per_variant']:.1f} ms/variant; workers busy "
+              f"{100 * run['busy_fraction']:.0f} %: {run['speedup_at_equal_variant_time']:.2f}x at equal variant time)")
     if args.json:
         args.json.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
     return 0

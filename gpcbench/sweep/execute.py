@@ -107,7 +107,9 @@ def _pool_env() -> dict[str, str]:
     # import the gpcbench found there, whatever this process runs: it is told where this one's is.
     here = str(Path(__file__).resolve().parents[2])
     env["PYTHONSAFEPATH"] = "1"
-    env["PYTHONPATH"] = os.pathsep.join([here, *([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else [])])
+    path = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+    if here not in (str(Path(p).resolve()) for p in path):  # left as it is when it names it already
+        env["PYTHONPATH"] = os.pathsep.join([here, *path])
     # the path exactly as each worker is told it (a worker whose __main__ has it skips the import)
     env[MAIN_ENV] = multiprocessing.spawn.get_preparation_data("sweep").get("init_main_from_path", "")
     return env
