@@ -1,13 +1,15 @@
 """Running a sweep: resume, sharding, and the executors (local processes, Dask, serial).
 
 Each variant runs through :func:`gpcbench.experiment.run_experiment` on a worker, into a scratch
-folder of the worker's own (its temporary directory; ``DIR/runs/.staging`` for local workers of a
-local ``DIR``). The task returns the metrics, the status and the run directory's files as bytes
-(which files: ``artefacts``); the client alone writes ``DIR``: it publishes each variant as
+folder of the worker's own, and the client alone writes ``DIR``: it publishes each variant as
 ``DIR/runs/<variant name>`` (complete or absent, :mod:`gpcbench.storage`), then the summary, the
 gates and the figures. ``DIR`` may be a local folder or an fsspec URL (``s3://bucket/prefix``);
-the workers never see it. A sweep killed half-way leaves at most hidden staging folders, which
-``--resume`` ignores and the next sweep removes.
+Dask workers never see it: their task returns the metrics, the status and the run directory's
+files as bytes (which files: ``artefacts``). Workers of the local process pool share the client's
+file system by construction; for a local ``DIR`` they write the run in ``DIR/runs/.staging`` and
+return its path, and the client publishes it with one rename (no copy, no second write). A sweep
+killed half-way leaves at most hidden staging folders, which ``--resume`` ignores and the next
+sweep removes.
 
 Executors
 ---------
@@ -28,25 +30,22 @@ from __future__ import annotations
 import contextlib
 import logging
 import multiprocessing
+import multiprocessing.spawn
 import os
 import signal
 import sys
-import tempfile
 import threading
 import time
 import uuid
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from gpcbench.config import ExperimentConfig
 from gpcbench.errors import ConfigError
-from gpcbench.experiment import run_experiment
 from gpcbench.storage import STAGING, Store
-from gpcbench.sweep.lifeline import OWNER_ENV, arm_worker
+from gpcbench.sweep.lifeline import MAIN_ENV, OWNER_ENV, arm_worker
 from gpcbench.sweep.lock import sweep_lock
 from gpcbench.sweep.spec import SweepPlan, load_sweep, parse_shard, select_shard
 from gpcbench.sweep.summary import (
@@ -58,77 +57,11 @@ from gpcbench.sweep.summary import (
     read_variant,
     write_outputs,
 )
+from gpcbench.sweep.variant import ARTEFACTS, VariantTask, failure, run_variant
 
 EXECUTORS = ("local", "dask", "serial")
-#: What a variant's run directory keeps: ``metrics`` (config.yaml, meta.json, metrics.json),
-#: ``run`` (those and run.mcap; the default) or ``figures`` (also its figures/, drawn on the worker).
-ARTEFACTS = ("metrics", "run", "figures")
 #: Seconds to wait for a Dask scheduler given by address.
 CONNECT_TIMEOUT_S = 10.0
-
-
-@dataclass(frozen=True)
-class VariantTask:
-    """Everything a worker needs to run one variant (picklable; no path of the sweep directory)."""
-
-    index: int
-    name: str
-    config: ExperimentConfig
-    run_name: str
-    argv: tuple[str, ...]
-    analyze: bool = False
-    """Fill the ``stability`` metrics (a gate names one; it costs about 0.3 s per variant)."""
-    artefacts: str = "run"
-    """Which files travel back (:data:`ARTEFACTS`)."""
-    scratch: str | None = None
-    """Folder for the run while it is written (None: the worker's temporary directory)."""
-
-
-def run_variant(task: VariantTask) -> dict[str, Any]:
-    """Run one variant in a scratch folder of the worker's and return what it produced; never raises.
-
-    Returns
-    -------
-    dict
-        ``index``, ``status``, ``stop_reason``, ``metrics`` (None if the run raised before
-        writing any) and ``files`` (relative path -> bytes of the run directory, per
-        ``task.artefacts``; empty if the run raised) and ``task_s`` (wall time on the worker [s]).
-    """
-    t0 = time.perf_counter()
-    try:
-        if task.scratch is not None:
-            os.makedirs(task.scratch, exist_ok=True)
-        with tempfile.TemporaryDirectory(prefix=".incomplete-", dir=task.scratch) as scratch:
-            res = run_experiment(task.config, out=scratch, name=task.run_name, argv=list(task.argv),
-                                 report=task.artefacts == "figures", analyze=task.analyze)
-            return {
-                "index": task.index,
-                "status": res.status,
-                "stop_reason": res.metrics.get("stop_reason"),
-                "metrics": res.metrics,
-                "files": _artefacts(res.run_dir, task.artefacts),
-                "task_s": time.perf_counter() - t0,
-            }
-    except Exception as exc:  # noqa: BLE001 - a failing variant is recorded, never fatal
-        return _failure(task, exc)
-
-
-def _artefacts(run_dir: Path, which: str) -> dict[str, bytes]:
-    keep = {"config.yaml", "meta.json", "metrics.json"} | ({"run.mcap"} if which != "metrics" else set())
-    return {p.relative_to(run_dir).as_posix(): p.read_bytes() for p in sorted(run_dir.rglob("*"))
-            if p.is_file() and (p.name in keep and p.parent == run_dir or which == "figures" and p.parent != run_dir)}
-
-
-def _failure(task: VariantTask, exc: BaseException | str) -> dict[str, Any]:
-    reason = exc if isinstance(exc, str) else f"{type(exc).__name__}: {exc}"
-    return {
-        "index": task.index,
-        "status": "failed",
-        "stop_reason": reason,
-        "metrics": None,
-        "files": {},
-        "task_s": None,
-    }
 
 
 # --------------------------------------------------------------------------- executors
@@ -147,11 +80,10 @@ def _init_worker() -> None:
 
 
 @contextlib.contextmanager
-def _single_thread_blas() -> Iterator[None]:
-    """Set OPENBLAS/OMP/MKL_NUM_THREADS=1 while workers start (they inherit the environment)."""
-    names = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-    saved = {n: os.environ.get(n) for n in names}
-    os.environ.update({n: "1" for n in names})
+def _environ(values: dict[str, str]) -> Iterator[None]:
+    """Set environment variables for the block (the forkserver and workers started in it inherit them)."""
+    saved = {n: os.environ.get(n) for n in values}
+    os.environ.update(values)
     try:
         yield
     finally:
@@ -160,6 +92,27 @@ def _single_thread_blas() -> Iterator[None]:
                 os.environ.pop(n, None)
             else:
                 os.environ[n] = value
+
+
+def _pool_env() -> dict[str, str]:
+    """Return what the forkserver and the workers inherit from the environment.
+
+    One BLAS thread each (OPENBLAS/OMP/MKL_NUM_THREADS=1), this process's gpcbench first on the
+    path, this process as the pool's owner (:mod:`~gpcbench.sweep.lifeline`) and its main
+    script, which the forkserver imports once for all workers (:mod:`~gpcbench.sweep.warmup`).
+    """
+    env = dict.fromkeys(("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"), "1")
+    env[OWNER_ENV] = str(os.getpid())
+    # The forkserver (``python -c``) would put the working directory first on its sys.path and
+    # import the gpcbench found there, whatever this process runs: it is told where this one's is.
+    here = str(Path(__file__).resolve().parents[2])
+    env["PYTHONSAFEPATH"] = "1"
+    path = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+    if here not in (str(Path(p).resolve()) for p in path):  # left as it is when it names it already
+        env["PYTHONPATH"] = os.pathsep.join([here, *path])
+    # the path exactly as each worker is told it (a worker whose __main__ has it skips the import)
+    env[MAIN_ENV] = multiprocessing.spawn.get_preparation_data("sweep").get("init_main_from_path", "")
+    return env
 
 
 def _mp_context() -> multiprocessing.context.BaseContext:
@@ -182,7 +135,7 @@ def _execute_local(tasks: list[VariantTask], workers: int, scheduler: str | None
                    on_pids: Pids = None) -> None:
     ctx = _mp_context()
     pending = list(tasks)
-    with _single_thread_blas(), _owner_env(), _sigterm_interrupts():
+    with _environ(_pool_env()), _sigterm_interrupts():
         # A worker that dies (segfault, OOM kill) breaks the whole pool: the variants still
         # pending get one more try in a fresh pool, then count as failed.
         for _attempt in range(2):
@@ -200,7 +153,7 @@ def _execute_local(tasks: list[VariantTask], workers: int, scheduler: str | None
                         broken.append(task)
                         continue
                     except Exception as exc:  # noqa: BLE001 - e.g. an unpicklable result
-                        outcome = _failure(task, exc)
+                        outcome = failure(task, exc)
                     done(outcome)
             except BaseException:
                 # Ctrl-C or SIGTERM: stop the workers now; their half-written runs stay hidden.
@@ -213,21 +166,7 @@ def _execute_local(tasks: list[VariantTask], workers: int, scheduler: str | None
                 return
             pending = sorted(broken, key=lambda t: t.index)
     for task in pending:
-        done(_failure(task, "worker process died (twice)"))
-
-
-@contextlib.contextmanager
-def _owner_env() -> Iterator[None]:
-    """Name this process as the pool's owner in the environment the forkserver and workers inherit."""
-    saved = os.environ.get(OWNER_ENV)
-    os.environ[OWNER_ENV] = str(os.getpid())
-    try:
-        yield
-    finally:
-        if saved is None:
-            os.environ.pop(OWNER_ENV, None)
-        else:
-            os.environ[OWNER_ENV] = saved
+        done(failure(task, "worker process died (twice)"))
 
 
 @contextlib.contextmanager
@@ -283,7 +222,7 @@ def _execute_dask(tasks: list[VariantTask], workers: int, scheduler: str | None,
                 try:
                     outcome = fut.result()
                 except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker
-                    outcome = _failure(task, exc)
+                    outcome = failure(task, exc)
                 fut.release()  # the worker drops the variant's files once the client has them
                 done(outcome)
     finally:
@@ -416,9 +355,10 @@ def run_sweep(
                     rows[v.index] = make_row(entries[v.index], fields, metrics, run_dir=f"{RUNS}/{v.name}")
                     skipped.append(v.index)
         todo = [v for v in selected if v.index not in rows]
-        # Local workers of a local sweep directory stage in it (the lock holder cleans it up after a
-        # kill); any other worker stages in its own temporary directory.
-        scratch = str((store.local_path() / RUNS / STAGING).resolve()) if store.local and executor != "dask" else None
+        # Local workers of a local sweep directory write their runs into its staging folder, from
+        # where the client renames them into place (the lock holder cleans it up after a kill); any
+        # other worker writes in its own temporary directory and sends the files.
+        staging = str((store.local_path() / RUNS / STAGING).resolve()) if store.local and executor != "dask" else None
         recorded_argv = tuple(argv if argv is not None else sys.argv)
         # The loop analysis costs more than a short variant's simulation: only when a gate reads
         # it (a stability.* key, or health.warning_count, which counts the margin warnings too).
@@ -426,7 +366,7 @@ def run_sweep(
                       for g in plan.gates)
         tasks = [
             VariantTask(v.index, v.name, v.config, f"{plan.name}-{v.index:03d}", recorded_argv, analyze,
-                        artefacts, scratch)
+                        artefacts, staging)
             for v in todo
         ]
         if on_start is not None:
@@ -437,10 +377,13 @@ def run_sweep(
         def done(outcome: dict[str, Any]) -> None:
             entry = entries[outcome["index"]]
             run_dir = None
-            if outcome["files"]:
+            if outcome["files"] or outcome["staged"]:
                 run_dir = f"{RUNS}/{entry['name']}"
                 # replaces a stale failed or outdated run of this variant (--resume)
-                store.publish(run_dir, outcome["files"], replace=True)
+                if outcome["staged"]:
+                    store.publish_staged(run_dir, Path(outcome["staged"]), replace=True)
+                else:
+                    store.publish(run_dir, outcome["files"], replace=True)
             row = make_row(
                 entry,
                 fields,
@@ -455,7 +398,7 @@ def run_sweep(
             if on_result is not None:
                 on_result(row)
 
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), time.process_time()
         if tasks:
             try:
                 _RUNNERS[executor](tasks, workers, scheduler, done, on_pids=lock.add_pids)
@@ -463,7 +406,7 @@ def run_sweep(
                 if executor != "dask":  # the local workers have ended: what they left is garbage
                     with contextlib.suppress(Exception):  # (the storage may be what failed)
                         store.clean_staging(RUNS)
-        wall = time.perf_counter() - t0
+        wall, client_cpu = time.perf_counter() - t0, time.process_time() - cpu0
         ordered = [rows[i] for i in sorted(rows)]
         gates, figures = write_outputs(store, manifest, ordered)
         return SweepResult(
@@ -475,4 +418,5 @@ def run_sweep(
             ran=[t.index for t in tasks],
             skipped=skipped,
             task_time_s=task_times,
+            client_cpu_s=client_cpu,
         )
