@@ -211,7 +211,7 @@ def _plan_cached(plan: PlanConfig, robot_cfg: RobotConfig, sample_time: float) -
         model, plan.start, plan.end, sample_time, plan.horizon(sample_time), plan.min_horizon,
         variant=plan.variant, shrinking=plan.shrinking, output_weight=qy,
         input_weight=plan.input_weight, dynamics=robot_dynamics(robot, model),
-        substeps=PLAN_SUBSTEPS, limits=plan_limits(plan, robot_cfg),
+        substeps=PLAN_SUBSTEPS, limits=plan_limits(plan, robot_cfg), arrival=plan.arrival,
     )
 
 

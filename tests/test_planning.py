@@ -54,10 +54,11 @@ class Chain:
         return np.asarray(u, dtype=float)
 
 
-def exact_min_norm(N: int, order: int, distance: float) -> tuple[np.ndarray, np.ndarray]:
+def exact_min_norm(N: int, order: int, distance: float, smooth: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Hard-constrained discrete minimum-energy plan of a unit integrator chain, by hand.
 
-    Minimise Σ u_i² subject to the state at N being at rest at `distance` (eq. 31's k terminal
+    Minimise Σ u_i² (`smooth`, k = 2: Σ u_i²/φ_i with φ_i = 4 s_i (1 − s_i), s_i = (i + ½)/N,
+    the smooth arrival's weighting) subject to the state at N being at rest at `distance` (eq. 31's k terminal
     quantities: y(N) = distance, ẏ(N) = 0 and, k = 3, ÿ(N) = 0; λu → 0), from rest at 0, with
     the input held (k = 2) or its rate held (k = 3) over each sample. The pulse responses are
     written out (not taken from gpcbench): a held input over [iδ, (i+1)δ] moves y(jδ) by
@@ -77,7 +78,10 @@ def exact_min_norm(N: int, order: int, distance: float) -> tuple[np.ndarray, np.
         last = lag[N]
         rows = [P[N], DT**2 * (last**2 - (last - 1) ** 2) / 2.0, np.full(N, DT)]
     G = np.array(rows)
-    u = G.T @ np.linalg.solve(G @ G.T, np.r_[distance, np.zeros(order - 1)])
+    s = (np.arange(N) + 0.5) / N
+    phi = 4.0 * s * (1.0 - s) if smooth and order == 2 else np.ones(N)
+    # min Σ u²/φ s.t. G u = r: u = Φ Gᵀ (G Φ Gᵀ)⁻¹ r.
+    u = phi * (G.T @ np.linalg.solve((G * phi) @ G.T, np.r_[distance, np.zeros(order - 1)]))
     return u, P @ u
 
 
@@ -118,17 +122,18 @@ def test_schedule_rejects_bad_horizons():
 # --------------------------------------------------------------------------- known answers
 
 
+@pytest.mark.parametrize("arrival", ["smooth", "paper"])
 @pytest.mark.parametrize("variant", ["absolute", "incremental"])
 @pytest.mark.parametrize("shrinking", [True, False])
-def test_chain_plan_equals_exact_discrete_min_norm(variant, shrinking):
+def test_chain_plan_equals_exact_discrete_min_norm(variant, shrinking, arrival):
     # λu = 1e-9 against λy = 1 leaves a soft-constraint deviation of ~(λu/λy)²/σmin(G)² ~ 1e-12
     # relative, and the QR rounding ~cond·eps ~ 1e-8; 1e-6 relative is the acceptance bound.
     N, k = 100, model_order(variant)
     start, end = np.array([0.05, -0.02, 0.1]), np.array([-0.03, 0.06, -0.05])
     plan = plan_trajectory(Chain(3), start, end, DT, N, 12, variant=variant,
-                           shrinking=shrinking, input_weight=1e-9)
+                           shrinking=shrinking, input_weight=1e-9, arrival=arrival)
     for axis in range(3):
-        u, y = exact_min_norm(N, k, end[axis] - start[axis])
+        u, y = exact_min_norm(N, k, end[axis] - start[axis], smooth=arrival == "smooth")
         assert rel(plan.pos[:, axis] - start[axis], y) < 1e-6
         moves = plan.du[:, axis] if variant == "incremental" else plan.u[:N, axis]
         assert rel(moves, u) < 1e-6
@@ -138,24 +143,29 @@ def test_chain_plan_equals_exact_discrete_min_norm(variant, shrinking):
 def test_double_integrator_input_is_linear_in_time():
     # Terminal rows y(N) = 1, ẏ(N) = 0 are linear in the move index, so the minimum-norm input
     # is linear in time over the whole motion, and the plan ends at rest.
+    # (The paper's arrival; the smooth one divides the input by φ_j = 4 s_j (1 − s_j) first.)
     N = 100
-    plan = plan_trajectory(Chain(), [0.0], [1.0], DT, N, 12, input_weight=1e-9)
-    u = plan.u[:N, 0]
-    assert np.max(np.abs(np.diff(u, 2))) < 1e-9 * np.max(np.abs(u))
-    assert abs(plan.vel[-1, 0]) < 1e-9
+    s = (np.arange(N) + 0.5) / N
+    for arrival, phi in (("paper", np.ones(N)), ("smooth", 4.0 * s * (1.0 - s))):
+        plan = plan_trajectory(Chain(), [0.0], [1.0], DT, N, 12, input_weight=1e-9, arrival=arrival)
+        u = plan.u[:N, 0] / phi
+        assert np.max(np.abs(np.diff(u, 2))) < 1e-9 * np.max(np.abs(u))
+        assert abs(plan.vel[-1, 0]) < 1e-9
 
 
-@pytest.mark.parametrize(("variant", "constant"), [("absolute", 0.0962), ("incremental", 0.2695)])
-def test_chain_plan_approaches_the_continuous_polynomial(variant, constant):
+@pytest.mark.parametrize(("variant", "arrival", "constant"), [
+    ("absolute", "paper", 0.0962), ("absolute", "smooth", 0.605), ("incremental", "smooth", 0.2695)])
+def test_chain_plan_approaches_the_continuous_polynomial(variant, arrival, constant):
     # The terminal state at N is the continuous problem's; the held input (or rate) leaves an
-    # O(δ²) deviation from 3s² − 2s³ (k = 2) or 10s³ − 15s⁴ + 6s⁵ (k = 3), s = t / (N δ):
-    # constant / N² (it was 0.67 / N and 1.34 / N with the rows y(N-k+1..N)).
+    # O(δ²) deviation from 3s² − 2s³ (k = 2, paper) or 10s³ − 15s⁴ + 6s⁵ (k = 3, and k = 2 with
+    # the smooth arrival's weights), s = t / (N δ): constant / N² (it was 0.67 / N and 1.34 / N
+    # with the rows y(N-k+1..N)).
     devs = []
     for N in (25, 50, 100, 200):
         plan = plan_trajectory(Chain(), [0.0], [1.0], DT, N, 12, variant=variant,
-                               input_weight=1e-9)
+                               input_weight=1e-9, arrival=arrival)
         s = plan.t / plan.duration
-        devs.append(np.max(np.abs(plan.pos[:, 0] - reference_progress(s, plan.order))))
+        devs.append(np.max(np.abs(plan.pos[:, 0] - reference_progress(s, plan.reference_order))))
     devs = np.array(devs)
     assert np.all(np.diff(devs) < 0)
     np.testing.assert_allclose(devs * np.array([25, 50, 100, 200]) ** 2, constant, rtol=0.05)
@@ -194,20 +204,24 @@ def robot_plan(start, end, **kw):
                            dynamics=robot_dynamics(robot, model), **kw)
 
 
-def test_default_plan_reaches_the_end_with_a_cubic_profile():
-    cfg = C.ExperimentConfig(plan=C.PlanConfig())
+@pytest.mark.parametrize(("arrival", "order", "bound"), [("paper", 2, 0.013), ("smooth", 3, 0.003)])
+def test_default_plan_reaches_the_end_with_its_reference_profile(arrival, order, bound):
+    # gpc.md §6 (paper's arrival): within 1.3 % of 3s² − 2s³; the smooth arrival (default)
+    # follows 10s³ − 15s⁴ + 6s⁵ (measured 0.23 % on the rotation, 0.008 % on the position).
+    cfg = C.ExperimentConfig(plan=C.PlanConfig(arrival=arrival))
     plan = build_plan(cfg)
     defaults = C.PlanConfig()
+    assert plan.reference_order == order and plan.arrival == arrival
     assert plan.max_horizon == 100 and plan.variant == "absolute" and plan.shrinking
     err = plan.terminal_error
     assert np.hypot(err[0], err[1]) < 1e-4  # 0.1 mm
     assert abs(err[2]) < 1e-4  # 0.1 mrad
     np.testing.assert_array_equal(plan.start, defaults.start)
-    ref = reference_progress(plan.t / plan.duration, 2)
+    ref = reference_progress(plan.t / plan.duration, order)
     for cols in (slice(0, 2), slice(2, 3)):
         p = progress(plan.pos[:, cols], plan.start[cols], plan.end[cols])
         assert np.min(np.diff(p)) > -1e-6  # monotone (the window's y(N-1) = y(N) is flat)
-        assert np.max(np.abs(p - ref)) < 0.013  # gpc.md §6: within 1.3 % of 3s² − 2s³
+        assert np.max(np.abs(p - ref)) < bound
     assert np.max(np.abs(plan.actuator)) <= cfg.simulation.safety.max_drive_force
     robot = build_robot(cfg)
     internal = [robot.internal_force(y, f) for y, f in zip(plan.pos, plan.actuator, strict=True)]
@@ -288,7 +302,9 @@ def test_planned_trajectory_type_builds_the_plan():
     samples = plan.with_hold(cfg.plan.hold)
     pos, vel, _ = ref.evaluate(samples["t"])
     np.testing.assert_allclose(pos, samples["pos"], atol=1e-15)
-    np.testing.assert_allclose(vel, samples["vel"], atol=1e-15)
+    # The velocity is the derivative of the quintic Hermite interpolant of poses ~0.1 m: at a
+    # knot it carries a rounding of ~|pos| eps / δ ≈ 1e-15 m/s; 1e-14 m/s is ten times that.
+    np.testing.assert_allclose(vel, samples["vel"], atol=1e-14)
     assert ref.extra.keys() == {"q1", "q2", "q3", "q4", "F1", "F2", "F3", "F4"}
     np.testing.assert_allclose(ref.end, plan.pos[-1])
     assert cfg.total_time == pytest.approx(plan.duration + cfg.trajectory.hold)

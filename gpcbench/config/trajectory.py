@@ -152,7 +152,8 @@ class PlanConfig(_Model):
     GPC on the nominal robot model from ``start`` (at rest) to ``end`` with N = N_max and
     N_o = N - k: only the last k planned poses and every input of the horizon are weighted,
     a soft terminal constraint plus minimum input energy. With the defaults the end is
-    reached at N_max within about 1e-6 mm and the progress follows 3s^2 - 2s^3 within 0.7 %.
+    reached at N_max within about 1e-6 mm and the progress follows 10s^3 - 15s^4 + 6s^5 (``arrival:
+    smooth``) or, with ``arrival: paper``, 3s^2 - 2s^3 within 0.7 %.
     """
 
     start: Vec3 = (-0.08, -0.08, 0.0)
@@ -167,6 +168,10 @@ class PlanConfig(_Model):
     """N_min [samples]: the horizon stops shrinking here (paper: k < N_min < ~20)."""
     variant: Literal["absolute", "incremental"] = "absolute"
     """Model order k: absolute (k = 2, position and velocity) or incremental (k = 3)."""
+    arrival: Literal["smooth", "paper"] = "smooth"
+    """smooth: the absolute plan's moves are weighted so that its acceleration is zero at the start and
+    into the hold (progress 10s^3 - 15s^4 + 6s^5); paper: the paper's constant lambda_u (3s^2 - 2s^3,
+    whose acceleration steps into the hold). The incremental plan is the same with both."""
     shrinking: bool = True
     """Re-plan every sample with N := N_max, N_max - 1, ..., N_min (eq. 32); false = one shot on the
     model frozen at the start."""

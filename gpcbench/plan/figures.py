@@ -2,7 +2,8 @@
 
 :func:`plot_differences` (Fig. 7): the planned position and rotation minus the end pose over
 time [mm, mrad], and the normalised progress against the minimum-energy polynomial
-3s² − 2s³ (absolute model, k = 2) or 10s³ − 15s⁴ + 6s⁵ (incremental, k = 3).
+10s³ − 15s⁴ + 6s⁵ (incremental, and absolute with the smooth arrival) or 3s² − 2s³ (absolute,
+``arrival: paper``).
 :func:`plot_path` (Fig. 8): the planned path in the x–z plane [mm] with start and end
 marked, and the planned drive forces over time [N].
 
@@ -61,7 +62,7 @@ def plot_differences(t: ArrayLike, pos: ArrayLike, start: ArrayLike, end: ArrayL
     duration : float > 0
         Planned motion time N_max δ [s]; normalises the time, s = t / duration.
     order : {2, 3}
-        Model order k, selecting the reference polynomial.
+        k of the reference polynomial (:attr:`~gpcbench.planning.result.PlanResult.reference_order`).
     title : str, optional
         Appended to the figure title.
     miss : (float, float), optional
@@ -307,7 +308,7 @@ def write_plan_figures(plan_dir: str | Path, out: str | Path | None = None) -> l
     written = []
     figs = {
         "differences": plot_differences(traj.t, traj.pos, start, end, summary["duration_s"],
-                                        summary["model_order"], title,
+                                        summary["progress"].get("reference_order", summary["model_order"]), title,
                                         miss=(summary["terminal"]["position_miss_mm"],
                                               summary["terminal"]["rotation_miss_mrad"])),
         "path": plot_path(traj.t, traj.pos, forces, start, end, workspace=workspace,

@@ -85,8 +85,9 @@ def _schedule_text(N: np.ndarray) -> str:
 def _progress_stats(result: PlanResult) -> dict:
     """Maximum deviation from the reference polynomial and monotonicity, per coordinate set."""
     s = result.t / result.duration
-    ref = reference_progress(s, result.order)
-    out: dict = {"reference": "3s^2 - 2s^3" if result.order == 2 else "10s^3 - 15s^4 + 6s^5",
+    ref = reference_progress(s, result.reference_order)
+    out: dict = {"reference": "3s^2 - 2s^3" if result.reference_order == 2 else "10s^3 - 15s^4 + 6s^5",
+                 "reference_order": result.reference_order,
                  "normalised_time": "s = t / (N_max sample_time)"}
     for key, cols in (("position", slice(0, 2)), ("rotation", slice(2, 3))):
         p = progress(result.pos[:, cols], result.start[cols], result.end[cols])
@@ -146,7 +147,7 @@ def plan_summary(cfg: ExperimentConfig, result: PlanResult, wall_time_s: float) 
     -------
     dict
         JSON-ready: horizons, terminal miss [mm, mrad], drive forces [N], progress against
-        3s² − 2s³ (absolute) or 10s³ − 15s⁴ + 6s⁵ (incremental), workspace and stroke use,
+        10s³ − 15s⁴ + 6s⁵ (or 3s² − 2s³: absolute, ``arrival: paper``), workspace and stroke use,
         timing.
     """
     plan = cfg.plan
@@ -167,6 +168,7 @@ def plan_summary(cfg: ExperimentConfig, result: PlanResult, wall_time_s: float) 
         "name": cfg.name,
         "variant": result.variant,
         "model_order": result.order,
+        "arrival": result.arrival,
         "shrinking": result.shrinking,
         "sample_time_s": result.dt,
         "max_horizon": result.max_horizon,

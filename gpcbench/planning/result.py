@@ -97,6 +97,8 @@ class PlanResult:
         Obstacles, clearance, footprint, workspace and drive limits the plan respected.
     active_rows : (n_solves, n_obstacles + 2) ndarray of int
         Active constraint rows of every solve: per obstacle, then workspace, then drive limits.
+    arrival : str
+        ``"smooth"`` or ``"paper"`` (:func:`~gpcbench.planning.shrinking.input_taper`).
     """
 
     t: Array
@@ -122,11 +124,21 @@ class PlanResult:
     fine_pos: Array
     limits: PlanLimits | None = None
     active_rows: NDArray[np.intp] | None = None
+    arrival: str = "paper"
 
     @property
     def order(self) -> int:
         """Model order k."""
         return model_order(self.variant)
+
+    @property
+    def reference_order(self) -> int:
+        """Model order of the integrator chain whose minimum-energy progress the plan follows.
+
+        2 (the cubic 3s² − 2s³) only for the absolute plan with the paper's arrival; 3 (the
+        quintic 10s³ − 15s⁴ + 6s⁵) for the incremental plan and the smooth absolute one.
+        """
+        return 2 if self.order == 2 and self.arrival == "paper" else 3
 
     @property
     def max_horizon(self) -> int:

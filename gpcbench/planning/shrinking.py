@@ -25,20 +25,24 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from threadpoolctl import threadpool_limits
 
-from gpcbench._validate import check_array, check_int
+from gpcbench._validate import check_array, check_choice, check_int
 from gpcbench.control.constrained import actuator_map
 from gpcbench.control.gpc import SOLVE_STAGES, ControllerModel, GPCController
 from gpcbench.control.predict import Predictor
 from gpcbench.control.qp import solve_constrained
 from gpcbench.errors import SimulationError
 from gpcbench.integrate import rk4
-from gpcbench.planning.constraints import PlanBlocked, PlanLimits, blocked, check_ends, solve_rows
+from gpcbench.planning.constraints import BOW_FACTOR, PlanBlocked, PlanLimits, blocked, check_ends, solve_rows
+from gpcbench.planning.detour import detour_sides, push_out
 from gpcbench.planning.result import PlanResult, model_order
 
 if TYPE_CHECKING:
     from gpcbench.robot import SlidingStar
 
-__all__ = ["PlanBlocked", "plan_schedule", "plan_trajectory", "robot_dynamics"]
+__all__ = ["ARRIVALS", "PlanBlocked", "input_taper", "plan_schedule", "plan_trajectory", "robot_dynamics"]
+
+#: Arrival profiles of :func:`plan_trajectory` (see :func:`input_taper`).
+ARRIVALS = ("smooth", "paper")
 
 Array = NDArray[np.float64]
 #: ``dynamics(y, ydot, u) -> yddot``: the simulated (true) model of the planner.
@@ -130,6 +134,50 @@ def robot_dynamics(robot: SlidingStar, model: ControllerModel) -> Dynamics:
 #: Time scale [s] of the terminal velocity and acceleration rows: with λy = 1, λu = 1e-7 the plan
 #: ends below 1e-7 m/s (1 s left ~1.5e-6 m/s on the incremental obstacle example).
 TERMINAL_TIME = 10.0
+def input_taper(n: int, order: int, arrival: str = "smooth") -> Array:
+    """Relative input weight of every move of an N_max-sample plan.
+
+    Parameters
+    ----------
+    n : int >= 1
+        N_max [samples].
+    order : {2, 3}
+        Model order k.
+    arrival : {"smooth", "paper"}, optional
+        ``"paper"``: all ones, the paper's λu on every move (eq. 31). ``"smooth"`` (default):
+        the same for k = 3; for k = 2 move j (held over [jδ, (j+1)δ]) is weighted by
+        1/√φ_j, φ_j = 4 s_j (1 − s_j), s_j = (j + ½)/N_max.
+
+    Returns
+    -------
+    (n,) ndarray
+        Factors of λu (1 in the middle of the motion for k = 2, "smooth").
+
+    Notes
+    -----
+    For k = 2 the input is the held acceleration, and minimum Σu² with the end at rest makes
+    it linear in time: ±6 D/T² at both ends, so the acceleration steps from rest at the start
+    and into the hold at the end (the cubic 3s² − 2s³). Minimizing Σ u_j²/φ_j instead gives
+    u_j = φ_j (α + β j): in the continuous limit ü ∝ s(1 − s)(1 − 2s), the quintic
+    10s³ − 15s⁴ + 6s⁵ of the incremental plan, whose acceleration is zero at both ends. The
+    last move is then O(1/N_max) of the peak, the size of one sample-to-sample change, and the
+    peak acceleration is 5.77 D/T² instead of 6 D/T². The weights are by absolute move index,
+    so every shrinking-horizon solve keeps the tail of the first one's criterion.
+
+    Examples
+    --------
+    >>> input_taper(4, 2).round(4).tolist()
+    [1.5119, 1.0328, 1.0328, 1.5119]
+    >>> input_taper(4, 3).tolist()
+    [1.0, 1.0, 1.0, 1.0]
+    """
+    n = check_int("n", n, 1)
+    if order == 3 or check_choice("arrival", arrival, ARRIVALS) == "paper":
+        return np.ones(n)
+    s = (np.arange(n) + 0.5) / n
+    return np.asarray(1.0 / np.sqrt(4.0 * s * (1.0 - s)), dtype=float)
+
+
 def _rk4(dyn: Dynamics, y: Array, v: Array, u0: Array, du: Array | None, dt: float,
          substeps: int) -> tuple[Array, Array, Array]:
     """Integrate ÿ = dyn(y, ẏ, u(τ)) over one sample, u(τ) = u0 (+ τ du), by :func:`gpcbench.integrate.rk4`.
@@ -166,21 +214,6 @@ def _guess(y0: Array, y_end: Array, n: int, order: int, dt: float) -> tuple[Arra
     return y0 + p[:, None] * d, acc * dt * dt / 8.0
 
 
-def _sides(limits: PlanLimits, y0: Array, y_end: Array) -> Array:
-    """Detour side of every obstacle: the normal of the straight line away from its centre."""
-    d = y_end[:2] - y0[:2]
-    length = float(np.hypot(d[0], d[1]))
-    perp = np.array([-d[1], d[0]]) / length if length > 1e-12 else np.array([0.0, 1.0])
-    sides = np.empty((len(limits.obstacles), 2))
-    for k, ob in enumerate(limits.obstacles):
-        off = float((ob.centre - y0[:2]) @ perp)
-        sides[k] = -perp if off > 1e-9 else perp
-    return sides
-
-
-
-
-
 def plan_trajectory(
     model: ControllerModel,
     start: ArrayLike,
@@ -199,6 +232,7 @@ def plan_trajectory(
     series_order: int = 12,
     kappa: float = 1e-8,
     limits: PlanLimits | None = None,
+    arrival: str = "smooth",
 ) -> PlanResult:
     """Plan a quadratically-optimal move from `start` to `end` (paper §3.3, eqs. 31-32).
 
@@ -243,6 +277,11 @@ def plan_trajectory(
     limits : PlanLimits, optional
         Obstacles (with clearance and footprint), workspace and drive-force/rate limits, as
         hard constraints of every solve (:mod:`~gpcbench.planning.constraints`).
+    arrival : {"smooth", "paper"}, optional
+        ``"smooth"`` (default): the absolute plan's moves are weighted by :func:`input_taper`,
+        so its acceleration is zero at the start and into the hold (the quintic progress);
+        ``"paper"``: λu on every move, the paper's minimum-energy plan (the cubic, whose
+        acceleration steps into the hold). The incremental plan is the same with both.
 
     Returns
     -------
@@ -280,8 +319,8 @@ def plan_trajectory(
     6s⁵ (:func:`gpcbench.plan.progress.reference_progress`), within O(1/N_max).
 
     With obstacles the rows are re-linearized about the previous solve's plan every sample
-    (sequential convex programming); the first solve's "previous plan" is the straight line,
-    detouring on the side away from each obstacle's centre.
+    (sequential convex programming); the first solve's "previous plan" is the straight line
+    pushed around the obstacles (:mod:`~gpcbench.planning.detour`).
 
     Examples
     --------
@@ -296,6 +335,7 @@ def plan_trajectory(
     (1.0, 0.5, True)
     """
     order = model_order(variant)
+    arrival = check_choice("arrival", arrival, ARRIVALS)
     N_s, No_s, last_s = plan_schedule(max_horizon, min_horizon, order, shrinking)
     # The closed loop's GPC pipeline (linearization, composition, discretization).
     ctrl = GPCController(
@@ -327,8 +367,14 @@ def plan_trajectory(
     n, n_solves = int(last_s[0]), N_s.size
     n_kinds = (len(lim.obstacles) if lim else 0) + 2
     active_rows = np.zeros((n_solves, n_kinds), dtype=np.intp)
-    prev_abs, bow_abs = _guess(y0, y_end, n, order, dt)
-    sides = _sides(lim, y0, y_end) if lim else np.zeros((0, 2))
+    taper = input_taper(n, order, arrival)
+    # The first guess follows the progress the criterion gives (the quintic unless k = 2, "paper").
+    prev_abs, bow_abs = _guess(y0, y_end, n, 2 if order == 2 and arrival == "paper" else 3, dt)
+    sides = np.zeros((0, 2))
+    if lim is not None and lim.obstacles:  # the first linearization: the straight line pushed around
+        ws = None if lim.workspace is None else np.asarray(lim.workspace, dtype=float)[:2]
+        sides = detour_sides(lim.obstacles, y0[:2], y_end[:2], lim.margin, ws)
+        prev_abs[:, :2] = push_out(lim.obstacles, prev_abs[:, :2], sides, lim.margin + BOW_FACTOR * bow_abs)
     if lim is not None:
         check_ends(lim, y0, y_end)
     # The start is held at rest by the gravity share alone: the first force step counts as a rate.
@@ -370,7 +416,8 @@ def plan_trajectory(
                 else:
                     C, d, kinds = np.zeros((0, r * nu)), np.zeros(0), np.zeros(0, np.intp)
                 t4 = clock()
-                U, cost[i], info = solve_constrained(Fx[-nx:], Gx[-nx:], x, target, q_term, np.tile(qu, r), C, d)
+                U, cost[i], info = solve_constrained(Fx[-nx:], Gx[-nx:], x, target, q_term,
+                                                  (taper[i : i + r, None] * qu).reshape(-1), C, d)
                 t5 = clock()
                 if not (np.isfinite(cost[i]) and np.all(np.isfinite(U))):
                     raise SimulationError(f"planning solve {i} (N = {r}) produced non-finite values")
@@ -378,7 +425,8 @@ def plan_trajectory(
                     assert lim is not None
                     raise blocked(lim, int(kinds[info.violated if info.violated is not None else 0]), i, dt)
                 if info.active.size:
-                    np.add.at(active_rows[i], kinds[info.active], 1)
+                    kind = kinds[info.active]  # obstacle k >= 0, WORKSPACE -1, DRIVES -2
+                    np.add.at(active_rows[i], np.where(kind >= 0, kind, n_kinds - 3 - kind), 1)
                 stage_times[i] = [times["composition"], times["linearization"], times["discretization"],
                                   t4 - t3, t5 - t4]
                 sequence = U.reshape(r, nu)
@@ -412,7 +460,7 @@ def plan_trajectory(
         pos=pos, vel=vel, y=y, v=v, u=u, u_all=u_all, du_all=du_all, acc_right=acc_right, n=n, nu=nu, dt=dt,
         incremental=incremental, cost=cost, stage_times=stage_times, y0=y0, y_end=y_end, N_s=N_s, No_s=No_s,
         last_s=last_s, fine=fine, substeps=substeps, variant=ctrl.variant, shrinking=shrinking,
-        min_horizon=min_horizon, limits=lim, active_rows=active_rows))
+        min_horizon=min_horizon, limits=lim, active_rows=active_rows, arrival=arrival))
 
 
 def _result(model: ControllerModel, accel: Callable[[Array, Array, Array], Array], locals_: dict) -> PlanResult:
@@ -447,4 +495,5 @@ def _result(model: ControllerModel, accel: Callable[[Array, Array, Array], Array
         stage_times=g["stage_times"], start=g["y0"], end=g["y_end"], dt=dt, variant=g["variant"],
         shrinking=bool(g["shrinking"]), min_horizon=int(g["min_horizon"]), hold_actuator=hold_actuator,
         fine_t=fine_t, fine_pos=g["fine"], limits=g["limits"], active_rows=g["active_rows"],
+        arrival=g["arrival"],
     )
