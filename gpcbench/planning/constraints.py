@@ -41,9 +41,19 @@ Array = NDArray[np.float64]
 BOW_FACTOR = 1.5
 #: Extra margin [m] for the one-sample prediction error of the linearized model (1 nm).
 PREDICTION_MARGIN = 1e-9
-#: Drive-force limits are tightened by this [N]: the gravity share of a later move is taken at
-#: the previous plan's pose, a sub-micrometre prediction away from where the move happens.
+#: Drive-force limits and the force change a rate limit allows per sample are tightened by this
+#: [N]: the gravity share of the executed move is linearized in this solve's predicted pose, which
+#: the nonlinear motion misses by ~1e-8 m (~2e-6 N at ~200 N/m; measured on the examples).
 FORCE_MARGIN = 1e-4
+#: Fraction of a limit's range (2 drive_force_max; drive_force_rate_max δ) held back on every move
+#: after the executed one: the final samples of a plan whose limits are active need a little
+#: authority to correct the linearized prediction (without it the incremental example with both
+#: limits active arrived at 3.4e-6 m/s instead of < 1e-6 m/s).
+LIMIT_RESERVE = 1e-3
+#: Moves whose force offset is linearized in the predicted pose (move 0 is the one executed).
+LINEARIZED_MOVES = 2
+#: Central-difference step of the gravity-share Jacobian [m, m, rad].
+JACOBIAN_STEP = 1e-6
 #: Rows of workspace coordinates are written only where the previous plan uses more than this
 #: fraction of the half-width (the others cannot become active in one re-plan).
 WORKSPACE_ACTIVE = 0.5
@@ -116,9 +126,10 @@ class PlanLimits:
     def drive_rows(self, nu: int, moves: int, incremental: bool, dt: float) -> DriveConstraints:
         """Return the drive-force and rate rows of a solve with `moves` moves."""
         fmax = np.inf if self.drive_force_max is None else self.drive_force_max - FORCE_MARGIN
+        rate = None if self.drive_force_rate_max is None else max(
+            self.drive_force_rate_max - FORCE_MARGIN / dt, 0.5 * self.drive_force_rate_max)
         return DriveConstraints(n_act=nu, nu=nu, control_horizon=moves, incremental=incremental, dt=dt,
-                                lower=np.full(nu, -fmax), upper=np.full(nu, fmax),
-                                rate=self.drive_force_rate_max)
+                                lower=np.full(nu, -fmax), upper=np.full(nu, fmax), rate=rate)
 
     def workspace_rows(self, prev: Array, bow: Array) -> tuple[NDArray[np.intp], NDArray[np.intp], Array]:
         """Workspace rows on the poses of steps 1..r.
@@ -246,18 +257,79 @@ def solve_rows(limits: PlanLimits, model: ControllerModel, X0: Array, Gb: Array,
         ds.append(sb[:, 1] - sb[:, 0] * X0[wstep - 1, coord])
         kinds.append(np.full(wstep.size, WORKSPACE, np.intp))
     if limits.forces:
-        nu = u.size
-        dc = limits.drive_rows(nu, r, incremental, dt)
-        P, _ = actuator_map(model, prev[0].copy(), nu)
-        # The gravity share of move j where the force of move j is applied: absolute at step j
-        # (held over [j, j+1)), incremental at step j + 1 (u(t) reaches u_j there).
-        poses = prev[1:] if incremental else prev[:-1]
-        offsets = np.array([actuator_map(model, p.copy(), nu)[1] for p in poses])
-        C, d = dc.build(P, offsets, u, f_prev)
+        C, d = _drive_rows(limits, model, X0, Gb, prev, u, f_prev, incremental, dt)
         Cs.append(C)
         ds.append(d)
         kinds.append(np.full(d.size, DRIVES, np.intp))
     return np.vstack(Cs), np.concatenate(ds), np.concatenate(kinds)
+
+
+def _gravity_jacobian(model: ControllerModel, y: Array, nu: int) -> Array:
+    """∂f0/∂y (n_act, ny) of the force offset f0(y) of :func:`actuator_map`, central differences.
+
+    Step 1e-6 m (rad): truncation ~1e-12 times the third derivative, rounding ~eps |f0| / 1e-6
+    ~ 1e-8 N/m; times the pose change it multiplies (< 1e-6 m) that is < 1e-14 N.
+    """
+    cols = []
+    for k in range(y.size):
+        e = np.zeros(y.size)
+        e[k] = JACOBIAN_STEP
+        hi = actuator_map(model, y + e, nu)[1]
+        lo = actuator_map(model, y - e, nu)[1]
+        cols.append((hi - lo) / (2.0 * JACOBIAN_STEP))
+    return np.column_stack(cols)
+
+
+def _drive_rows(limits: PlanLimits, model: ControllerModel, X0: Array, Gb: Array, prev: Array, u: Array,
+                f_prev: Array | None, incremental: bool, dt: float) -> tuple[Array, Array]:
+    """Drive-force and rate rows of every move, and the rate rows of the step into the hold.
+
+    The force of move j is ``P u_j + f0(y_j)`` at the pose y_j where it acts: step j
+    (absolute, held over [j, j+1)) or step j + 1 (incremental, u(t) reaches u_j there). f0 is
+    taken at the previous plan's pose p, except for the first :data:`LINEARIZED_MOVES` moves:
+    there ``f0(p) + ∂f0/∂y (y_j(U) − p)`` with y_j(U) this solve's prediction, so the force of
+    the executed move is exact to second order in the change of plan and the one-step
+    prediction error (absolute: move 0 acts at the current pose, exact). After the last move
+    the hold commands f0(y_N) (linearized the same way): its step from the last planned force
+    is a rate row too. P is taken at the current pose (drive inputs: P = I everywhere).
+    """
+    r, M = Gb.shape[0], Gb.shape[2]
+    nu, ny = u.size, prev.shape[1]
+    dc = limits.drive_rows(nu, r, incremental, dt)
+    P, _ = actuator_map(model, prev[0].copy(), nu)
+    poses = prev[1:] if incremental else prev[:-1]
+    offsets = np.array([actuator_map(model, p.copy(), nu)[1] for p in poses])
+    n = offsets.shape[1]
+    # K[j]: ∂(force of move j)/∂U through its pose (zero where f0 is taken at p).
+    K = np.zeros((r, n, M))
+    for j in range(0 if incremental else 1, min(r, LINEARIZED_MOVES)):
+        step = j if incremental else j - 1  # row of X0/Gb (steps 1..r) with the pose
+        Jg = _gravity_jacobian(model, poses[j].copy(), nu)
+        offsets[j] += Jg @ (X0[step, :ny] - poses[j])
+        K[j] = Jg @ Gb[step, :ny]
+    C, d = dc.build(P, offsets, u, f_prev)
+    C = C.copy()
+    rows = C.reshape(r, len(dc.kinds), n, M)
+    # Later moves keep a reserve of the limits, so that a re-plan can still correct them.
+    full = np.array([2.0 * (limits.drive_force_max or 0.0), (limits.drive_force_rate_max or 0.0) * dt])
+    d.reshape(r, len(dc.kinds), n)[1:] -= (LIMIT_RESERVE * np.repeat(full, 2)[: len(dc.kinds)])[:, None]
+    rows[:, 0] += K
+    rows[:, 1] -= K
+    if limits.drive_force_rate_max is None:
+        return C, d
+    dK = K.copy()
+    dK[1:] -= K[:-1]
+    rows[:, 2] += dK
+    rows[:, 3] -= dK
+    # Into the hold: |f0(y_N) − F_last| <= rate δ, F_last = rows[r−1, 0]·U + f_last.
+    f_last = offsets[-1] + ((u if P is None else P @ u) if incremental else 0.0)
+    Jn = _gravity_jacobian(model, prev[r].copy(), nu)
+    hold = actuator_map(model, prev[r].copy(), nu)[1] + Jn @ (X0[r - 1, :ny] - prev[r])
+    step_lin = Jn @ Gb[r - 1, :ny] - rows[r - 1, 0]
+    step_const = hold - f_last
+    assert dc.rate_dt is not None
+    rate_dt = float(dc.rate_dt[0]) - (LIMIT_RESERVE * full[1] if r > 1 else 0.0)
+    return np.vstack([C, step_lin, -step_lin]), np.concatenate([d, rate_dt - step_const, rate_dt + step_const])
 
 
 def blocked(limits: PlanLimits, kind: int, i: int, dt: float) -> PlanBlocked:
