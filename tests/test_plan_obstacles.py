@@ -11,7 +11,7 @@ import pytest
 from gpcbench.build import robot_parameters
 from gpcbench.config import RobotConfig
 from gpcbench.control.model import RobotModel
-from gpcbench.planning import Box, Circle, PlanBlocked, PlanLimits, clearance, plan_trajectory, robot_dynamics
+from gpcbench.planning import Box, Circle, PlanLimits, clearance, plan_trajectory, robot_dynamics
 from gpcbench.planning.obstacles import segment_closest
 from gpcbench.robot import SlidingStar
 

@@ -240,7 +240,7 @@ def solve_rows(limits: PlanLimits, model: ControllerModel, X0: Array, Gb: Array,
     X0 (r, nx) is the free response at steps 1..r, Gb (r, nx, M) the forced one, prev (r+1, ny)
     the previous plan at steps 0..r (step 0: now) and bow (r+1,) its bow allowance.
     """
-    r, M = Gb.shape[0], Gb.shape[2]
+    M = Gb.shape[2]
     Cs: list[Array] = [np.zeros((0, M))]
     ds: list[Array] = [np.zeros(0)]
     kinds: list[NDArray[np.intp]] = [np.zeros(0, np.intp)]
