@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 from gpcbench._validate import check_array
 from gpcbench.planning.obstacles import Obstacle
 
-__all__ = ["detour_sides", "gap", "push_out"]
+__all__ = ["detour_sides", "first_guess", "gap", "push_out"]
 
 Array = NDArray[np.float64]
 
@@ -186,3 +186,19 @@ def detour_sides(obstacles: Sequence[Obstacle], start: ArrayLike, end: ArrayLike
                 best, choice = score, n
         sides[group] = choice
     return sides
+
+
+def first_guess(y0: Array, y_end: Array, n: int, order: int, dt: float) -> tuple[Array, Array]:
+    """Straight-line first guess of an n-sample plan and its bow between samples.
+
+    The progress 3s² − 2s³ (``order`` 2) or 10s³ − 15s⁴ + 6s⁵ (3) along the straight line from
+    `y0` to `y_end` (n+1, ny), and the bow |a| δ²/8 of that motion at every sample (n+1,) [m].
+    """
+    s = np.arange(n + 1) / n
+    if order == 2:
+        p, dd = s * s * (3.0 - 2.0 * s), 6.0 - 12.0 * s
+    else:
+        p, dd = s**3 * (10.0 + s * (-15.0 + 6.0 * s)), s * (60.0 + s * (-180.0 + 120.0 * s))
+    d = y_end - y0
+    acc = np.abs(dd) * float(np.linalg.norm(d[:2])) / (n * dt) ** 2
+    return y0 + p[:, None] * d, acc * dt * dt / 8.0

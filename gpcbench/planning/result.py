@@ -11,14 +11,17 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from gpcbench._validate import check_array, check_choice, check_real
+from gpcbench._validate import check_array, check_choice, check_int, check_real
 from gpcbench.control.gpc import VARIANTS
 
 if TYPE_CHECKING:
     from gpcbench.planning.constraints import PlanLimits
     from gpcbench.robot import SlidingStar
 
-__all__ = ["PlanResult", "drive_columns", "model_order"]
+__all__ = ["ARRIVALS", "PlanResult", "drive_columns", "input_taper", "model_order"]
+
+#: Arrival profiles of the planner (see :func:`input_taper`).
+ARRIVALS = ("smooth", "paper")
 
 Array = NDArray[np.float64]
 
@@ -48,6 +51,50 @@ def model_order(variant: str) -> int:
     """
     return 2 if check_choice("variant", variant, VARIANTS) == "absolute" else 3
 
+
+
+def input_taper(n: int, order: int, arrival: str = "smooth") -> Array:
+    """Relative input weight of every move of an N_max-sample plan.
+
+    Parameters
+    ----------
+    n : int >= 1
+        N_max [samples].
+    order : {2, 3}
+        Model order k.
+    arrival : {"smooth", "paper"}, optional
+        ``"paper"``: all ones, the paper's λu on every move (eq. 31). ``"smooth"`` (default):
+        the same for k = 3; for k = 2 move j (held over [jδ, (j+1)δ]) is weighted by
+        1/√φ_j, φ_j = 4 s_j (1 − s_j), s_j = (j + ½)/N_max.
+
+    Returns
+    -------
+    (n,) ndarray
+        Factors of λu (1 in the middle of the motion for k = 2, "smooth").
+
+    Notes
+    -----
+    For k = 2 the input is the held acceleration, and minimum Σu² with the end at rest makes
+    it linear in time: ±6 D/T² at both ends, so the acceleration steps from rest at the start
+    and into the hold at the end (the cubic 3s² − 2s³). Minimizing Σ u_j²/φ_j instead gives
+    u_j = φ_j (α + β j): in the continuous limit ü ∝ s(1 − s)(1 − 2s), the quintic
+    10s³ − 15s⁴ + 6s⁵ of the incremental plan, whose acceleration is zero at both ends. The
+    last move is then O(1/N_max) of the peak, the size of one sample-to-sample change, and the
+    peak acceleration is 5.77 D/T² instead of 6 D/T². The weights are by absolute move index,
+    so every shrinking-horizon solve keeps the tail of the first one's criterion.
+
+    Examples
+    --------
+    >>> input_taper(4, 2).round(4).tolist()
+    [1.5119, 1.0328, 1.0328, 1.5119]
+    >>> input_taper(4, 3).tolist()
+    [1.0, 1.0, 1.0, 1.0]
+    """
+    n = check_int("n", n, 1)
+    if order == 3 or check_choice("arrival", arrival, ARRIVALS) == "paper":
+        return np.ones(n)
+    s = (np.arange(n) + 0.5) / n
+    return np.asarray(1.0 / np.sqrt(4.0 * s * (1.0 - s)), dtype=float)
 
 
 @dataclass(frozen=True)

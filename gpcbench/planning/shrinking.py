@@ -33,16 +33,13 @@ from gpcbench.control.qp import solve_constrained
 from gpcbench.errors import SimulationError
 from gpcbench.integrate import rk4
 from gpcbench.planning.constraints import BOW_FACTOR, PlanBlocked, PlanLimits, blocked, check_ends, solve_rows
-from gpcbench.planning.detour import detour_sides, push_out
-from gpcbench.planning.result import PlanResult, model_order
+from gpcbench.planning.detour import detour_sides, first_guess, push_out
+from gpcbench.planning.result import ARRIVALS, PlanResult, input_taper, model_order
 
 if TYPE_CHECKING:
     from gpcbench.robot import SlidingStar
 
-__all__ = ["ARRIVALS", "PlanBlocked", "input_taper", "plan_schedule", "plan_trajectory", "robot_dynamics"]
-
-#: Arrival profiles of :func:`plan_trajectory` (see :func:`input_taper`).
-ARRIVALS = ("smooth", "paper")
+__all__ = ["PlanBlocked", "plan_schedule", "plan_trajectory", "robot_dynamics"]
 
 Array = NDArray[np.float64]
 #: ``dynamics(y, ydot, u) -> yddot``: the simulated (true) model of the planner.
@@ -134,50 +131,6 @@ def robot_dynamics(robot: SlidingStar, model: ControllerModel) -> Dynamics:
 #: Time scale [s] of the terminal velocity and acceleration rows: with λy = 1, λu = 1e-7 the plan
 #: ends below 1e-7 m/s (1 s left ~1.5e-6 m/s on the incremental obstacle example).
 TERMINAL_TIME = 10.0
-def input_taper(n: int, order: int, arrival: str = "smooth") -> Array:
-    """Relative input weight of every move of an N_max-sample plan.
-
-    Parameters
-    ----------
-    n : int >= 1
-        N_max [samples].
-    order : {2, 3}
-        Model order k.
-    arrival : {"smooth", "paper"}, optional
-        ``"paper"``: all ones, the paper's λu on every move (eq. 31). ``"smooth"`` (default):
-        the same for k = 3; for k = 2 move j (held over [jδ, (j+1)δ]) is weighted by
-        1/√φ_j, φ_j = 4 s_j (1 − s_j), s_j = (j + ½)/N_max.
-
-    Returns
-    -------
-    (n,) ndarray
-        Factors of λu (1 in the middle of the motion for k = 2, "smooth").
-
-    Notes
-    -----
-    For k = 2 the input is the held acceleration, and minimum Σu² with the end at rest makes
-    it linear in time: ±6 D/T² at both ends, so the acceleration steps from rest at the start
-    and into the hold at the end (the cubic 3s² − 2s³). Minimizing Σ u_j²/φ_j instead gives
-    u_j = φ_j (α + β j): in the continuous limit ü ∝ s(1 − s)(1 − 2s), the quintic
-    10s³ − 15s⁴ + 6s⁵ of the incremental plan, whose acceleration is zero at both ends. The
-    last move is then O(1/N_max) of the peak, the size of one sample-to-sample change, and the
-    peak acceleration is 5.77 D/T² instead of 6 D/T². The weights are by absolute move index,
-    so every shrinking-horizon solve keeps the tail of the first one's criterion.
-
-    Examples
-    --------
-    >>> input_taper(4, 2).round(4).tolist()
-    [1.5119, 1.0328, 1.0328, 1.5119]
-    >>> input_taper(4, 3).tolist()
-    [1.0, 1.0, 1.0, 1.0]
-    """
-    n = check_int("n", n, 1)
-    if order == 3 or check_choice("arrival", arrival, ARRIVALS) == "paper":
-        return np.ones(n)
-    s = (np.arange(n) + 0.5) / n
-    return np.asarray(1.0 / np.sqrt(4.0 * s * (1.0 - s)), dtype=float)
-
-
 def _rk4(dyn: Dynamics, y: Array, v: Array, u0: Array, du: Array | None, dt: float,
          substeps: int) -> tuple[Array, Array, Array]:
     """Integrate ÿ = dyn(y, ẏ, u(τ)) over one sample, u(τ) = u0 (+ τ du), by :func:`gpcbench.integrate.rk4`.
@@ -200,18 +153,6 @@ def _rk4(dyn: Dynamics, y: Array, v: Array, u0: Array, du: Array | None, dt: flo
         s = rk4(f, s, h, inputs)
         path[i] = s[:n]
     return np.array(s[:n]), np.array(s[n:]), path
-
-
-def _guess(y0: Array, y_end: Array, n: int, order: int, dt: float) -> tuple[Array, Array]:
-    """Straight-line first guess: the minimum-energy progress from start to end, and its bow [m]."""
-    s = np.arange(n + 1) / n
-    if order == 2:
-        p, dd = s * s * (3.0 - 2.0 * s), 6.0 - 12.0 * s
-    else:
-        p, dd = s**3 * (10.0 + s * (-15.0 + 6.0 * s)), s * (60.0 + s * (-180.0 + 120.0 * s))
-    d = y_end - y0
-    acc = np.abs(dd) * float(np.linalg.norm(d[:2])) / (n * dt) ** 2
-    return y0 + p[:, None] * d, acc * dt * dt / 8.0
 
 
 def plan_trajectory(
@@ -369,7 +310,7 @@ def plan_trajectory(
     active_rows = np.zeros((n_solves, n_kinds), dtype=np.intp)
     taper = input_taper(n, order, arrival)
     # The first guess follows the progress the criterion gives (the quintic unless k = 2, "paper").
-    prev_abs, bow_abs = _guess(y0, y_end, n, 2 if order == 2 and arrival == "paper" else 3, dt)
+    prev_abs, bow_abs = first_guess(y0, y_end, n, 2 if order == 2 and arrival == "paper" else 3, dt)
     sides = np.zeros((0, 2))
     if lim is not None and lim.obstacles:  # the first linearization: the straight line pushed around
         ws = None if lim.workspace is None else np.asarray(lim.workspace, dtype=float)[:2]
