@@ -103,7 +103,7 @@ def placements(seed, count):
     footprint + clearance + 5 mm clear of every obstacle (so start and end are too, and the
     passage is wider than 2 (footprint + clearance)) and 5 mm inside the workspace; placements
     without one are drawn again (not planned, so the planner cannot select them). Duration:
-    the quintic over the witness length with a peak acceleration of 0.58 m/s², at least 1 s.
+    the quintic over the witness length with a peak acceleration of 1 m/s², at least 0.8 s.
     """
     rng = np.random.default_rng(seed)
     m = FOOT + CLEAR
@@ -133,7 +133,7 @@ def placements(seed, count):
             continue
         witness = float(np.hypot(*np.diff(way, axis=0).T).sum())
         made += 1
-        yield start, end, obstacles, int(np.ceil(max(1.0, np.sqrt(5.77 * witness / 0.58)) / 0.02))
+        yield start, end, obstacles, int(np.ceil(max(0.8, np.sqrt(5.77 * witness / 1.0)) / 0.02))
 
 
 @pytest.mark.slow
@@ -160,7 +160,8 @@ def test_the_detour_goes_round_the_side_a_group_reaches_less_far():
 
     a, b = Box((-0.01, -0.01), (0.02, 0.02)), Box((0.03, 0.005), (0.02, 0.06))
     assert gap(a, b) == pytest.approx(0.02, abs=1e-6)
-    sides = detour_sides([a, b], [-0.1, 0.0], [0.1, 0.0], 0.023)
+    sides, wall = detour_sides([a, b], [-0.1, 0.0], [0.1, 0.0], 0.023, WS[:2])
+    assert wall is None
     # b reaches 35 mm above the line, 25 mm below; a 20 mm below: both are passed below.
     np.testing.assert_allclose(sides, [[0.0, -1.0], [0.0, -1.0]], atol=1e-12)
     line = np.column_stack([np.linspace(-0.1, 0.1, 41), np.zeros(41)])
@@ -168,7 +169,8 @@ def test_the_detour_goes_round_the_side_a_group_reaches_less_far():
     assert min(ob.distance(pushed).min() for ob in (a, b)) >= 0.023 - 1e-9
     assert np.all(pushed[:, 1] <= 1e-12) and np.all(pushed[:, 0] == line[:, 0])
     # Far apart, each obstacle is passed on its own shorter side.
-    far = detour_sides([Circle((-0.05, 0.005), 0.01), Circle((0.05, -0.005), 0.01)], [-0.1, 0.0], [0.1, 0.0], 0.01)
+    far, _ = detour_sides([Circle((-0.05, 0.005), 0.01), Circle((0.05, -0.005), 0.01)], [-0.1, 0.0], [0.1, 0.0],
+                          0.01)
     np.testing.assert_allclose(far, [[0.0, -1.0], [0.0, 1.0]], atol=1e-12)
 
 
@@ -222,16 +224,22 @@ def test_plans_arrive_at_rest_without_a_jump_into_the_hold(variant):
         assert jumps["smooth", 100][0] < 1e-6 * jumps["smooth", 100][1]  # ÿ itself is continuous
 
 
-def test_obstacle_on_the_end_exits_1_naming_it(tmp_path):
+@pytest.mark.parametrize(("obstacles", "message"), [
+    ("[{type: circle, center: [0.08, 0.08], radius: 0.01}]",
+     "obstacle 1 (circle at (80, 80) mm, radius 10 mm) covers the end pose"),
+    # A 500 mm bar across the line reaches past the workspace on both sides: no way round.
+    ("[{type: box, center: [0.0, 0.0], size: [0.5, 0.02], angle: -0.785398}]",
+     "obstacle 1 (box at (0, 0) mm, 500 x 20 mm, -45 deg) reaches across the workspace"),
+])
+def test_blocked_plan_exits_1_naming_the_obstacle(tmp_path, obstacles, message):
     from typer.testing import CliRunner
 
     from gpcbench.cli.app import app
 
     res = CliRunner().invoke(app, ["plan", str(ROOT / "configs/examples/plan-obstacle.yaml"), "--out",
-                                   str(tmp_path), "--set",
-                                   "plan.obstacles=[{type: circle, center: [0.08, 0.08], radius: 0.01}]"])
+                                   str(tmp_path), "--set", f"plan.obstacles={obstacles}"])
     assert res.exit_code == 1
-    assert "obstacle 1 (circle at (80, 80) mm, radius 10 mm) covers the end pose" in res.output
+    assert message in res.output
     assert "no duration works" in res.output and "Traceback" not in res.output
     assert not any(tmp_path.iterdir())
 
@@ -253,7 +261,11 @@ def test_bad_obstacle_config_is_one_line(tmp_path, override, match):
 
 
 def test_tracked_obstacle_plan_keeps_clearance_minus_tracking_error():
-    # Measured: true clearance 5.09 mm, peak tracking error 0.146 mm (bound 4.85 mm).
+    # Incremental GPC on the mismatched plant (gravity model 10 % low, viscous friction) tracking
+    # the obstacle plan. The true platform's clearance is taken on the straight segments between
+    # its samples less their bow max|a| δ²/8 (a from the true velocities): it must stay at least
+    # the clearance minus the peak tracking error. Measured: 5.19 mm true (5.10 mm planned),
+    # peak tracking error 0.121 mm, bound 4.88 mm.
     from gpcbench.build import build_plan
     from gpcbench.config.load import load_config
     from gpcbench.experiment import simulate_experiment
@@ -261,7 +273,12 @@ def test_tracked_obstacle_plan_keeps_clearance_minus_tracking_error():
     cfg = load_config(ROOT / "configs/examples/plan-obstacle-track.yaml")
     res = simulate_experiment(cfg)
     lim = build_plan(cfg).limits
-    true = np.asarray(res.states)[:, :2]
+    states = np.asarray(res.states)
+    true = states[:, :2]
     err = np.hypot(*(true - np.asarray(res.reference)[:, :2]).T).max()
-    c_true, _ = clearance(lim.obstacles, true, lim.footprint)
-    assert c_true.min() >= lim.clearance - err
+    dt = cfg.simulation.sample_time
+    bow = np.abs(np.diff(states[:, 3:5], axis=0)).max() / dt * dt * dt / 8.0
+    c_true = min(float(segment_closest(ob, true[:-1], true[1:])[1].min()) for ob in lim.obstacles)
+    c_true -= lim.footprint + bow
+    assert c_true >= lim.clearance - err
+    assert 0.0 < err < lim.clearance  # a real tracking error, and the bound means something

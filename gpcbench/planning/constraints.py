@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -32,7 +33,8 @@ from gpcbench.control.gpc import ControllerModel
 from gpcbench.errors import SimulationError
 from gpcbench.planning.obstacles import Obstacle, segment_closest
 
-__all__ = ["BOW_FACTOR", "PlanBlocked", "PlanLimits", "blocked", "check_ends", "obstacle_rows", "solve_rows"]
+__all__ = ["BOW_FACTOR", "PlanBlocked", "PlanLimits", "blocked", "check_ends", "obstacle_rows", "solve_rows",
+           "walled"]
 
 Array = NDArray[np.float64]
 
@@ -124,12 +126,16 @@ class PlanLimits:
         return float(self.footprint + self.clearance)
 
     def drive_rows(self, nu: int, moves: int, incremental: bool, dt: float) -> DriveConstraints:
-        """Return the drive-force and rate rows of a solve with `moves` moves."""
+        """Return drive-force and rate rows for at least `moves` moves (a multiple of 32, shared).
+
+        Move j's rows only involve moves 0..j, so the first `moves` moves' rows restricted to
+        their columns are those of a solve with `moves` moves; one object per size class
+        serves every solve of a shrinking plan (building one costs ~6 ms, the solve ~10).
+        """
         fmax = np.inf if self.drive_force_max is None else self.drive_force_max - FORCE_MARGIN
         rate = None if self.drive_force_rate_max is None else max(
             self.drive_force_rate_max - FORCE_MARGIN / dt, 0.5 * self.drive_force_rate_max)
-        return DriveConstraints(n_act=nu, nu=nu, control_horizon=moves, incremental=incremental, dt=dt,
-                                lower=np.full(nu, -fmax), upper=np.full(nu, fmax), rate=rate)
+        return _drive_template(nu, -(-moves // 32) * 32, incremental, float(dt), float(fmax), rate)
 
     def workspace_rows(self, prev: Array, bow: Array) -> tuple[NDArray[np.intp], NDArray[np.intp], Array]:
         """Workspace rows on the poses of steps 1..r.
@@ -156,6 +162,13 @@ class PlanLimits:
         sign[sign == 0] = 1.0
         bound = self._ws[c] - np.where(c < 2, bow[s + 1], 0.0) - PREDICTION_MARGIN
         return s + 1, c, np.column_stack([sign, bound])
+
+
+@lru_cache(maxsize=16)
+def _drive_template(nu: int, moves: int, incremental: bool, dt: float, fmax: float,
+                    rate: float | None) -> DriveConstraints:
+    return DriveConstraints(n_act=nu, nu=nu, control_horizon=moves, incremental=incremental, dt=dt,
+                            lower=np.full(nu, -fmax), upper=np.full(nu, fmax), rate=rate)
 
 
 def obstacle_rows(obstacles: Sequence[Obstacle], prev: Array, margin: Array,
@@ -307,8 +320,11 @@ def _drive_rows(limits: PlanLimits, model: ControllerModel, X0: Array, Gb: Array
         Jg = _gravity_jacobian(model, poses[j].copy(), nu)
         offsets[j] += Jg @ (X0[step, :ny] - poses[j])
         K[j] = Jg @ Gb[step, :ny]
-    C, d = dc.build(P, offsets, u, f_prev)
-    C = C.copy()
+    padded = np.zeros((dc.nc, n))
+    padded[:r] = offsets
+    C_all, d_all = dc.build(P, padded, u, f_prev)
+    q = r * len(dc.kinds) * n
+    C, d = C_all[:q, :M].copy(), d_all[:q].copy()
     rows = C.reshape(r, len(dc.kinds), n, M)
     # Later moves keep a reserve of the limits, so that a re-plan can still correct them.
     full = np.array([2.0 * (limits.drive_force_max or 0.0), (limits.drive_force_rate_max or 0.0) * dt])
@@ -347,6 +363,15 @@ def blocked(limits: PlanLimits, kind: int, i: int, dt: float) -> PlanBlocked:
     return PlanBlocked(f"the drive limits leave no feasible move {at} (drive_force_max "
                        f"{limits.drive_force_max} N, drive_force_rate_max {limits.drive_force_rate_max} N/s)",
                        kind="drives", step=i)
+
+
+def walled(limits: PlanLimits, group: Sequence[int]) -> PlanBlocked:
+    """Obstacles (indices `group`) that reach across the workspace between start and end."""
+    names = " and ".join(f"obstacle {k + 1} ({limits.obstacles[k].describe()})" for k in group)
+    verb = "reaches" if len(group) == 1 else "reach"
+    return PlanBlocked(f"{names} {verb} across the workspace between the start and the end: no way round "
+                       f"keeps the {limits.footprint * 1e3:.4g} mm footprint {limits.clearance * 1e3:.4g} mm "
+                       "clear of it; no duration works", kind="obstacle", obstacle=int(group[0]))
 
 
 def check_ends(limits: PlanLimits, y0: Array, y_end: Array) -> None:

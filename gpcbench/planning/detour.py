@@ -134,7 +134,7 @@ def push_out(obstacles: Sequence[Obstacle], points: ArrayLike, sides: ArrayLike,
 
 
 def detour_sides(obstacles: Sequence[Obstacle], start: ArrayLike, end: ArrayLike, margin: float,
-                 workspace: ArrayLike | None = None) -> Array:
+                 workspace: ArrayLike | None = None) -> tuple[Array, list[int] | None]:
     """Detour side of every obstacle for the first linearization.
 
     Parameters
@@ -151,16 +151,24 @@ def detour_sides(obstacles: Sequence[Obstacle], start: ArrayLike, end: ArrayLike
 
     Returns
     -------
-    (n_obstacles, 2) ndarray
+    sides : (n_obstacles, 2) ndarray
         Unit normal of the straight line on the side each obstacle is passed; the same for
         all obstacles of a group (:func:`gap` < 2 `margin`). A group is passed on the side it
         reaches less far into from the line, a workspace excess weighing first.
+    wall : list of int or None
+        A group that leaves no way at all (else None): some point of the line is pushed out
+        of the workspace on both sides. The segment between the two pushed points lies in the
+        group's obstacles inflated by `margin` (each push crosses one convex inflated obstacle)
+        and spans the workspace box across the line, so it separates start from end.
 
     Examples
     --------
-    >>> from gpcbench.planning.obstacles import Circle
-    >>> detour_sides([Circle((0.0, -0.005), 0.01)], [-0.1, 0.0], [0.1, 0.0], 0.02).tolist()
-    [[-0.0, 1.0]]
+    >>> from gpcbench.planning.obstacles import Box, Circle
+    >>> sides, wall = detour_sides([Circle((0.0, -0.005), 0.01)], [-0.1, 0.0], [0.1, 0.0], 0.02, [0.1, 0.1])
+    >>> sides.tolist(), wall
+    ([[-0.0, 1.0]], None)
+    >>> detour_sides([Box((0.0, 0.0), (0.02, 0.5))], [-0.1, 0.0], [0.1, 0.0], 0.02, [0.12, 0.12])[1]
+    [0]
     """
     a = check_array("start", start, (2,))
     b = check_array("end", end, (2,))
@@ -170,22 +178,28 @@ def detour_sides(obstacles: Sequence[Obstacle], start: ArrayLike, end: ArrayLike
     ws = None if workspace is None else check_array("workspace", workspace, (2,))
     line = a + np.linspace(0.0, 1.0, 101)[:, None] * d
     sides = np.empty((len(obstacles), 2))
+    wall = None
     for group in _groups(obstacles, margin):
         members = [obstacles[k] for k in group]
         best: tuple[float, float] | None = None
         choice = perp
+        outside = np.ones(line.shape[0], dtype=bool)
         for sign in (1.0, -1.0):
             n = sign * perp
             reach = max(float(ob.support(n[None])[0] - n @ a) for ob in members)
             excess = 0.0
             if ws is not None:
                 pushed = push_out(members, line, np.tile(n, (len(members), 1)), margin)
-                excess = float(np.maximum(np.abs(pushed) - ws, 0.0).max())
+                over = np.maximum(np.abs(pushed) - ws, 0.0).max(axis=1)
+                outside &= over > 0.0
+                excess = float(over.max())
             score = (excess, reach)
             if best is None or score < best:
                 best, choice = score, n
         sides[group] = choice
-    return sides
+        if ws is not None and outside.any() and wall is None:
+            wall = group
+    return sides, wall
 
 
 def first_guess(y0: Array, y_end: Array, n: int, order: int, dt: float) -> tuple[Array, Array]:

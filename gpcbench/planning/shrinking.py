@@ -32,7 +32,7 @@ from gpcbench.control.predict import Predictor
 from gpcbench.control.qp import solve_constrained
 from gpcbench.errors import SimulationError
 from gpcbench.integrate import rk4
-from gpcbench.planning.constraints import BOW_FACTOR, PlanBlocked, PlanLimits, blocked, check_ends, solve_rows
+from gpcbench.planning.constraints import BOW_FACTOR, PlanBlocked, PlanLimits, blocked, check_ends, solve_rows, walled
 from gpcbench.planning.detour import detour_sides, first_guess, push_out
 from gpcbench.planning.result import ARRIVALS, PlanResult, input_taper, model_order
 
@@ -311,13 +311,15 @@ def plan_trajectory(
     taper = input_taper(n, order, arrival)
     # The first guess follows the progress the criterion gives (the quintic unless k = 2, "paper").
     prev_abs, bow_abs = first_guess(y0, y_end, n, 2 if order == 2 and arrival == "paper" else 3, dt)
+    if lim is not None:
+        check_ends(lim, y0, y_end)
     sides = np.zeros((0, 2))
     if lim is not None and lim.obstacles:  # the first linearization: the straight line pushed around
         ws = None if lim.workspace is None else np.asarray(lim.workspace, dtype=float)[:2]
-        sides = detour_sides(lim.obstacles, y0[:2], y_end[:2], lim.margin, ws)
+        sides, wall = detour_sides(lim.obstacles, y0[:2], y_end[:2], lim.margin, ws)
+        if wall is not None:
+            raise walled(lim, wall)
         prev_abs[:, :2] = push_out(lim.obstacles, prev_abs[:, :2], sides, lim.margin + BOW_FACTOR * bow_abs)
-    if lim is not None:
-        check_ends(lim, y0, y_end)
     # The start is held at rest by the gravity share alone: the first force step counts as a rate.
     f_prev = actuator_map(model, y0.copy(), nu)[1] if lim is not None and lim.forces else None
 
