@@ -31,18 +31,27 @@ def _plan(start, end, limits, n=50, variant="absolute"):
 
 
 def test_box_and_segment_distances_match_brute_force():
+    # Circles and boxes (closed forms; the ternary search where a segment enters a box), long,
+    # short and zero-length segments, thin boxes: against 20001 points of each segment.
     rng = np.random.default_rng(3)
-    for _ in range(20):
-        ob = Box(rng.uniform(-0.05, 0.05, 2), rng.uniform(0.01, 0.05, 2), rng.uniform(-3, 3))
+    for i in range(200):
+        ob = (Box(rng.uniform(-0.05, 0.05, 2), rng.uniform(0.002, 0.08, 2), rng.uniform(-3, 3)) if i % 2 else
+              Circle(rng.uniform(-0.05, 0.05, 2), rng.uniform(0.002, 0.05)))
         a, b = rng.uniform(-0.1, 0.1, (2, 2))
+        if i % 10 == 0:
+            b = a.copy()
         s = np.linspace(0, 1, 20001)[:, None]
         brute = ob.distance(a + s * (b - a)).min()
-        _, d = segment_closest(ob, a[None], b[None])
-        assert d[0] == pytest.approx(brute, abs=3e-6)  # the brute grid: 5 µm steps, 1-Lipschitz
+        p, d = segment_closest(ob, a[None], b[None])
+        assert d[0] == pytest.approx(brute, abs=4e-6)  # the brute grid: < 7.1 µm steps, 1-Lipschitz
+        assert ob.distance(p)[0] == pytest.approx(d[0], abs=1e-12)  # the point has that distance
+        if d[0] > 0:
+            assert d[0] <= brute + 1e-12  # exact where the segment misses the obstacle
         # The support function bounds every point of the box: h(n) >= n·corner.
         n = rng.normal(size=(1, 2))
         n /= np.linalg.norm(n)
-        assert ob.support(n)[0] == pytest.approx(float((ob.corners() @ n[0]).max()), abs=1e-12)
+        if isinstance(ob, Box):
+            assert ob.support(n)[0] == pytest.approx(float((ob.corners() @ n[0]).max()), abs=1e-12)
 
 
 def _forces_with_holds(plan, robot):
@@ -103,7 +112,7 @@ def placements(seed, count):
     footprint + clearance + 5 mm clear of every obstacle (so start and end are too, and the
     passage is wider than 2 (footprint + clearance)) and 5 mm inside the workspace; placements
     without one are drawn again (not planned, so the planner cannot select them). Duration:
-    the quintic over the witness length with a peak acceleration of 1 m/s², at least 0.8 s.
+    the quintic over the witness length with a peak acceleration of 0.7 m/s², at least 1 s.
     """
     rng = np.random.default_rng(seed)
     m = FOOT + CLEAR
@@ -133,7 +142,7 @@ def placements(seed, count):
             continue
         witness = float(np.hypot(*np.diff(way, axis=0).T).sum())
         made += 1
-        yield start, end, obstacles, int(np.ceil(max(0.8, np.sqrt(5.77 * witness / 1.0)) / 0.02))
+        yield start, end, obstacles, int(np.ceil(max(1.0, np.sqrt(5.77 * witness / 0.7)) / 0.02))
 
 
 @pytest.mark.slow

@@ -203,6 +203,62 @@ def segment_closest(obstacle: Obstacle, a: ArrayLike, b: ArrayLike, iterations: 
     A, B = _points(a), _points(b)
     if A.shape != B.shape:
         raise ValueError(f"a and b: expected the same shape, got {A.shape} and {B.shape}")
+    if isinstance(obstacle, Circle):
+        return _circle_closest(obstacle, A, B)
+    if isinstance(obstacle, Box):
+        point, dist = _box_closest(obstacle, A, B)
+        enter = dist <= 0.0  # the segment enters the box: the deepest point by the search below
+        if enter.any():
+            point[enter], dist[enter] = _search(obstacle, A[enter], B[enter], iterations, grid)
+        return point, dist
+    return _search(obstacle, A, B, iterations, grid)
+
+
+def _circle_closest(c: Circle, A: Array, B: Array) -> tuple[Array, Array]:
+    """Exact: the centre projected on each segment (clamped to it)."""
+    D = B - A
+    dd = np.einsum("ij,ij->i", D, D)
+    t = np.clip(np.einsum("ij,ij->i", c.centre - A, D) / np.where(dd > 0.0, dd, 1.0), 0.0, 1.0)
+    p = A + t[:, None] * D
+    return p, c.distance(p)
+
+
+def _box_closest(box: Box, A: Array, B: Array) -> tuple[Array, Array]:
+    """Exact for segments that miss the box: the nearest of the two ends and the corners' projections.
+
+    Between a segment and a convex polygon that do not meet, the closest pair has a vertex of
+    one of them. Segments that enter the box (clipped against its slabs in its own axes) get
+    distance 0 here and are searched by the caller.
+    """
+    D = B - A
+    dd = np.einsum("ij,ij->i", D, D)
+    safe = np.where(dd > 0.0, dd, 1.0)
+    cands = [A, B]
+    for corner in box.corners():
+        t = np.clip(np.einsum("ij,ij->i", corner - A, D) / safe, 0.0, 1.0)
+        cands.append(A + t[:, None] * D)
+    pts = np.stack(cands)  # (6, m, 2)
+    dist = np.stack([box.distance(q) for q in pts])
+    j = np.argmin(dist, axis=0)
+    m = np.arange(A.shape[0])
+    point, best = pts[j, m].copy(), dist[j, m].copy()
+    # Liang-Barsky: the parameter interval of the segment inside both slabs |q_k| <= h_k.
+    qa, qd = box._local(A), (D @ box._R)
+    lo, hi = np.zeros(A.shape[0]), np.ones(A.shape[0])
+    for k in range(2):
+        h = box._h[k]
+        flat = np.abs(qd[:, k]) < 1e-300
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1 = (-h - qa[:, k]) / qd[:, k]
+            t2 = (h - qa[:, k]) / qd[:, k]
+        lo = np.where(flat, np.where(np.abs(qa[:, k]) <= h, lo, 2.0), np.maximum(lo, np.minimum(t1, t2)))
+        hi = np.where(flat, hi, np.minimum(hi, np.maximum(t1, t2)))
+    best[lo <= hi] = np.minimum(best[lo <= hi], 0.0)
+    return point, best
+
+
+def _search(obstacle: Obstacle, A: Array, B: Array, iterations: int, grid: int) -> tuple[Array, Array]:
+    """Grid, then a ternary search of the signed distance (convex along a segment)."""
     D = B - A
     m = A.shape[0]
 
