@@ -32,6 +32,6 @@ plan:
   obstacles:
     - {type: box, center: [0.0, 0.0], size: [0.06, 0.016], angle: -0.785398}   # across the line
   clearance: 0.005                   # [m] between the footprint and the obstacle
-  drive_force_max: 40.0              # [N] hard limit of every planned drive force (this plan: 26.9 N)
+  drive_force_max: 40.0              # [N] hard limit of every planned drive force (this plan: 27.0 N)
 simulation:
   sample_time: 0.02
