@@ -9,6 +9,7 @@ import pytest
 
 from gpcbench.control.predict import Predictor
 from gpcbench.control.qp import solve_constrained
+from gpcbench.errors import DimensionError
 from gpcbench.planning.window import PlanWindow, row_keys
 
 
@@ -99,6 +100,9 @@ def test_constrained_solve_equals_the_dense_qp(seed: int) -> None:
     r, nx, nu = int(rng.integers(3, 30)), 4, 3
     x = np.concatenate([rng.uniform(-0.1, 0.1, 2), np.zeros(2)])
     qt, target, qu = np.array([1.0, 1.0, 10.0, 10.0]), np.zeros(4), np.full(nu, 10.0 ** rng.uniform(-3, -1))
+    if seed % 2:  # one weight row per move (the planner's arrival taper)
+        qu = qu[None, :] * rng.uniform(0.5, 3.0, (r, 1))
+    weights = qu.reshape(-1) if qu.ndim == 2 else np.tile(qu, r)
     win = PlanWindow(A, B, x, r, qt, target, qu)
     free = win.solve()
     # Distinct rows ±x_c(step), c in {0, 1} (a repeated row would make the active set ambiguous).
@@ -116,7 +120,7 @@ def test_constrained_solve_equals_the_dense_qp(seed: int) -> None:
     warm = np.sort(rng.choice(q + 2 * r * nu, int(rng.integers(0, 5)), replace=False))
     res = win.solve(step, coef, bound, C_in, d_in, warm)
     F, G, C_s, d_s = _dense_rows(A, B, x, r, step, coef, bound)
-    U, cost, info = solve_constrained(F, G, x, target, qt, np.tile(qu, r), np.vstack([C_s, C_in]),
+    U, cost, info = solve_constrained(F, G, x, target, qt, weights, np.vstack([C_s, C_in]),
                                       np.concatenate([d_s, d_in]))
     assert res.info.status == info.status == "optimal"
     scale = max(np.abs(U).max(), 1e-12)
@@ -126,6 +130,20 @@ def test_constrained_solve_equals_the_dense_qp(seed: int) -> None:
     assert res.X[0] == pytest.approx(x)
     lhs = np.concatenate([np.einsum("qa,qa->q", coef, res.X[step]), C_in @ res.U])
     assert (lhs <= np.concatenate([bound, d_in]) + 1e-9).all()
+
+
+def test_response_is_the_combination_of_the_predicted_states() -> None:
+    # C U + c = coef · x(step) on the trajectory, for every step 0..r (the drive rows' poses).
+    rng = np.random.default_rng(8)
+    A, B = _model(rng)
+    r = 17
+    win = PlanWindow(A, B, rng.standard_normal(4), r, np.ones(4), np.zeros(4), np.full(3, 1e-3))
+    step = rng.integers(0, r + 1, 40)
+    coef = rng.standard_normal((40, 4))
+    U = rng.standard_normal(r * 3)
+    C, c = win.response(step, coef)
+    X = win.trajectory(U)
+    assert np.allclose(C @ U + c, np.einsum("qa,qa->q", coef, X[step]), rtol=1e-12, atol=1e-12)
 
 
 def test_infeasible_rows_are_reported_by_their_index() -> None:
@@ -145,6 +163,12 @@ def test_row_keys_match_rows_of_the_next_solve() -> None:
     k5 = row_keys(np.array([1, 2]), np.array([0, -1, -2, -2]), 2, 1, 5)
     assert k4[0] == k5[0] and k4[0] != k5[1]
     assert k4[4:].tolist() == k5[2:].tolist()  # move 1 of solve 4 is move 0 of solve 5
+    # With two rate rows into the hold after the moves' rows: the same keys for the moves, and the
+    # hold rows keep theirs from solve to solve, apart from every move's.
+    t4 = row_keys(np.array([2, 3]), np.array([0, -1] + [-2] * 6), 6, 2, 4, tail=2)
+    t5 = row_keys(np.array([1, 2]), np.array([0, -1] + [-2] * 4), 4, 1, 5, tail=2)
+    assert t4[:6].tolist() == k4.tolist() and t5[:4].tolist() == k5.tolist()
+    assert t4[-2:].tolist() == t5[-2:].tolist() and not set(t4[-2:]) & set(t4[:-2])
 
 
 def test_bad_inputs_raise() -> None:
@@ -153,6 +177,8 @@ def test_bad_inputs_raise() -> None:
         PlanWindow(A, B, np.zeros(4), 5, np.ones(4), np.zeros(4), np.zeros(3))
     with pytest.raises(ValueError, match="x"):
         PlanWindow(A, B, np.zeros(3), 5, np.ones(4), np.zeros(4), np.ones(3))
+    with pytest.raises(DimensionError, match=r"qu: expected \(5, 3\)"):
+        PlanWindow(A, B, np.zeros(4), 5, np.ones(4), np.zeros(4), np.ones((6, 3)))
 
 
 # --------------------------------------------------------------------------- plan horizon cap
@@ -177,28 +203,30 @@ def test_plans_beyond_the_controller_horizon_validate_up_to_max_plan_horizon() -
         ExperimentConfig.model_validate(_plan_cfg(max_horizon=MAX_PLAN_HORIZON + 1))
 
 
-@pytest.mark.parametrize(("limits", "largest"), [({"drive_force_max": 100.0}, 408),
-                                                 ({"drive_force_rate_max": 1e3}, 316)])
+@pytest.mark.parametrize(("limits", "largest"), [({"drive_force_max": 100.0}, 288),
+                                                 ({"drive_force_rate_max": 1e3}, 192)])
 def test_plans_with_drive_limits_are_capped_by_their_row_memory(limits: dict, largest: int) -> None:
     from gpcbench.config import ExperimentConfig
     from gpcbench.config._base import MAX_PREDICTION_BYTES
-    from gpcbench.planning.constraints import PlanLimits
+    from gpcbench.planning.constraints import PlanLimits, drive_row_bytes
 
     ExperimentConfig.model_validate(_plan_cfg(max_horizon=largest, **limits))
     with pytest.raises(ValueError, match="MB of prediction matrices; at most 64 MB"):
         ExperimentConfig.model_validate(_plan_cfg(max_horizon=largest + 1, **limits))
-    # The estimate the cap uses is the memory the rows take: C (kinds·4·N x 4N) and S (N x 4 x 4N).
-    N = 30
+    # The estimate the cap uses is the memory the rows take: the shared template of the size class
+    # (S, B and C for 64 moves) and the copy of a 50-move solve's rows (kinds·4·50 x 4·50).
+    N, rate = 50, "drive_force_rate_max" in limits
     dc = PlanLimits(**limits).drive_rows(4, N, True, 0.02)
-    C, _ = dc.build(None, np.zeros((N, 4)), np.zeros(4), np.zeros(4))
-    kinds = 4 if "drive_force_rate_max" in limits else 2
-    assert C.nbytes + dc._S.nbytes == (kinds + 1) * 16 * N * N * 8
-    assert (kinds + 1) * 16 * largest**2 * 8 <= MAX_PREDICTION_BYTES < (kinds + 1) * 16 * (largest + 1) ** 2 * 8
+    assert dc.nc == 64
+    C, _ = dc.build(None, np.zeros((64, 4)), np.zeros(4), np.zeros(4))
+    held = dc._S.nbytes + dc._rows(None).nbytes + C.nbytes + C[: C.shape[0] * N // 64, : 4 * N].copy().nbytes
+    assert held == drive_row_bytes(N, rate)
+    assert drive_row_bytes(largest, rate) <= MAX_PREDICTION_BYTES < drive_row_bytes(largest + 1, rate)
 
 
 def test_a_plan_longer_than_the_old_cap_reaches_the_end() -> None:
     # 1200 samples (the old cap was 500): every solve is O(N), so this is ~1 s; the double
-    # integrator's plan is 3s² − 2s³ (paper §3.3) to O(1/N).
+    # integrator's plan with the paper's arrival is 3s² − 2s³ (paper §3.3) to O(1/N).
     from gpcbench.planning import plan_trajectory
 
     class DoubleIntegrator:
@@ -214,7 +242,8 @@ def test_a_plan_longer_than_the_old_cap_reaches_the_end() -> None:
             return u
 
     n = 1200
-    plan = plan_trajectory(DoubleIntegrator(), [0.0], [1.0], 0.01, n, 5, input_weight=1e-8, substeps=1)
+    plan = plan_trajectory(DoubleIntegrator(), [0.0], [1.0], 0.01, n, 5, input_weight=1e-8, substeps=1,
+                           arrival="paper")
     s = np.arange(n + 1) / n
     assert abs(plan.pos[-1, 0] - 1.0) < 1e-9 and abs(plan.vel[-1, 0]) < 1e-9
     assert np.abs(plan.pos[:, 0] - s * s * (3 - 2 * s)).max() < 5.0 / n

@@ -202,8 +202,7 @@ class ExperimentConfig(_Model):
         """Refuse horizons whose prediction matrices exceed :data:`MAX_PREDICTION_BYTES`.
 
         The controller's G is 3N x n_u N doubles; a plan forms no G (O(N) per solve), but its
-        drive-limit rows are dense: kinds·4·N rows of 4N doubles (kinds 2, or 4 with a rate
-        limit) and the 4N x 4N move-to-force map.
+        drive-limit rows are dense (:func:`~gpcbench.planning.constraints.drive_row_bytes`).
         """
         if isinstance(self.controller, GPCConfig):
             n = self.controller.prediction_horizon
@@ -218,8 +217,10 @@ class ExperimentConfig(_Model):
                 raise ValueError(f"plan.max_horizon is {n} samples; at most {MAX_PLAN_HORIZON} are supported "
                                  "(shorten plan.duration or raise simulation.sample_time)")
             if self.plan.drive_force_max is not None or self.plan.drive_force_rate_max is not None:
-                kinds = 4 if self.plan.drive_force_rate_max is not None else 2
-                self._check_bytes("plan.max_horizon (with drive limits)", n, (kinds + 1) * 16 * n * n * 8)
+                from gpcbench.planning.constraints import drive_row_bytes
+
+                self._check_bytes("plan.max_horizon (with drive limits)", n,
+                                  drive_row_bytes(n, self.plan.drive_force_rate_max is not None))
 
     @staticmethod
     def _check_bytes(field: str, n: int, size: int) -> None:
