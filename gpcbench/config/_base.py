@@ -30,8 +30,8 @@ MAX_STEPS = 360_000
 MAX_TOTAL_TIME = 7200.0
 #: Largest memory of the prediction matrices of one horizon [bytes]: the controller's G (3N x n_u N
 #: doubles; with N <= 500 and 4 drives 24 MB, so the cap holds for every accepted horizon) and a
-#: plan's drive-limit rows (kinds·4·N x 4N doubles, kinds 2 or 4 with rate limits, plus the
-#: 4N x 4N move-to-force map: refused above the cap, i.e. N > 408, or N > 316 with a rate limit).
+#: plan's drive-limit rows (planning.constraints.drive_row_bytes: refused above the cap, i.e.
+#: N > 288, or N > 192 with a rate limit).
 MAX_PREDICTION_BYTES = 64_000_000
 #: Largest magnitude of any other real-valued field (weights, offsets, limits); SI units.
 MAX_MAGNITUDE = 1e12

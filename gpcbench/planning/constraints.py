@@ -24,7 +24,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from functools import lru_cache
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -35,8 +36,11 @@ from gpcbench.control.gpc import ControllerModel
 from gpcbench.errors import SimulationError
 from gpcbench.planning.obstacles import Obstacle, segment_closest
 
-__all__ = ["BOW_FACTOR", "PlanBlocked", "PlanLimits", "PlanRows", "blocked", "check_ends", "obstacle_rows",
-           "solve_rows"]
+if TYPE_CHECKING:
+    from gpcbench.planning.window import PlanWindow
+
+__all__ = ["BOW_FACTOR", "PlanBlocked", "PlanLimits", "PlanRows", "blocked", "check_ends", "drive_row_bytes",
+           "obstacle_rows", "solve_rows", "walled"]
 
 Array = NDArray[np.float64]
 
@@ -45,9 +49,21 @@ Array = NDArray[np.float64]
 BOW_FACTOR = 1.5
 #: Extra margin [m] for the one-sample prediction error of the linearized model (1 nm).
 PREDICTION_MARGIN = 1e-9
-#: Drive-force limits are tightened by this [N]: the gravity share of a later move is taken at
-#: the previous plan's pose, a sub-micrometre prediction away from where the move happens.
+#: Drive-force limits and the force change a rate limit allows per sample are tightened by this
+#: [N]: the gravity share of the executed move is linearized in this solve's predicted pose, which
+#: the nonlinear motion misses by ~1e-8 m (~2e-6 N at ~200 N/m; measured on the examples).
 FORCE_MARGIN = 1e-4
+#: Fraction of a limit's range (2 drive_force_max; drive_force_rate_max δ) held back on every move
+#: after the executed one: the final samples of a plan whose limits are active need a little
+#: authority to correct the linearized prediction (without it the incremental example with both
+#: limits active arrived at 3.4e-6 m/s instead of < 1e-6 m/s).
+LIMIT_RESERVE = 1e-3
+#: Moves whose force offset is linearized in the predicted pose (move 0 is the one executed).
+LINEARIZED_MOVES = 2
+#: The drive rows are built for a multiple of this many moves and shared by the solves of that size.
+DRIVE_SIZE_CLASS = 32
+#: Central-difference step of the gravity-share Jacobian [m, m, rad].
+JACOBIAN_STEP = 1e-6
 #: Rows of workspace coordinates are written only where the previous plan uses more than this
 #: fraction of the half-width (the others cannot become active in one re-plan).
 WORKSPACE_ACTIVE = 0.5
@@ -118,11 +134,17 @@ class PlanLimits:
         return float(self.footprint + self.clearance)
 
     def drive_rows(self, nu: int, moves: int, incremental: bool, dt: float) -> DriveConstraints:
-        """Return the drive-force and rate rows of a solve with `moves` moves."""
+        """Return drive-force and rate rows for at least `moves` moves (a multiple of 32, shared).
+
+        Move j's rows only involve moves 0..j, so the first `moves` moves' rows restricted to
+        their columns are those of a solve with `moves` moves; one object per size class
+        serves every solve of a shrinking plan (building one costs ~6 ms, the solve ~10).
+        """
         fmax = np.inf if self.drive_force_max is None else self.drive_force_max - FORCE_MARGIN
-        return DriveConstraints(n_act=nu, nu=nu, control_horizon=moves, incremental=incremental, dt=dt,
-                                lower=np.full(nu, -fmax), upper=np.full(nu, fmax),
-                                rate=self.drive_force_rate_max)
+        rate = None if self.drive_force_rate_max is None else max(
+            self.drive_force_rate_max - FORCE_MARGIN / dt, 0.5 * self.drive_force_rate_max)
+        nc = -(-moves // DRIVE_SIZE_CLASS) * DRIVE_SIZE_CLASS
+        return _drive_template(nu, nc, incremental, float(dt), float(fmax), rate)
 
     def workspace_rows(self, prev: Array, bow: Array) -> tuple[NDArray[np.intp], NDArray[np.intp], Array]:
         """Workspace rows on the poses of steps 1..r.
@@ -149,6 +171,34 @@ class PlanLimits:
         sign[sign == 0] = 1.0
         bound = self._ws[c] - np.where(c < 2, bow[s + 1], 0.0) - PREDICTION_MARGIN
         return s + 1, c, np.column_stack([sign, bound])
+
+
+def drive_row_bytes(moves: int, rate: bool, nu: int = 4) -> int:
+    """Memory [bytes] of the drive-limit rows of a plan of `moves` moves with `nu` drives.
+
+    The shared :class:`~gpcbench.control.constrained.DriveConstraints` of the largest size class
+    nc (`moves` rounded up to :data:`DRIVE_SIZE_CLASS`) holds the move-to-force map S (nc·nu x
+    nc·nu), its rows B (kinds/2 times S) and the one-sided rows C (kinds times S; kinds 2, or 4
+    with a rate limit); a solve of r <= `moves` moves copies its kinds·nu·r x nu·r rows.
+
+    Examples
+    --------
+    >>> drive_row_bytes(32, False) == (1 + 1 + 2) * 16 * 32**2 * 8 + 2 * 16 * 32**2 * 8
+    True
+    """
+    kinds = 4 if rate else 2
+    nc = -(-moves // DRIVE_SIZE_CLASS) * DRIVE_SIZE_CLASS
+    return ((1 + kinds // 2 + kinds) * nc * nc + kinds * moves * moves) * nu * nu * 8
+
+
+#: One shrinking plan visits the size classes in decreasing order, so one cached template serves
+#: it; keeping more would hold O(N²) rows per class (:func:`drive_row_bytes` counts one).
+@lru_cache(maxsize=1)
+def _drive_template(nu: int, moves: int, incremental: bool, dt: float, fmax: float,
+                    rate: float | None) -> DriveConstraints:
+    """Build the drive rows of `moves` moves (:meth:`PlanLimits.drive_rows`)."""
+    return DriveConstraints(n_act=nu, nu=nu, control_horizon=moves, incremental=incremental, dt=dt,
+                            lower=np.full(nu, -fmax), upper=np.full(nu, fmax), rate=rate)
 
 
 def obstacle_rows(obstacles: Sequence[Obstacle], prev: Array, margin: Array,
@@ -229,7 +279,8 @@ class PlanRows(NamedTuple):
     """The rows of one solve: state rows ``coef · x(step) <= bound`` and input rows ``C U <= d``.
 
     ``kinds`` holds the kind of every row (obstacle index, WORKSPACE, DRIVES), the state rows
-    first; :class:`~gpcbench.planning.window.PlanWindow` takes both forms.
+    first; :class:`~gpcbench.planning.window.PlanWindow` takes both forms. The last `tail`
+    input rows belong to no move (the rate rows into the hold; :func:`~gpcbench.planning.window.row_keys`).
     """
 
     step: NDArray[np.intp]
@@ -238,16 +289,18 @@ class PlanRows(NamedTuple):
     C: Array
     d: Array
     kinds: NDArray[np.intp]
+    tail: int = 0
 
 
-def solve_rows(limits: PlanLimits, model: ControllerModel, nx: int, prev: Array, bow: Array,
+def solve_rows(limits: PlanLimits, model: ControllerModel, window: PlanWindow, prev: Array, bow: Array,
                sides: Array, u: Array, f_prev: Array | None, incremental: bool, dt: float) -> PlanRows:
-    """Return the rows of one solve of r moves on the nx model states (:class:`PlanRows`).
+    """Return the rows of one solve of the r moves of `window` (:class:`PlanRows`).
 
     prev (r+1, ny) is the previous plan at steps 0..r (step 0: now) and bow (r+1,) its bow
-    allowance; obstacle and workspace rows act on the pose x(step)[:ny], drive rows on U.
+    allowance; obstacle and workspace rows act on the pose x(step)[:ny], drive rows on U (the
+    few predicted poses they need come from ``window.response``).
     """
-    r = prev.shape[0] - 1
+    r, nx = prev.shape[0] - 1, window.nx
     steps: list[NDArray[np.intp]] = [np.zeros(0, np.intp)]
     coefs: list[Array] = [np.zeros((0, nx))]
     bounds: list[Array] = [np.zeros(0)]
@@ -271,17 +324,96 @@ def solve_rows(limits: PlanLimits, model: ControllerModel, nx: int, prev: Array,
         kinds.append(np.full(wstep.size, WORKSPACE, np.intp))
     nu = u.size
     C, d = np.zeros((0, r * nu)), np.zeros(0)
+    tail = 0
     if limits.forces:
-        dc = limits.drive_rows(nu, r, incremental, dt)
-        P, _ = actuator_map(model, prev[0].copy(), nu)
-        # The gravity share of move j where the force of move j is applied: absolute at step j
-        # (held over [j, j+1)), incremental at step j + 1 (u(t) reaches u_j there).
-        poses = prev[1:] if incremental else prev[:-1]
-        offsets = np.array([actuator_map(model, p.copy(), nu)[1] for p in poses])
-        C, d = dc.build(P, offsets, u, f_prev)
+        C, d, tail = _drive_rows(limits, model, window, prev, u, f_prev, incremental, dt)
         kinds.append(np.full(d.size, DRIVES, np.intp))
     return PlanRows(np.concatenate(steps).astype(np.intp), np.vstack(coefs), np.concatenate(bounds), C, d,
-                    np.concatenate(kinds))
+                    np.concatenate(kinds), tail)
+
+
+def _gravity_jacobian(model: ControllerModel, y: Array, nu: int) -> Array:
+    """∂f0/∂y (n_act, ny) of the force offset f0(y) of :func:`actuator_map`, central differences.
+
+    Step 1e-6 m (rad): truncation ~1e-12 times the third derivative, rounding ~eps |f0| / 1e-6
+    ~ 1e-8 N/m; times the pose change it multiplies (< 1e-6 m) that is < 1e-14 N.
+    """
+    cols = []
+    for k in range(y.size):
+        e = np.zeros(y.size)
+        e[k] = JACOBIAN_STEP
+        hi = actuator_map(model, y + e, nu)[1]
+        lo = actuator_map(model, y - e, nu)[1]
+        cols.append((hi - lo) / (2.0 * JACOBIAN_STEP))
+    return np.column_stack(cols)
+
+
+def _drive_rows(limits: PlanLimits, model: ControllerModel, window: PlanWindow, prev: Array, u: Array,
+                f_prev: Array | None, incremental: bool, dt: float) -> tuple[Array, Array, int]:
+    """Drive-force and rate rows of every move, and the rate rows of the step into the hold.
+
+    The force of move j is ``P u_j + f0(y_j)`` at the pose y_j where it acts: step j
+    (absolute, held over [j, j+1)) or step j + 1 (incremental, u(t) reaches u_j there). f0 is
+    taken at the previous plan's pose p, except for the first :data:`LINEARIZED_MOVES` moves:
+    there ``f0(p) + ∂f0/∂y (y_j(U) − p)`` with y_j(U) this solve's prediction, so the force of
+    the executed move is exact to second order in the change of plan and the one-step
+    prediction error (absolute: move 0 acts at the current pose, exact). After the last move
+    the hold commands f0(y_N) (linearized the same way): its step from the last planned force
+    is a rate row too. P is taken at the current pose (drive inputs: P = I everywhere).
+
+    ``∂f0/∂y · y_s(U)`` is ``K U + ∂f0/∂y · Aˢ x`` with K the rows over U of the state rows
+    with coefficients ∂f0/∂y at step s (:meth:`PlanWindow.response
+    <gpcbench.planning.window.PlanWindow.response>`): O(M) per linearized pose, no dense
+    prediction of the window. Returns C, d and the number of hold rows at the end of them.
+    """
+    r, M, nx = window.r, window.M, window.nx
+    nu, ny = u.size, prev.shape[1]
+    dc = limits.drive_rows(nu, r, incremental, dt)
+    P, _ = actuator_map(model, prev[0].copy(), nu)
+    poses = prev[1:] if incremental else prev[:-1]
+    offsets = np.array([actuator_map(model, p.copy(), nu)[1] for p in poses])
+    n = offsets.shape[1]
+    rate = limits.drive_force_rate_max is not None
+    # The linearized moves j at their steps (j + 1 incremental, j absolute), then (rate limit) the hold at r.
+    moves = list(range(0 if incremental else 1, min(r, LINEARIZED_MOVES)))
+    at = [(j + 1 if incremental else j, poses[j]) for j in moves] + ([(r, prev[r])] if rate else [])
+    coef = np.zeros((len(at) * n, nx))
+    for k, (_, pose) in enumerate(at):
+        coef[k * n : (k + 1) * n, :ny] = _gravity_jacobian(model, pose.copy(), nu)
+    Kall, free = window.response(np.repeat(np.array([s for s, _ in at], np.intp), n), coef)
+    Kall, free = Kall.reshape(len(at), n, M), free.reshape(len(at), n)
+    lin = [coef[k * n : (k + 1) * n, :ny] @ pose for k, (_, pose) in enumerate(at)]  # ∂f0/∂y · p
+    # K[j]: ∂(force of move j)/∂U through its pose (zero where f0 is taken at p).
+    K = np.zeros((r, n, M))
+    for k, j in enumerate(moves):
+        offsets[j] += free[k] - lin[k]
+        K[j] = Kall[k]
+    padded = np.zeros((dc.nc, n))
+    padded[:r] = offsets
+    C_all, d_all = dc.build(P, padded, u, f_prev)
+    q = r * len(dc.kinds) * n
+    C, d = C_all[:q, :M].copy(), d_all[:q].copy()
+    rows = C.reshape(r, len(dc.kinds), n, M)
+    # Later moves keep a reserve of the limits, so that a re-plan can still correct them.
+    full = np.array([2.0 * (limits.drive_force_max or 0.0), (limits.drive_force_rate_max or 0.0) * dt])
+    d.reshape(r, len(dc.kinds), n)[1:] -= (LIMIT_RESERVE * np.repeat(full, 2)[: len(dc.kinds)])[:, None]
+    rows[:, 0] += K
+    rows[:, 1] -= K
+    if not rate:
+        return C, d, 0
+    dK = K.copy()
+    dK[1:] -= K[:-1]
+    rows[:, 2] += dK
+    rows[:, 3] -= dK
+    # Into the hold: |f0(y_N) − F_last| <= rate δ, F_last = rows[r−1, 0]·U + f_last.
+    f_last = offsets[-1] + ((u if P is None else P @ u) if incremental else 0.0)
+    hold = actuator_map(model, prev[r].copy(), nu)[1] + free[-1] - lin[-1]
+    step_lin = Kall[-1] - rows[r - 1, 0]
+    step_const = hold - f_last
+    assert dc.rate_dt is not None
+    rate_dt = float(dc.rate_dt[0]) - (LIMIT_RESERVE * full[1] if r > 1 else 0.0)
+    return (np.vstack([C, step_lin, -step_lin]), np.concatenate([d, rate_dt - step_const, rate_dt + step_const]),
+            2 * n)
 
 
 def blocked(limits: PlanLimits, kind: int, i: int, dt: float) -> PlanBlocked:
@@ -299,6 +431,15 @@ def blocked(limits: PlanLimits, kind: int, i: int, dt: float) -> PlanBlocked:
     return PlanBlocked(f"the drive limits leave no feasible move {at} (drive_force_max "
                        f"{limits.drive_force_max} N, drive_force_rate_max {limits.drive_force_rate_max} N/s)",
                        kind="drives", step=i)
+
+
+def walled(limits: PlanLimits, group: Sequence[int]) -> PlanBlocked:
+    """Obstacles (indices `group`) that reach across the workspace between start and end."""
+    names = " and ".join(f"obstacle {k + 1} ({limits.obstacles[k].describe()})" for k in group)
+    verb = "reaches" if len(group) == 1 else "reach"
+    return PlanBlocked(f"{names} {verb} across the workspace between the start and the end: no way round "
+                       f"keeps the {limits.footprint * 1e3:.4g} mm footprint {limits.clearance * 1e3:.4g} mm "
+                       "clear of it; no duration works", kind="obstacle", obstacle=int(group[0]))
 
 
 def check_ends(limits: PlanLimits, y0: Array, y_end: Array) -> None:

@@ -25,14 +25,15 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from threadpoolctl import threadpool_limits
 
-from gpcbench._validate import check_array, check_int
+from gpcbench._validate import check_array, check_choice, check_int
 from gpcbench.control.constrained import actuator_map
 from gpcbench.control.gpc import SOLVE_STAGES, ControllerModel, GPCController
 from gpcbench.control.model import RobotModel
 from gpcbench.errors import SimulationError
 from gpcbench.integrate import rk4
-from gpcbench.planning.constraints import PlanBlocked, PlanLimits, blocked, check_ends, solve_rows
-from gpcbench.planning.result import PlanResult, model_order
+from gpcbench.planning.constraints import BOW_FACTOR, PlanBlocked, PlanLimits, blocked, check_ends, solve_rows, walled
+from gpcbench.planning.detour import detour_sides, first_guess, push_out
+from gpcbench.planning.result import ARRIVALS, PlanResult, input_taper, model_order
 from gpcbench.planning.window import PlanWindow, row_keys
 
 if TYPE_CHECKING:
@@ -179,33 +180,6 @@ def _rk4(dyn: Dynamics, y: Array, v: Array, u0: Array, du: Array | None, dt: flo
     return np.array(s[:n]), np.array(s[n:]), path
 
 
-def _guess(y0: Array, y_end: Array, n: int, order: int, dt: float) -> tuple[Array, Array]:
-    """Straight-line first guess: the minimum-energy progress from start to end, and its bow [m]."""
-    s = np.arange(n + 1) / n
-    if order == 2:
-        p, dd = s * s * (3.0 - 2.0 * s), 6.0 - 12.0 * s
-    else:
-        p, dd = s**3 * (10.0 + s * (-15.0 + 6.0 * s)), s * (60.0 + s * (-180.0 + 120.0 * s))
-    d = y_end - y0
-    acc = np.abs(dd) * float(np.linalg.norm(d[:2])) / (n * dt) ** 2
-    return y0 + p[:, None] * d, acc * dt * dt / 8.0
-
-
-def _sides(limits: PlanLimits, y0: Array, y_end: Array) -> Array:
-    """Detour side of every obstacle: the normal of the straight line away from its centre."""
-    d = y_end[:2] - y0[:2]
-    length = float(np.hypot(d[0], d[1]))
-    perp = np.array([-d[1], d[0]]) / length if length > 1e-12 else np.array([0.0, 1.0])
-    sides = np.empty((len(limits.obstacles), 2))
-    for k, ob in enumerate(limits.obstacles):
-        off = float((ob.centre - y0[:2]) @ perp)
-        sides[k] = -perp if off > 1e-9 else perp
-    return sides
-
-
-
-
-
 def plan_trajectory(
     model: ControllerModel,
     start: ArrayLike,
@@ -224,6 +198,7 @@ def plan_trajectory(
     series_order: int = 12,
     kappa: float = 1e-8,
     limits: PlanLimits | None = None,
+    arrival: str = "smooth",
 ) -> PlanResult:
     """Plan a quadratically-optimal move from `start` to `end` (paper §3.3, eqs. 31-32).
 
@@ -268,6 +243,11 @@ def plan_trajectory(
     limits : PlanLimits, optional
         Obstacles (with clearance and footprint), workspace and drive-force/rate limits, as
         hard constraints of every solve (:mod:`~gpcbench.planning.constraints`).
+    arrival : {"smooth", "paper"}, optional
+        ``"smooth"`` (default): the absolute plan's moves are weighted by :func:`input_taper`,
+        so its acceleration is zero at the start and into the hold (the quintic progress);
+        ``"paper"``: λu on every move, the paper's minimum-energy plan (the cubic, whose
+        acceleration steps into the hold). The incremental plan is the same with both.
 
     Returns
     -------
@@ -307,8 +287,8 @@ def plan_trajectory(
     6s⁵ (:func:`gpcbench.plan.progress.reference_progress`), within O(1/N_max).
 
     With obstacles the rows are re-linearized about the previous solve's plan every sample
-    (sequential convex programming); the first solve's "previous plan" is the straight line,
-    detouring on the side away from each obstacle's centre.
+    (sequential convex programming); the first solve's "previous plan" is the straight line
+    pushed around the obstacles (:mod:`~gpcbench.planning.detour`).
 
     Examples
     --------
@@ -323,6 +303,7 @@ def plan_trajectory(
     (1.0, 0.5, True)
     """
     order = model_order(variant)
+    arrival = check_choice("arrival", arrival, ARRIVALS)
     N_s, No_s, last_s = plan_schedule(max_horizon, min_horizon, order, shrinking)
     # The closed loop's GPC pipeline (linearization, composition, discretization); the windows
     # are solved here (PlanWindow), so the controller's own horizon is one sample (no O(N²) buffers).
@@ -343,7 +324,7 @@ def plan_trajectory(
     def accel(y: Array, v: Array, u: Array) -> Array:
         return np.asarray(dynamics(y, v, u), dtype=float)
 
-    dt, ny, nu, nx, incremental = ctrl.dt, ctrl.ny, ctrl.nu, ctrl.nx, ctrl.incremental
+    dt, ny, nu, incremental = ctrl.dt, ctrl.ny, ctrl.nu, ctrl.incremental
     qy = np.broadcast_to(np.asarray(output_weight, dtype=float), (ny,))
     qu = np.broadcast_to(np.asarray(input_weight, dtype=float), (nu,))
     terms = order
@@ -354,10 +335,18 @@ def plan_trajectory(
     n, n_solves = int(last_s[0]), N_s.size
     n_kinds = (len(lim.obstacles) if lim else 0) + 2
     active_rows = np.zeros((n_solves, n_kinds), dtype=np.intp)
-    prev_abs, bow_abs = _guess(y0, y_end, n, order, dt)
-    sides = _sides(lim, y0, y_end) if lim else np.zeros((0, 2))
+    taper = input_taper(n, order, arrival)
+    # The first guess follows the progress the criterion gives (the quintic unless k = 2, "paper").
+    prev_abs, bow_abs = first_guess(y0, y_end, n, 2 if order == 2 and arrival == "paper" else 3, dt)
     if lim is not None:
         check_ends(lim, y0, y_end)
+    sides = np.zeros((0, 2))
+    if lim is not None and lim.obstacles:  # the first linearization: the straight line pushed around
+        ws = None if lim.workspace is None else np.asarray(lim.workspace, dtype=float)[:2]
+        sides, wall = detour_sides(lim.obstacles, y0[:2], y_end[:2], lim.margin, ws)
+        if wall is not None:
+            raise walled(lim, wall)
+        prev_abs[:, :2] = push_out(lim.obstacles, prev_abs[:, :2], sides, lim.margin + BOW_FACTOR * bow_abs)
     # The start is held at rest by the gravity share alone: the first force step counts as a rate.
     f_prev = actuator_map(model, y0.copy(), nu)[1] if lim is not None and lim.forces else None
 
@@ -387,15 +376,15 @@ def plan_trajectory(
                     raise SimulationError(f"planning solve {i}: non-finite acceleration")
                 x, A, B, times = ctrl.discrete_model(xa)
                 t3 = clock()
-                window = PlanWindow(A, B, x, r, q_term, target, qu)
+                window = PlanWindow(A, B, x, r, q_term, target, taper[i : i + r, None] * qu)
                 if lim is not None:
                     prev = prev_abs[i : i + r + 1].copy()
                     prev[0] = y
-                    rows = solve_rows(lim, model, nx, prev, bow_abs[i : i + r + 1], sides, u, f_prev,
+                    rows = solve_rows(lim, model, window, prev, bow_abs[i : i + r + 1], sides, u, f_prev,
                                       incremental, dt)
                 t4 = clock()
                 if lim is not None:
-                    keys = row_keys(rows.step, rows.kinds, rows.d.size, r, i)
+                    keys = row_keys(rows.step, rows.kinds, rows.d.size, r, i, rows.tail)
                     # The previous solve's active rows, and on the path their neighbours (the active
                     # arc along an obstacle moves by about a step a sample).
                     on_path = warm_keys[warm_keys >= 2**32]
@@ -413,7 +402,8 @@ def plan_trajectory(
                     assert lim is not None
                     raise blocked(lim, int(kinds[info.violated if info.violated is not None else 0]), i, dt)
                 if info.active.size:
-                    np.add.at(active_rows[i], kinds[info.active], 1)
+                    kind = kinds[info.active]  # obstacle k >= 0, WORKSPACE -1, DRIVES -2
+                    np.add.at(active_rows[i], np.where(kind >= 0, kind, n_kinds - 3 - kind), 1)
                 stage_times[i] = [times["composition"], times["linearization"], times["discretization"],
                                   t4 - t3, t5 - t4]
                 sequence = U.reshape(r, nu)
@@ -447,7 +437,7 @@ def plan_trajectory(
         pos=pos, vel=vel, y=y, v=v, u=u, u_all=u_all, du_all=du_all, acc_right=acc_right, n=n, nu=nu, dt=dt,
         incremental=incremental, cost=cost, stage_times=stage_times, y0=y0, y_end=y_end, N_s=N_s, No_s=No_s,
         last_s=last_s, fine=fine, substeps=substeps, variant=ctrl.variant, shrinking=shrinking,
-        min_horizon=min_horizon, limits=lim, active_rows=active_rows))
+        min_horizon=min_horizon, limits=lim, active_rows=active_rows, arrival=arrival))
 
 
 def _result(model: ControllerModel, accel: Callable[[Array, Array, Array], Array], locals_: dict) -> PlanResult:
@@ -482,4 +472,5 @@ def _result(model: ControllerModel, accel: Callable[[Array, Array, Array], Array
         stage_times=g["stage_times"], start=g["y0"], end=g["y_end"], dt=dt, variant=g["variant"],
         shrinking=bool(g["shrinking"]), min_horizon=int(g["min_horizon"]), hold_actuator=hold_actuator,
         fine_t=fine_t, fine_pos=g["fine"], limits=g["limits"], active_rows=g["active_rows"],
+        arrival=g["arrival"],
     )

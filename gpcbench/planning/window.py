@@ -51,7 +51,8 @@ IntArray = NDArray[np.intp]
 _EMPTY_ROWS = np.zeros(0, np.intp)
 
 
-def row_keys(step: IntArray, kinds: IntArray, n_input: int, moves: int, start: int) -> NDArray[np.int64]:
+def row_keys(step: IntArray, kinds: IntArray, n_input: int, moves: int, start: int,
+             tail: int = 0) -> NDArray[np.int64]:
     """Identity of every row of a solve across solves: (kind, absolute step) or (absolute move, row).
 
     Parameters
@@ -61,28 +62,35 @@ def row_keys(step: IntArray, kinds: IntArray, n_input: int, moves: int, start: i
     kinds : (q + p,) ndarray of int >= −2
         Kind of every row (obstacle index, or the negative WORKSPACE / DRIVES codes).
     n_input : int
-        Number p of input rows; they are move-major, the same number for every move.
+        Number p of input rows; the first p − `tail` are move-major, the same number for every move.
     moves : int
         Number of moves r of the solve.
     start : int
         Absolute sample of the solve's step 0.
+    tail : int, optional
+        Number of input rows after the moves' rows that belong to no move (the rate rows into the
+        hold at the end of the plan, the same rows in every solve).
 
     Returns
     -------
     (q + p,) ndarray of int64
-        State rows ``(kind + 3)·2³² + start + step`` (>= 2³²), input rows ``start·(p/r) + row``
-        (< 2³²): a row of the previous solve and the row of the same kind at the same absolute
-        step (or on the same absolute move) share a key.
+        State rows ``(kind + 3)·2³² + start + step`` (>= 2³²), input rows ``start·(p'/r) + row``
+        (p' = p − tail; < 2³² − tail), the tail rows ``2³² − tail + k``: a row of the previous
+        solve and the row of the same kind at the same absolute step (or on the same absolute
+        move, or the same tail row) share a key.
 
     Examples
     --------
     >>> row_keys(np.array([1, 2]), np.array([0, 0, -2, -2]), 2, 1, 5).tolist()
     [12884901894, 12884901895, 10, 11]
+    >>> row_keys(np.zeros(0, np.intp), np.array([-2, -2, -2, -2]), 4, 1, 5, tail=2).tolist()
+    [10, 11, 4294967294, 4294967295]
     """
-    q = step.size
+    q, per = step.size, n_input - tail
     keys = np.empty(q + n_input, np.int64)
     keys[:q] = (kinds[:q].astype(np.int64) + 3) * 2**32 + start + step
-    keys[q:] = start * (n_input // max(moves, 1)) + np.arange(n_input)
+    keys[q : q + per] = start * (per // max(moves, 1)) + np.arange(per)
+    keys[q + per :] = 2**32 - tail + np.arange(tail)
     return keys
 
 
@@ -127,8 +135,9 @@ class PlanWindow:
         Square-root weights of the terminal state.
     target : (nx,) array_like
         Terminal state t.
-    qu : (nu,) array_like > 0
-        Square-root weight of every move (the same at every sample).
+    qu : (nu,) or (r, nu) array_like > 0
+        Square-root weight of every move: the same at every sample, or one row per move (e.g.
+        the arrival taper of :func:`~gpcbench.planning.result.input_taper` times λu).
 
     Attributes
     ----------
@@ -167,7 +176,8 @@ class PlanWindow:
         self.r = r = check_int("r", r, 1)
         self.q_term = check_array("q_term", q_term, (nx,))
         self.target = check_array("target", target, (nx,))
-        self.qu = check_array("qu", qu, (nu,))
+        qu_arr = np.asarray(qu, dtype=float)
+        self.qu = check_array("qu", qu, (r, nu) if qu_arr.ndim == 2 else (nu,))
         if not (self.qu > 0).all():
             raise ValueError(f"qu: expected weights > 0, got {self.qu.tolist()}")
         self.A, self.B, self.x = A_arr, B_arr, x_arr
@@ -188,7 +198,7 @@ class PlanWindow:
             cnt = min(lo, r + 1 - lo)
             np.matmul(self.free[:cnt], P.T, out=self.free[lo : lo + cnt])
         # Ã = Qt Γ Qu⁻¹ (nx, M): block i of Γ is Θ_{r−1−i}; b = Qt (t − Aʳ x).
-        self._scale = 1.0 / np.tile(self.qu, r)
+        self._scale = 1.0 / (self.qu.reshape(-1) if self.qu.ndim == 2 else np.tile(self.qu, r))
         self._gamma = gamma = self.markov[::-1].transpose(1, 0, 2).reshape(nx, self.M)
         self._At = (self.q_term[:, None] * gamma) * self._scale[None, :]
         self._b = self.q_term * (self.target - self.free[r])
@@ -210,11 +220,20 @@ class PlanWindow:
         y += self.free[1:]
         return X
 
-    def input_rows(self, step: IntArray, coef: Array, bound: Array) -> tuple[Array, Array]:
-        """Rows over U of the state rows ``coef[q] · x(step[q]) <= bound[q]``: (C (q, M), d (q,)).
+    def response(self, step: IntArray, coef: Array) -> tuple[Array, Array]:
+        """Return the combinations ``coef[q] · x(step[q])`` as ``C U + c``: (C (q, M), c (q,)).
 
-        Move i acts on x(s) through Θ_{s−1−i}, which is block i + r − s of the terminal Γ: the
-        row of step s is cᵀ Γ shifted left by r − s blocks (one product for all rows, then a gather).
+        c is the free part coef · Aˢ x, C the forced one. Move i acts on x(s) through
+        Θ_{s−1−i}, which is block i + r − s of the terminal Γ: the row of step s is cᵀ Γ shifted
+        left by r − s blocks (one product for all rows, then a gather). Steps 0..r; O(q·M).
+
+        Examples
+        --------
+        >>> win = PlanWindow([[1.0, 1.0], [0.0, 1.0]], [[0.0], [1.0]], [1.0, 0.0], 3, [1.0, 1.0],
+        ...                  [0.0, 0.0], [1.0])
+        >>> C, c = win.response(np.array([2, 3]), np.array([[1.0, 0.0], [1.0, 0.0]]))
+        >>> C.tolist(), c.tolist()
+        ([[1.0, 0.0, 0.0], [2.0, 1.0, 0.0]], [1.0, 1.0])
         """
         q = step.size
         if q == 0:
@@ -222,9 +241,15 @@ class PlanWindow:
         full = np.zeros((q, 2 * self.M))
         np.matmul(coef, self._gamma, out=full[:, : self.M])
         cols = np.arange(self.M)[None, :] + ((self.r - step) * self.nu)[:, None]
-        C = np.take_along_axis(full, cols, axis=1)
-        d = bound - np.einsum("qa,qa->q", coef, self.free[step])
-        return C, d
+        return np.take_along_axis(full, cols, axis=1), np.einsum("qa,qa->q", coef, self.free[step])
+
+    def input_rows(self, step: IntArray, coef: Array, bound: Array) -> tuple[Array, Array]:
+        """Rows over U of the state rows ``coef[q] · x(step[q]) <= bound[q]``: (C (q, M), d (q,)).
+
+        See :meth:`response`.
+        """
+        C, c = self.response(step, coef)
+        return C, bound - c
 
     def _reduced(self, C: Array, d: Array, warm: IntArray) -> tuple[Array, float, QPInfo]:
         """Solve the QP with rows C U <= d in the span of Ãᵀ and the rows' C̃ᵀ (module notes).
