@@ -2,9 +2,16 @@
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
-from gpcbench.control.psd import PSDController
+import numpy as np
+import pytest
+
+from gpcbench.control.ldp import DAQPLeastDistance
+from gpcbench.control.margins import loop_response
+from gpcbench.control.observer import TripleIntegratorObserver, TrueStateObserver
+from gpcbench.control.psd import PSDController, default_psd_gains
+from gpcbench.errors import DimensionError
 
 
 def test_psd_proportional_only_loop_is_gain_times_error_and_clamps_with_the_excess_in_the_integral() -> None:
@@ -14,3 +21,190 @@ def test_psd_proportional_only_loop_is_gain_times_error_and_clamps_with_the_exce
     np.testing.assert_allclose(out.force, [2.0, 5.0], rtol=0, atol=1e-12)
     assert out.saturated.tolist() == [False, True]
     np.testing.assert_allclose(out.integral, [0.0, -5.0], rtol=0, atol=1e-12)  # back-calculation
+
+
+
+def test_psd_step_reports_the_error_and_names_a_feedforward_of_the_wrong_shape() -> None:
+    ctrl = PSDController(0.02)
+    out = ctrl.step([0.01, 0.02, -0.01, 0.0], [0.0, 0.005, 0.0, 0.001])
+    np.testing.assert_allclose(out.error, [0.01, 0.015, -0.01, -0.001], rtol=0, atol=1e-15)
+    with pytest.raises(ValueError, match=r"^feedforward: expected \(4,\), got \(3,\)"):
+        ctrl.step(np.zeros(4), np.zeros(4), feedforward=np.zeros(3))
+
+
+def test_psd_parameters_that_are_not_numbers_are_a_value_error_naming_the_parameter() -> None:
+    # A missing per-drive entry (None, e.g. an empty YAML list item) is a bad value, not a crash.
+    with pytest.raises(ValueError, match=r"^gain must be finite and > 0, got \[1000\.0, nan, 1000\.0, 1000\.0\]$"):
+        PSDController(0.02, gain=[1e3, None, 1e3, 1e3])
+    ctrl = PSDController(0.02, gain=[1000, 2000, 3000, 4000], max_force=100)  # integers are numbers
+    assert ctrl.gain.dtype == np.float64 and ctrl.max_force.dtype == np.float64
+
+
+@pytest.mark.parametrize("name", ["effective_mass", "bandwidth_hz", "damping"])
+def test_default_psd_gains_name_the_bad_argument(name: str) -> None:
+    with pytest.raises(ValueError, match=rf"^{name} must be a finite number > 0, got 0\.0$"):
+        default_psd_gains(**{name: 0.0})
+
+
+def test_psd_repr_shows_every_setting_scalar_or_per_drive() -> None:
+    assert repr(PSDController(0.02)) == (
+        "PSDController(dt=0.02, gain=5000.0, integral_time=0.16, derivative_time=0.064, "
+        "derivative_filter=10.0, max_force=160.0, n=4, anti_windup=True)"
+    )
+    text = repr(PSDController(0.01, gain=[1.0, 2.0], integral_time=None, derivative_time=0.0,
+                              derivative_filter=math.inf, max_force=[5.0, 6.0], n=2, anti_windup=False))
+    assert text == (
+        "PSDController(dt=0.01, gain=[1.0, 2.0], integral_time=inf, derivative_time=0.0, "
+        "derivative_filter=inf, max_force=[5.0, 6.0], n=2, anti_windup=False)"
+    )
+    assert repr(PSDController(0.02, gain=7.0, n=1)).startswith("PSDController(dt=0.02, gain=7.0, integral_time=0.16")
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"gain": math.inf}, "gain must be finite and > 0, got [inf, inf]"),
+        ({"derivative_time": -0.01},
+         "derivative_time must be finite and >= 0 (0 disables the D term), got [-0.01, -0.01]"),
+        ({"derivative_filter": 0.0}, "derivative_filter must be > 0 (inf for no filter), got [0.0, 0.0]"),
+        ({"max_force": [1.0, 0.0]}, "max_force must be > 0 (inf for no limit), got [1.0, 0.0]"),
+        ({"feedforward": [0.0, math.inf]}, "feedforward must be finite, got [0.0, inf]"),
+    ],
+)
+def test_psd_range_errors_state_the_rule_and_the_values(kwargs: dict, message: str) -> None:
+    with pytest.raises(ValueError) as excinfo:
+        PSDController(0.02, n=2, **kwargs)
+    assert str(excinfo.value) == message
+
+
+def test_psd_accepts_small_positive_limits_and_filter_ratios() -> None:
+    # Every value above 0 is a valid limit or filter ratio, also below 1 (0.5 N, N_f = 0.5).
+    ctrl = PSDController(0.02, gain=100.0, integral_time=None, derivative_time=0.0, derivative_filter=0.5,
+                         max_force=0.5, n=1)
+    out = ctrl.step([0.01], [0.0])  # P = 1 N, clamped to 0.5 N
+    assert out.force.tolist() == [0.5] and out.saturated.tolist() == [True]
+
+
+def test_psd_names_a_bad_sample_time_with_its_unit() -> None:
+    with pytest.raises(ValueError, match=r"^dt must be a finite number > 0 \[s\], got 0\.0$"):
+        PSDController(0.0)
+
+
+# ---------------------------------------------------------------- control/observer.py
+def test_true_state_observer_gives_the_truth_and_the_mean_acceleration_of_the_last_sample() -> None:
+    states = iter([([0.1, 0.2], [1.0, -2.0]), ([0.12, 0.16], [1.5, -2.5]), ([0.15, 0.11], [1.5, -2.0])])
+    obs = TrueStateObserver(2, 0.1, lambda: next(states))  # a new observer needs no reset
+    np.testing.assert_allclose(obs.step([0.0, 0.0]), [0.1, 0.2, 1.0, -2.0, 0.0, 0.0])  # no previous velocity
+    np.testing.assert_allclose(obs.step([0.0, 0.0]), [0.12, 0.16, 1.5, -2.5, 5.0, -5.0], rtol=1e-12)
+    np.testing.assert_allclose(obs.step([0.0, 0.0]), [0.15, 0.11, 1.5, -2.0, 0.0, 5.0], rtol=1e-12, atol=1e-12)
+
+
+def test_true_state_observer_checks_its_arguments_and_the_truth_it_reads() -> None:
+    def truth() -> tuple:
+        return np.zeros(1), np.zeros(1)
+
+    assert TrueStateObserver(1, 0.02, truth).ny == 1
+    with pytest.raises(ValueError, match=r"^ny must be an integer >= 1, got 0$"):
+        TrueStateObserver(0, 0.02, truth)
+    with pytest.raises(ValueError, match=r"^dt must be a finite number > 0 \[s\], got 0\.0$"):
+        TrueStateObserver(1, 0.0, truth)
+    with pytest.raises(ValueError, match=r"^y: expected \(2,\), got \(1,\)"):
+        TrueStateObserver(2, 0.02, truth).step(np.zeros(2))
+    with pytest.raises(ValueError, match=r"^ydot: expected \(1,\), got \(2,\)"):
+        TrueStateObserver(1, 0.02, lambda: (np.zeros(1), np.zeros(2))).step(np.zeros(1))
+    with pytest.raises(ValueError):  # a truth of three arrays is not (y, ydot)
+        TrueStateObserver(1, 0.02, lambda: (np.zeros(1), np.zeros(1), np.zeros(1))).step(np.zeros(1))
+
+
+def test_triple_integrator_observer_restored_from_its_prediction_continues_identically() -> None:
+    obs = TripleIntegratorObserver(2, 0.02)
+    obs.reset([0.0, 0.1])
+    t = 0.02 * np.arange(30)
+    meas = np.stack([0.5 * 2.0 * t**2, 0.1 + 0.3 * t], axis=1)
+    for y in meas[:10]:
+        obs.step(y)
+    memory = obs.prediction
+    copy = TripleIntegratorObserver(2, 0.02)
+    copy.restore(memory)
+    np.testing.assert_array_equal(copy.prediction, memory)
+    for y in meas[10:]:
+        np.testing.assert_array_equal(copy.step(y), obs.step(y))
+    with pytest.raises(ValueError, match=r"^memory: expected \(6,\), got \(3,\)"):
+        copy.restore(np.zeros(3))
+
+
+# ---------------------------------------------------------------- control/ldp.py
+def test_daqp_least_distance_with_paired_rows_and_a_warm_start_gives_the_box_projection() -> None:
+    # min |U - (2, -3)|^2 s.t. |U_i| <= 1 as paired rows (upper 0, 1; lower 2, 3): U = (1, -1) with
+    # rows 0 and 3 active and multipliers 2 (U* - U) = (2, 4), cold and warm started alike.
+    R1 = np.asfortranarray(np.eye(2))
+    C = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+    pairs = (np.array([0, 1]), np.array([2, 3]))
+    solver = DAQPLeastDistance()
+    for warm in (np.zeros(0, np.intp), np.array([0, 3]), np.array([3])):
+        result = solver.solve(R1, np.array([2.0, -3.0]), C, np.ones(4), 1e-12, warm, pairs)
+        assert result is not None
+        U, z, active, multipliers, _ = result
+        np.testing.assert_allclose(U, [1.0, -1.0], atol=1e-12)
+        np.testing.assert_allclose(z, [-1.0, 2.0], atol=1e-12)
+        assert active.tolist() == [0, 3]
+        np.testing.assert_allclose(multipliers, [2.0, 4.0], atol=1e-12)
+
+# ---------------------------------------------------------------- control/margins.py: loop_response
+T = 0.02
+
+
+def _static(gain: np.ndarray) -> tuple:
+    """A static controller u = gain @ y as (A, B, C, D)."""
+    gain = np.atleast_2d(gain)
+    m, p = gain.shape
+    return np.zeros((0, 0)), np.zeros((0, p)), np.zeros((m, 0)), gain
+
+
+def test_loop_response_of_a_sampled_integrator_is_kT_over_z_minus_1_on_the_documented_grid() -> None:
+    # P = T/(z - 1), u = -k y: L = -K P = kT/(z - 1) at z = exp(j w T).
+    k = 25.0
+    r = loop_response(([[1.0]], [[T]], [[1.0]], [[0.0]]), _static([[-k]]), T, n=50, lowest=1e-3)
+    nyquist = math.pi / T
+    assert r.omega.shape == (50,)
+    np.testing.assert_allclose(r.omega[[0, -1]], [1e-3 * nyquist, nyquist * (1 - 1e-9)], rtol=1e-12)
+    np.testing.assert_allclose(np.diff(np.log(r.omega)), np.log(1e3 * (1 - 1e-9)) / 49, rtol=1e-9)
+    expected = k * T / (np.exp(1j * r.omega * T) - 1.0)
+    np.testing.assert_allclose(r.loop_at_a_time, expected[None, :], rtol=1e-10)
+    np.testing.assert_allclose(r.eigenvalues, expected[:, None], rtol=1e-10)
+    assert r.loop_at_a_time.dtype == np.complex128 and r.eigenvalues.dtype == np.complex128
+
+
+def test_loop_response_of_two_decoupled_loops_closes_the_other_and_sorts_the_loci_by_modulus() -> None:
+    # Two decoupled integrators with gains 10 and 40: the loop at a time of input i is its own
+    # k_i T/(z - 1) (closing the other changes nothing), and the loci are the two, smaller first.
+    gains = np.array([10.0, 40.0])
+    plant = (np.eye(2), T * np.eye(2), np.eye(2), np.zeros((2, 2)))
+    r = loop_response(plant, _static(-np.diag(gains)), T, n=30)
+    z1 = np.exp(1j * r.omega * T) - 1.0
+    each = gains[:, None] * T / z1[None, :]
+    np.testing.assert_allclose(r.loop_at_a_time, each, rtol=1e-9)
+    np.testing.assert_allclose(r.eigenvalues, each.T, rtol=1e-9)
+    assert np.all(np.diff(np.abs(r.eigenvalues), axis=1) >= 0)
+    np.testing.assert_allclose(r.omega[0], 1e-4 * math.pi / T, rtol=1e-12)  # the default lowest
+    assert loop_response(plant, _static(-np.diag(gains)), T).omega.shape == (600,)  # the default n
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "message"),
+    [
+        ({"dt": 0.0}, ValueError, r"^dt must be a finite number > 0 \[s\], got 0\.0$"),
+        ({"n": 1}, ValueError, r"^n must be an integer >= 2"),
+        ({"lowest": 0.0}, ValueError, r"^lowest must"),
+        ({"lowest": 1.0}, ValueError, r"^lowest must be below 1 \(a fraction of the Nyquist frequency\), got 1\.0$"),
+        ({"controller": _static(np.ones((2, 1)))}, DimensionError,
+         r"^controller: expected 1 inputs and 1 outputs, got 1 and 2$"),
+        ({"plant": ([[1.0]], [[T]], [[1.0, 0.0]], [[0.0]])}, DimensionError, r"^plant C: expected"),
+        ({"controller": (np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), [[1.0, 2.0]])}, DimensionError,
+         r"^controller D: expected \(1, 1\)"),
+    ],
+)
+def test_loop_response_names_what_is_wrong(kwargs: dict, error: type, message: str) -> None:
+    args = {"plant": ([[1.0]], [[T]], [[1.0]], [[0.0]]), "controller": _static([[-25.0]]), "dt": T} | kwargs
+    with pytest.raises(error, match=message):
+        loop_response(**args)
