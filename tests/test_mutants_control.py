@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
 
 from gpcbench.control.ldp import DAQPLeastDistance
-from gpcbench.control.margins import loop_response
+from gpcbench.control.margins import loop_margins, loop_response
 from gpcbench.control.observer import TripleIntegratorObserver, TrueStateObserver
 from gpcbench.control.psd import PSDController, default_psd_gains
 from gpcbench.errors import DimensionError
@@ -208,3 +209,98 @@ def test_loop_response_names_what_is_wrong(kwargs: dict, error: type, message: s
     args = {"plant": ([[1.0]], [[T]], [[1.0]], [[0.0]]), "controller": _static([[-25.0]]), "dt": T} | kwargs
     with pytest.raises(error, match=message):
         loop_response(**args)
+
+
+# ---------------------------------------------------------------- control/margins.py: loop_margins
+def _delayed_integrator() -> tuple:
+    """P = T / (z (z - 1)): a sampled integrator behind a one-sample input delay."""
+    return np.array([[0.0, 0.0], [T, 1.0]]), np.array([[1.0], [0.0]]), np.array([[0.0, 1.0]]), np.zeros((1, 1))
+
+
+@pytest.mark.parametrize("kT", [0.019, 0.2, 0.45])  # 0.019: the crossover below 1 rad/s
+def test_margins_of_a_delayed_integrator_match_the_closed_form(kT: float) -> None:
+    # L = kT / (z (z - 1)) has angle -(3 wT/2 + pi/2): the phase crosses -180 deg inside the band, at
+    # wT = pi/3 where |L| = kT (gain margin 1/kT); |L| = 1 at w_c T = 2 asin(kT/2), phase margin
+    # pi/2 - 3 w_c T / 2 and delay margin PM / w_c; closed-loop poles are the roots of z^2 - z + kT.
+    m = loop_margins(_delayed_integrator(), _static([[-kT / T]]), T)
+    theta = 2.0 * math.asin(kT / 2.0)
+    pm = math.pi / 2.0 - 1.5 * theta
+    assert m.spectral_radius == pytest.approx(max(abs(np.roots([1.0, -1.0, kT]))), rel=1e-12)
+    assert m.stable
+    assert m.gain_margin_dB == pytest.approx(-20.0 * math.log10(kT), rel=1e-9)
+    assert m.phase_margin_deg == pytest.approx(math.degrees(pm), rel=1e-9)
+    (one,) = m.inputs
+    assert (one.gain_margin_dB, one.phase_margin_deg) == (m.gain_margin_dB, m.phase_margin_deg)
+    # (the crossover frequency is found to ~1e-8 relative at the lowest one, 0.95 rad/s)
+    assert one.delay_margin_s == pytest.approx(pm / (theta / T), rel=1e-7)
+    assert m.delay_margin_s == pytest.approx(pm / (theta / T), rel=1e-7)
+    # Balanced disk margin alpha = 2 / max |(1 - L)/(1 + L)| (independently, on a dense grid), and the
+    # simultaneous gain and phase variations it guarantees.
+    w = np.geomspace(1e-4 * math.pi / T, math.pi / T * (1 - 1e-9), 200_001)
+    z = np.exp(1j * w * T)
+    loop = kT / (z * (z - 1.0))
+    alpha = 2.0 / np.max(np.abs((1.0 - loop) / (1.0 + loop)))
+    assert m.disk_margin == pytest.approx(alpha, rel=1e-5)
+    assert m.disk_gain_margin_dB == pytest.approx(20.0 * math.log10((2.0 + alpha) / (2.0 - alpha)), rel=1e-5)
+    assert m.disk_phase_margin_deg == pytest.approx(math.degrees(2.0 * math.atan(alpha / 2.0)), rel=1e-5)
+
+
+def test_a_loop_whose_phase_never_reaches_minus_180_has_an_infinite_gain_margin() -> None:
+    # Backward-Euler integrator P = T z / (z - 1) under u = -k y: L(-1) = kT/2 > 0 is real but on the
+    # positive side, so it is no phase crossover; the closed-loop pole is 1 / (1 + kT).
+    k = 25.0
+    m = loop_margins(([[1.0]], [[T]], [[1.0]], [[T]]), _static([[-k]]), T)
+    assert m.gain_margin_dB == math.inf
+    assert m.spectral_radius == pytest.approx(1.0 / (1.0 + k * T), rel=1e-12)
+
+
+def test_a_marginally_stable_loop_is_not_stable_and_has_no_delay_margin() -> None:
+    # Integrator under kT = 2: the closed-loop pole 1 - kT = -1 sits on the unit circle.
+    m = loop_margins((np.eye(1), T * np.eye(1), np.eye(1), np.zeros((1, 1))), _static([[-2.0 / T]]), T)
+    assert m.spectral_radius == pytest.approx(1.0, abs=1e-15) and not m.stable
+    assert m.delay_margin_s == 0.0
+
+
+def test_a_static_loop_has_no_poles_and_is_stable() -> None:
+    m = loop_margins((np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), [[0.5]]), _static([[-1.0]]), T)
+    assert m.spectral_radius == 0.0 and m.stable
+
+
+def test_loop_margins_of_a_pi_controller_on_an_integrator_warn_of_nothing() -> None:
+    # The integrator's pole at z = 1 is where python-control evaluates the loop: no warning may leak
+    # (pytest turns warnings into errors here).
+    ctrl = (np.array([[1.0]]), np.array([[-1.0]]), np.array([[50.0 * T]]), np.array([[-20.0]]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        m = loop_margins((np.eye(1), T * np.eye(1), np.eye(1), np.zeros((1, 1))), ctrl, T)
+    assert m.stable and math.isfinite(m.gain_margin_dB)
+
+
+INTEGRATOR = (np.eye(1), T * np.eye(1), np.eye(1), np.zeros((1, 1)))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "message"),
+    [
+        ({"dt": 0.0}, ValueError, r"^dt must be a finite number > 0 \[s\], got 0\.0$"),
+        ({"plant": (5.0, [[T]], [[1.0]], [[0.0]])}, DimensionError, r"^plant A: expected \(0, 0\), got \(\)"),
+        ({"plant": (np.zeros((1, 2)), [[T]], [[1.0]], [[0.0]])}, DimensionError,
+         r"^plant A: expected \(1, 1\), got \(1, 2\)"),
+        ({"controller": (np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), [[1.0, 2.0]])}, DimensionError,
+         r"^controller D: expected \(1, 1\)"),
+        ({"omega": [1.0]}, ValueError, r"^omega must hold >= 2 frequencies in \(0, pi/dt\) = \(0, 157\.08\) rad/s$"),
+        ({"omega": [0.0, 1.0]}, ValueError, r"^omega must hold >= 2"),
+        ({"omega": [1.0, math.pi / T]}, ValueError, r"^omega must hold >= 2"),
+        ({"omega": [[1.0, 2.0]]}, DimensionError, r"^omega: expected \(n,\), got \(1, 2\)"),
+    ],
+)
+def test_loop_margins_names_what_is_wrong(kwargs: dict, error: type, message: str) -> None:
+    args = {"plant": INTEGRATOR, "controller": _static([[-25.0]]), "dt": T} | kwargs
+    with pytest.raises(error, match=message):
+        loop_margins(**args)
+
+
+def test_loop_margins_accepts_any_two_frequencies_inside_the_band() -> None:
+    # Two frequencies are enough, and below 1 rad/s as well as just under Nyquist.
+    m = loop_margins(INTEGRATOR, _static([[-25.0]]), T, omega=[0.5, math.pi / T * (1 - 1e-6)])
+    assert m.stable and 0.0 < m.disk_margin
