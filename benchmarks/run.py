@@ -54,7 +54,12 @@ import scaling  # noqa: E402
 
 from gpcbench.build import build_experiment, build_observer  # noqa: E402
 from gpcbench.config import default_config  # noqa: E402
-from gpcbench.control import GPCController, prediction_matrices, solve_square_root  # noqa: E402
+from gpcbench.control import (  # noqa: E402
+    GPCController,
+    prediction_matrices,
+    sample_model,  # noqa: E402
+    solve_square_root,
+)
 from gpcbench.control.model import RobotModel  # noqa: E402
 from gpcbench.control.riccati import compile_kernel  # noqa: E402
 from gpcbench.preview import SampledReference  # noqa: E402
@@ -879,6 +884,8 @@ def main(argv: list[str] | None = None) -> int:
     res["meta"]["scipy"] = scipy.__version__
     # The Riccati kernel is compiled (or loaded from numba's cache) here, never inside a timing.
     res["meta"]["riccati_kernel_load_s"] = compile_kernel()
+    # The model stages' kernels likewise (control/sample_kernel.py).
+    res["meta"]["sample_kernel_load_s"] = sample_model.compile_kernel()
     t_start = time.perf_counter()
     with threadpool_limits(limits=1, user_api="blas"), np.errstate(all="ignore"):
         res["controller"] = bench_controllers(

@@ -11,6 +11,7 @@ Two methods, paper eq. (15):
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import scipy.linalg
@@ -20,7 +21,7 @@ from gpcbench._validate import check_array, check_choice, check_int, check_real,
 from gpcbench.errors import DimensionError
 
 __all__ = ["DEFAULT_SERIES_ORDER", "INCREMENTS", "METHODS", "SeriesEvaluator", "discrete_increment", "discretize",
-           "discretize_augmented"]
+           "discretize_augmented", "series_sum"]
 
 Array = NDArray[np.float64]
 
@@ -62,22 +63,12 @@ class SeriesEvaluator:
         self.powers = P = np.empty((order + 1, n, n))
         P[0] = np.eye(n)
         self.coef = 1.0 / np.array([math.factorial(k) for k in range(order + 1)], dtype=float)
-        # The doubling schedule's views, made once: step i multiplies the stacked powers
-        # P[:cnt] (one 2-D (cnt·n, n) block: ndarray.dot has half the call overhead of a
-        # batched matmul at these sizes) by M^filled = P[filled-1] M into P[filled:filled+cnt].
-        k1 = order + 1
-        self._steps: list[tuple[Array, Array, Array]] = []
-        filled = 2
-        while filled < k1:
-            cnt = min(filled, k1 - filled)
-            self._steps.append((P[filled - 1], P[:cnt].reshape(cnt * n, n),
-                                P[filled : filled + cnt].reshape(cnt * n, n)))
-            filled += cnt
         self._power = np.empty((n, n))
-        self._flat = P.reshape(k1, n * n)
         self._sum = np.empty(n * n)
         E = self._sum.reshape(n, n)
         self._A, self._B = E[:nx, :nx], E[:nx, nx:]
+        #: :func:`series_sum`, or its compiled form (:mod:`~gpcbench.control.sample_kernel`).
+        self.kernel: Callable[..., None] = series_sum
 
     def run(self, aug: Array, dt: float) -> tuple[Array, Array]:
         """Evaluate the series of ``aug·dt``.
@@ -96,14 +87,44 @@ class SeriesEvaluator:
         B : (nx, nu) ndarray
             View of an internal buffer.
         """
-        M = self.powers[1]
-        np.multiply(aug, dt, out=M)
-        power = self._power
-        for last, block, out in self._steps:
-            last.dot(M, out=power)
-            block.dot(power, out=out)
-        self.coef.dot(self._flat, out=self._sum)
+        self.kernel(self.powers, self.coef, aug, dt, self._power, self._sum)
         return self._A, self._B
+
+
+def series_sum(P: Array, coef: Array, aug: Array, dt: float, power: Array, total: Array) -> None:
+    """Fill `total` with ``Σ_k coef[k] (aug·dt)^k`` (no checks): :meth:`SeriesEvaluator.run`'s work.
+
+    Parameters
+    ----------
+    P : (K+1, n, n) ndarray
+        Buffer of the powers, ``P[0] = I`` on entry.
+    coef : (K+1,) ndarray
+        The coefficients 1/k!.
+    aug : (n, n) ndarray
+        ``[[Ac, Bc], [0, 0]]``.
+    dt : float
+        Sample time δ [s].
+    power : (n, n) ndarray
+        Work buffer.
+    total : (n·n,) ndarray
+        The sum, row by row.
+
+    Notes
+    -----
+    The powers by doubling: step i multiplies the stacked powers ``P[:cnt]`` (one 2-D
+    (cnt·n, n) block) by ``M^filled = P[filled-1] M`` into ``P[filled:filled+cnt]``. Plain numpy
+    calls that numba compiles too: the compiled model stages run this same function.
+    """
+    k1, n = P.shape[0], P.shape[1]
+    M = P[1]
+    np.multiply(aug, dt, M)
+    filled = 2
+    while filled < k1:
+        cnt = min(filled, k1 - filled)
+        np.dot(P[filled - 1], M, power)
+        np.dot(P[:cnt].reshape(cnt * n, n), power, P[filled : filled + cnt].reshape(cnt * n, n))
+        filled += cnt
+    np.dot(coef, P.reshape(k1, n * n), total)
 
 
 def discretize_augmented(series: SeriesEvaluator, aug: Array, dt: float, method: str) -> tuple[Array, Array]:
@@ -295,5 +316,5 @@ def discrete_increment(A: Array, B_acc: Array, a12: Array, g: Array, dt: float) 
     A_xi[n:, n:] = a12 @ B_acc
     A_xi[n:, n:] += np.eye(ny)
     Bg = B_acc @ g
-    B_xi = np.vstack([Bg, a12 @ Bg + g]) * dt
+    B_xi = np.vstack((Bg, a12 @ Bg + g)) * dt
     return A_xi, B_xi

@@ -224,8 +224,11 @@ class GPCController:
         riccati = self.solver == "riccati" or (
             self.solver == "auto" and self.constraints is None and last - No >= RICCATI_FROM_ROWS
             and kernel() is not None)
-        return WindowSolver(N, No, Nu, last, self.incremental, self.nx, self.ny, self.nu, self._qy_unit,
-                            self._qu_unit, riccati)
+        win = WindowSolver(N, No, Nu, last, self.incremental, self.nx, self.ny, self.nu, self._qy_unit,
+                           self._qu_unit, riccati)
+        if self._sample.kernels is not None:  # the compiled Markov table (sample_kernel)
+            win.predictor.kernel = self._sample.kernels.markov_table
+        return win
 
     def _window(self, window: tuple[int, int, int]) -> tuple[WindowSolver, tuple[int, int, int]]:
         """Check a window (N, No, last) and return its (cached) buffers, input horizon N."""
@@ -269,9 +272,11 @@ class GPCController:
         a1, a2 (ny, ny) [1/s², 1/s], g (ny, nu), d (ny,) the tangent remainder or None; `y`, `ydot`
         are ignored (:data:`gpcbench.control.estimator.LinearizedModel`). RuntimeError before a solve.
         """
-        if self._sample.last is None:
+        last = self._sample.last
+        if last is None:
             raise RuntimeError("linearized(): the controller has not solved yet")
-        return self._sample.last
+        a1, a2, g, d = last  # buffers of the sample model: copies
+        return a1.copy(), a2.copy(), g.copy(), None if d is None else d.copy()
 
     @property
     def u_prev(self) -> Array:

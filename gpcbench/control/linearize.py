@@ -32,6 +32,7 @@ __all__ = [
     "batch_of",
     "difference_coefficients",
     "difference_decomposition",
+    "divided_differences",
     "evaluator",
     "tangent_linearization",
 ]
@@ -136,6 +137,30 @@ def _staircase(n: int) -> Array:
     return mask
 
 
+def divided_differences(vals: Array, v: Array) -> Array:
+    """Columns ``(vals[j] - vals[j+1]) / v[j]`` of a function's values along a telescoping path.
+
+    Parameters
+    ----------
+    vals : (n+1, m) ndarray
+        The function at ``P_{-1} = v, P_0, ..., P_{n-1} = 0`` (``P_j``: v with components 0..j zeroed).
+    v : (n,) ndarray
+        The path's components, none zero.
+
+    Returns
+    -------
+    (m, n) ndarray
+        Column j is the divided difference along component j (eq. 8). The compiled
+        linearization (:mod:`~gpcbench.control.sample_kernel`) runs this same function.
+
+    Examples
+    --------
+    >>> divided_differences(np.array([[4.0], [1.0], [0.0]]), np.array([2.0, 1.0])).tolist()
+    [[1.5, 1.0]]
+    """
+    return (vals[:-1] - vals[1:]).T / v
+
+
 def _telescope(
     evaluate: Callable[[Array], ArrayLike],
     v: Array,
@@ -166,9 +191,7 @@ def _telescope(
             raise DimensionError(
                 f"{name}: expected a result of shape ({n + 1}, m), got {format_shape(vals.shape)}"
             )
-        cols = np.subtract(vals[:-1], vals[1:]).T
-        cols /= v
-        return cols, vals[n]
+        return divided_differences(vals, v), vals[n]
     tiny = [j for j in range(n) if abs(vl[j]) < kappa]
     # The points as Python lists (a handful of floats: cheaper than numpy row writes).
     rows = [vl] if f_start is None else []

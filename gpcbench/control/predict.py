@@ -9,6 +9,7 @@ runs, too).
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -17,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 from gpcbench._validate import check_array, check_int, format_shape
 from gpcbench.errors import DimensionError
 
-__all__ = ["Predictor", "check_horizons", "prediction_matrices"]
+__all__ = ["Predictor", "check_horizons", "markov_table", "prediction_matrices"]
 
 Array = NDArray[np.float64]
 
@@ -109,19 +110,11 @@ class Predictor:
         self.O = O = np.empty((N + 1, ny, nx))  # O[k] = C A^k
         self.Z = Z = np.zeros((2 * N + 1, ny, nu))
         self.G = np.empty(self.idx.shape)
-        # The doubling schedule's views, made once: O[filled:filled+cnt] = O[:cnt] A^filled,
-        # the stacked blocks as one 2-D (cnt·ny, nx) matrix (ndarray.dot: half the call
-        # overhead of a batched matmul at these sizes).
-        self._steps: list[tuple[Array, Array]] = []
-        filled = 1
-        while filled <= N:
-            cnt = min(filled, N + 1 - filled)
-            self._steps.append((O[:cnt].reshape(cnt * ny, nx), O[filled : filled + cnt].reshape(cnt * ny, nx)))
-            filled += cnt
-        self._powers = [np.empty((nx, nx)) for _ in self._steps[1:]]  # A^2, A^4, ...
-        self._markov = (O[:N].reshape(N * ny, nx), Z[1 : N + 1].reshape(N * ny, nu))
+        self._squares = np.empty((max(1, N.bit_length()), nx, nx))  # A, A^2, A^4, ...
         self._z_flat = Z.reshape(-1)
         self._F = O[No + 1 :].reshape(-1, nx)
+        #: :func:`markov_table`, or its compiled form (:mod:`~gpcbench.control.sample_kernel`).
+        self.kernel: Callable[..., None] = markov_table
 
     def build(self, A: Array, B: Array, C: Array) -> tuple[Array, Array]:
         """Fill F and G for the model (A, B, C).
@@ -143,21 +136,50 @@ class Predictor:
             Internal buffer, overwritten by the next call.
         """
         N, Z = self.N, self.Z
-        # Powers C A^k by doubling: O[n:2n] = O[0:n] A^n (log2 N products).
-        self.O[0] = C
-        power = A
-        steps = self._steps
-        steps[0][0].dot(power, out=steps[0][1])
-        for (block, out), square in zip(steps[1:], self._powers, strict=True):
-            power = power.dot(power, out=square)
-            block.dot(power, out=out)
-        # Markov parameters H_k = C A^k B once; cumulative sums for move blocking.
-        self._markov[0].dot(B, out=self._markov[1])
+        self.kernel(A, B, C, self.O, self._squares, Z)
+        # Cumulative sums of the Markov parameters for move blocking.
         if self.blocking:
             np.cumsum(Z[1 : N + 1], axis=0, out=Z[N + 1 :])
         # mode="clip" (the indices are valid) skips numpy's buffered bounds-checked path.
         self._z_flat.take(self.idx, out=self.G, mode="clip")
         return self._F, self.G
+
+
+def markov_table(A: Array, B: Array, C: Array, O: Array, squares: Array, Z: Array) -> None:
+    """Fill O[k] = C A^k (k = 0..N) and Z[1 + k] = C A^k B (k < N) (no checks): :meth:`Predictor.build`'s work.
+
+    Parameters
+    ----------
+    A : (nx, nx) ndarray
+    B : (nx, nu) ndarray
+    C : (ny, nx) ndarray
+        The discrete model.
+    O : (N+1, ny, nx) ndarray
+        The powers C A^k.
+    squares : (>= bit_length(N), nx, nx) ndarray
+        Work buffer: A, A², A⁴, ...
+    Z : (2N+1, ny, nu) ndarray
+        The Markov table of :func:`_g_index` (rows 1..N filled here).
+
+    Notes
+    -----
+    The powers by doubling, ``O[n:2n] = O[0:n] A^n`` (about log2 N products, the stacked blocks
+    as one 2-D (cnt·ny, nx) matrix), the Markov parameters with one product. Plain numpy calls
+    that numba compiles too: the compiled model stages run this same function.
+    """
+    N1, ny, nx = O.shape[0], O.shape[1], O.shape[2]
+    N, nu = N1 - 1, B.shape[1]
+    O[0] = C
+    squares[0] = A
+    np.dot(C, squares[0], O[1])
+    filled, i = 2, 0
+    while filled <= N:
+        np.dot(squares[i], squares[i], squares[i + 1])
+        i += 1
+        cnt = min(filled, N1 - filled)
+        np.dot(O[:cnt].reshape(cnt * ny, nx), squares[i], O[filled : filled + cnt].reshape(cnt * ny, nx))
+        filled += cnt
+    np.dot(O[:N].reshape(N * ny, nx), B, Z[1 : N + 1].reshape(N * ny, nu))
 
 
 def prediction_matrices(

@@ -10,20 +10,134 @@ the difference (or tangent) linearization of the drift at the current state
 
 from __future__ import annotations
 
+import importlib
+import os
 import time
+import warnings
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from gpcbench._validate import check_array
 from gpcbench.control.compose import StateSpace
-from gpcbench.control.discretize import SeriesEvaluator, discrete_increment, discretize_augmented
+from gpcbench.control.discretize import SeriesEvaluator, discretize_augmented
+from gpcbench.control.discretize import discrete_increment as plain_increment
 from gpcbench.control.linearize import batch_of, difference_coefficients, evaluator, tangent_linearization
-from gpcbench.control.model import ControllerModel
+from gpcbench.control.model import ControllerModel, RobotModel
+from gpcbench.control.riccati import _load_cached
+from gpcbench.robot import SlidingStar
 
-__all__ = ["SampleModel"]
+__all__ = ["SampleModel", "compile_kernel", "kernel"]
 
 Array = NDArray[np.float64]
+
+_MODULE = "gpcbench.control.sample_kernel"
+_HERE = Path(__file__).resolve().parent
+#: The linearization kernel's source and the sources of the functions it compiles: numba checks
+#: only the first for staleness, so a cache older than any of them is not used (and is rebuilt by
+#: :func:`compile_kernel`). The other kernels are compiled from one file each (numba checks it).
+_SOURCES = (_HERE / "sample_kernel.py", _HERE / "linearize.py", _HERE.parent / "robot" / "kinematics.py",
+            _HERE.parent / "robot" / "dynamics.py")
+_INDEX = "sample_kernel.linearization-*.nbi"
+#: The loaded kernel module, False once it is known to be neither compiled nor cached.
+_loaded: Any = None
+#: A read-only a1 = 0 (f(y, 0) = 0, eq. 12) shared by the compiled path's models.
+_ZERO_A1 = np.zeros((3, 3))
+_ZERO_A1.setflags(write=False)
+
+
+def _cache_state() -> bool | None:
+    """Tell whether numba's cache of the kernels is there: True, absent: False, older than a source: None."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return True  # numba decides where; let it look
+    index = list((_HERE / "__pycache__").glob(_INDEX))
+    if not index:
+        return False
+    newest = max(p.stat().st_mtime for p in _SOURCES)
+    return True if min(p.stat().st_mtime for p in index) >= newest else None
+
+
+def _signatures() -> dict[str, tuple[Any, ...]]:
+    """Numba argument types of each kernel of :mod:`~gpcbench.control.sample_kernel`.
+
+    The matrices that may be views (the series' A and B, the state) of any layout, the buffers
+    C-contiguous.
+    """
+    import numba
+
+    typeof: Any = numba.typeof
+    f8, c1, c2, c3 = numba.float64, typeof(np.zeros(1)), typeof(np.zeros((1, 1))), typeof(np.zeros((1, 1, 1)))
+    a1, a2 = c1.copy(layout="A"), c2.copy(layout="A")
+    return {
+        "linearization": (c1, a1, f8, c2, c2),
+        "series_sum": (c3, c1, c2, f8, c2, c1),
+        "discrete_increment": (a2, a2, a2, a2, f8),
+        "markov_table": (a2, a2, a2, c3, c3, c3),
+    }
+
+
+def kernel() -> Any:
+    """Return the compiled model stages, or None when they are not in numba's cache.
+
+    Loads the cache on the first call of a process (the numba import and the load, about
+    0.5-0.8 s); never compiles (:func:`compile_kernel` does).
+
+    Returns
+    -------
+    module or None
+        :mod:`~gpcbench.control.sample_kernel`, its kernels ready to run without compiling.
+
+    Examples
+    --------
+    >>> _ = compile_kernel()   # seconds once per installation, then numba's cache
+    >>> kernel() is not None
+    True
+    """
+    global _loaded
+    if _loaded is None:
+        _loaded = False
+        if _cache_state():
+            mod = importlib.import_module(_MODULE)
+            if all(_load_cached(getattr(mod, name), sig) for name, sig in _signatures().items()):
+                _loaded = mod
+    return None if _loaded is False else _loaded
+
+
+def compile_kernel() -> float:
+    """Compile the model stages into numba's on-disk cache (or load them); return the seconds.
+
+    ``make install`` and ``make bench`` run it, so that no controller compiles in a run. A
+    cache older than one of the compiled sources is removed first.
+
+    Returns
+    -------
+    float
+        Wall time of the compile or of the cache load [s]; 0 when already loaded.
+
+    Examples
+    --------
+    >>> compile_kernel() >= 0.0
+    True
+    """
+    global _loaded
+    t0 = time.perf_counter()
+    if _loaded:
+        return 0.0
+    if _cache_state() is None:
+        for stale in (_HERE / "__pycache__").glob("sample_kernel.*"):
+            stale.unlink()
+    mod = importlib.import_module(_MODULE)
+    with warnings.catch_warnings():
+        # numba's note that a matrix product of views copies them (a few hundred bytes)
+        warnings.filterwarnings("ignore", message=r".* is faster on contiguous arrays")
+        for name, sig in _signatures().items():
+            disp = getattr(mod, name)
+            disp.compile(sig)
+            disp.disable_compile()
+    _loaded = mod
+    return time.perf_counter() - t0
 
 
 class SampleModel:
@@ -81,8 +195,26 @@ class SampleModel:
         # drift_batch (RobotModel: M(y) factored once) or a loop over its drift.
         batch = getattr(model, "drift_batch", None)
         self._drift_batch = batch if callable(batch) else batch_of(self._drift)
-        #: (a1, a2, g, d) of the last :meth:`run`, None before.
+        #: (a1, a2, g, d) of the last :meth:`run` (buffers, overwritten by the next), None before.
         self.last: tuple[Array, Array, Array, Array | None] | None = None
+        # The compiled linearization stage (:mod:`~gpcbench.control.sample_kernel`): the Sliding
+        # Star's own drift and g with drive inputs, when numba's cache holds it.
+        # The compiled stages (:mod:`~gpcbench.control.sample_kernel`) when numba's cache holds
+        # them: the series and the discrete increment for every model, the linearization for
+        # the Sliding Star's own drift and g with drive inputs.
+        self.kernels = kernel()
+        self._increment = plain_increment if self.kernels is None else self.kernels.discrete_increment
+        self._kernel: Any = None  # the compiled linearization, or None
+        if self.kernels is not None:
+            self._series.kernel = self.kernels.series_sum
+            if self._discrete:
+                self._series2.kernel = self.kernels.series_sum
+            if (linearization == "difference" and type(model) is RobotModel and model.inputs == "drives"
+                    and type(model.robot) is SlidingStar):
+                self._kernel = self.kernels.linearization
+                r = model.robot
+                self._geom = np.array([r._a, r._b, r._mp, r._ir, r._md])
+                self._a2, self._g = np.empty((ny, ny)), np.empty((ny, nu))
 
     def coefficients(self, y: Array, ydot: Array) -> tuple[Array, Array, Array | None]:
         """Return a1, a2 (ny, ny) [1/s², 1/s] and the tangent remainder d (ny,) or None at (y, ẏ)."""
@@ -99,21 +231,26 @@ class SampleModel:
         discretization. x, A and B may be buffers, overwritten by the next call.
         """
         ny, nu = self.ny, self.nu
-        y = xa[:ny].copy()
-        ydot = xa[ny : 2 * ny].copy()
         clock = time.perf_counter
 
-        # Linearization of the drift at the current state (eqs. 4-12).
+        # Linearization of the drift at the current state (eqs. 4-12); the compiled stage
+        # also evaluates g(y) (the same pose factor), else the composition does.
         t0 = clock()
-        a1, a2, d = self.coefficients(y, ydot)
-        t1 = clock()
+        kern = self._kernel
+        if kern is not None and kern(self._geom, xa, self.kappa, self._a2, self._g):
+            a1, a2, g, d = _ZERO_A1, self._a2, self._g, None
+            t1 = clock()
+        else:
+            y = xa[:ny].copy()
+            a1, a2, d = self.coefficients(y, xa[ny : 2 * ny].copy())
+            t1 = clock()
+            # Shape only (a non-finite g shows up as a non-finite cost); a float ndarray of the
+            # right shape, the model's usual answer, skips the checker.
+            g = self.model.input_matrix(y)
+            if type(g) is not np.ndarray or g.shape != (ny, nu) or g.dtype != np.float64:
+                g = check_array("model.input_matrix(y)", g, (ny, nu), finite=False)
 
-        # Model composition: g(y) and the continuous model (eq. 14 / 21-22).
-        # Shape only (a non-finite g shows up as a non-finite cost); a float ndarray of the
-        # right shape, the model's usual answer, skips the checker.
-        g = self.model.input_matrix(y)
-        if type(g) is not np.ndarray or g.shape != (ny, nu) or g.dtype != np.float64:
-            g = check_array("model.input_matrix(y)", g, (ny, nu), finite=False)
+        # Model composition: the continuous model (eq. 14 / 21-22).
         self.last = (a1, a2, g, d)
         if self._discrete:
             self._ss2.compose(a1, a2, self._eye)
@@ -126,7 +263,7 @@ class SampleModel:
         # Discretization (eq. 15).
         if self._discrete:
             A2, B2 = discretize_augmented(self._series2, self._ss2.aug, self.dt, self.discretization)
-            A, B = discrete_increment(A2, B2, self._a12, g, self.dt)
+            A, B = self._increment(A2, B2, self._a12, g, self.dt)
         else:
             A, B = discretize_augmented(self._series, self._ss.aug, self.dt, self.discretization)
         t3 = clock()

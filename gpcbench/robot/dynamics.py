@@ -36,7 +36,7 @@ from gpcbench.robot.kinematics import (
 )
 from gpcbench.robot.parameters import RobotParameters
 
-__all__ = ["FrictionLaw", "SlidingStar", "gravity_terms", "solve_motion"]
+__all__ = ["FrictionLaw", "SlidingStar", "gravity_terms", "input_columns", "solve_motion"]
 
 #: Scalar friction law (v1, v2, v3, v4) [m/s] -> (F1, F2, F3, F4) [N] of the 4 drives.
 FrictionLaw = Callable[[float, float, float, float], tuple[float, float, float, float]]
@@ -109,6 +109,18 @@ def solve_motion(
     )
     g0, g1, g2 = gravity
     return solve_arrow(pose, r0 + ex - g0, r1 + ez - g1, r2 + em - g2)
+
+
+def input_columns(pose: PoseFactor) -> tuple[tuple[float, float, float], ...]:
+    """Return the 4 columns of g = M^-1 J^T at a factored pose of M (the drive inputs' accelerations).
+
+    Column i is one back-substitution with the arrow factor for J^T e_i = row i of J,
+    (-t, 1, A1), (-t, 1, A2), (1, t, A3), (1, t, A4) (what :func:`jacobian_transpose_times`
+    gives for a unit vector, bit for bit) [m/s^2 per N, rad/s^2 per N].
+    """
+    t, _, a1, a2, a3, a4, _, _, _, _, _ = pose
+    return (solve_arrow(pose, -t, 1.0, a1), solve_arrow(pose, -t, 1.0, a2),
+            solve_arrow(pose, 1.0, t, a3), solve_arrow(pose, 1.0, t, a4))
 
 
 class SlidingStar(Kinematics):
@@ -328,11 +340,6 @@ class SlidingStar(Kinematics):
         Maps drive forces [N] to accelerations [m/s^2, m/s^2, rad/s^2]: column i is one
         back-substitution with the arrow factor of M for the column J^T e_i.
         """
-        pose = self.mass_factor(*_pose("y", y))
-        # J^T e_i is row i of J, (-t, 1, A1), (-t, 1, A2), (1, t, A3), (1, t, A4) (what
-        # jacobian_transpose_times gives for a unit vector, bit for bit).
-        t, _, a1, a2, a3, a4, _, _, _, _, _ = pose
-        c1, c2, c3, c4 = (solve_arrow(pose, -t, 1.0, a1), solve_arrow(pose, -t, 1.0, a2),
-                          solve_arrow(pose, 1.0, t, a3), solve_arrow(pose, 1.0, t, a4))
+        c1, c2, c3, c4 = input_columns(self.mass_factor(*_pose("y", y)))
         return np.array([c1[0], c2[0], c3[0], c4[0], c1[1], c2[1], c3[1], c4[1],
                          c1[2], c2[2], c3[2], c4[2]]).reshape(3, 4)
