@@ -46,7 +46,9 @@ __all__ = [
 
 #: Accepted values of ``variant``.
 VARIANTS = ("absolute", "incremental")
-#: Stages of one GPC solve, in execution order: the keys of :attr:`GPCStep.stage_times`.
+#: Stages of one GPC solve, in execution order: the keys of :attr:`GPCStep.stage_times`. With the
+#: compiled kernels (:mod:`~gpcbench.control.sample_kernel`) the linearization stage also evaluates
+#: g(y) (one pose factor for both), which the numpy path does in the composition.
 SOLVE_STAGES = ("composition", "linearization", "discretization", "prediction", "solve")
 #: Stages of the controller's whole step each sample: encoders → forward kinematics → observer →
 #: GPC. The one definition; ``/controller/stats``, the planner and the stage bars take it from here.
