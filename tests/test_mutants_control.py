@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from gpcbench.control.ldp import DAQPLeastDistance
-from gpcbench.control.margins import loop_margins, loop_response
+from gpcbench.control.margins import InputMargins, loop_margins, loop_response
 from gpcbench.control.observer import TripleIntegratorObserver, TrueStateObserver
 from gpcbench.control.psd import PSDController, default_psd_gains
+from gpcbench.control.working_set import WorkingSet, trsolve
 from gpcbench.errors import DimensionError
 
 
@@ -264,6 +265,8 @@ def test_a_marginally_stable_loop_is_not_stable_and_has_no_delay_margin() -> Non
 def test_a_static_loop_has_no_poles_and_is_stable() -> None:
     m = loop_margins((np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), [[0.5]]), _static([[-1.0]]), T)
     assert m.spectral_radius == 0.0 and m.stable
+    # |L| = 1/2 at every frequency: no crossover of either kind, so no margin is finite.
+    assert m.inputs[0] == InputMargins(gain_margin_dB=math.inf, phase_margin_deg=math.inf, delay_margin_s=math.inf)
 
 
 def test_loop_margins_of_a_pi_controller_on_an_integrator_warn_of_nothing() -> None:
@@ -304,3 +307,59 @@ def test_loop_margins_accepts_any_two_frequencies_inside_the_band() -> None:
     # Two frequencies are enough, and below 1 rad/s as well as just under Nyquist.
     m = loop_margins(INTEGRATOR, _static([[-25.0]]), T, omega=[0.5, math.pi / T * (1 - 1e-6)])
     assert m.stable and 0.0 < m.disk_margin
+
+
+def test_daqp_least_distance_workspace_reused_across_problems_gives_each_problems_answer() -> None:
+    # One workspace, a sequence of different problems (new data, then another size, then two-sided
+    # rows, then the first again): every answer is that of its own problem, checked by hand.
+    solver = DAQPLeastDistance()
+    R1 = np.asfortranarray(np.eye(2))
+    none = np.zeros(0, np.intp)
+    half = np.array([[1.0, 1.0]])  # U1 + U2 <= d
+    cases = [
+        (np.array([1.0, 2.0]), half, np.array([1.0]), None, [0.0, 1.0], [0], [2.0]),
+        (np.array([3.0, 1.0]), half, np.array([2.0]), None, [2.0, 0.0], [0], [2.0]),
+        (np.array([3.0, 1.0]), np.array([[1.0, 0.0], [0.0, 1.0]]), np.array([1.0, 5.0]), None,
+         [1.0, 1.0], [0], [4.0]),
+        (np.array([2.0, -3.0]), np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]]), np.ones(4),
+         (np.array([0, 1]), np.array([2, 3])), [1.0, -1.0], [0, 3], [2.0, 4.0]),
+        (np.array([1.0, 2.0]), half, np.array([1.0]), None, [0.0, 1.0], [0], [2.0]),
+    ]
+    for u_star, C, d, pairs, U_expected, active_expected, mult_expected in cases:
+        result = solver.solve(R1, u_star, C, d, 1e-12, none, pairs)
+        assert result is not None
+        U, z, active, multipliers, _ = result
+        np.testing.assert_allclose(U, U_expected, atol=1e-12)
+        np.testing.assert_allclose(z, U - u_star, atol=1e-12)
+        assert active.tolist() == active_expected
+        np.testing.assert_allclose(multipliers, mult_expected, atol=1e-12)
+
+
+# ---------------------------------------------------------------- control/working_set.py
+def test_a_singular_triangular_factor_is_a_linalg_error_that_says_so() -> None:
+    R = np.asfortranarray(np.array([[1.0, 2.0], [0.0, 0.0]]))
+    with pytest.raises(np.linalg.LinAlgError, match=r"^constrained solve: the triangular factor R1 is singular$"):
+        trsolve(R, np.ones(2))
+
+
+def test_an_empty_working_set_is_the_unconstrained_optimum() -> None:
+    R1 = np.asfortranarray(np.eye(2))
+    u_star, C, d = np.array([1.0, 2.0]), np.array([[1.0, 1.0], [1.0, 0.0]]), np.array([1.0, 5.0])
+    ws = WorkingSet(R1, u_star, C, d, np.full(2, 1e-12), [])
+    np.testing.assert_array_equal(ws.U, u_star)
+    np.testing.assert_array_equal(ws.z, np.zeros(2))
+    assert ws.A.shape == (2, 0) and ws.lam.size == 0 and ws.dependent == -1
+    np.testing.assert_array_equal(ws.viol, [2.0, -4.0])  # C u* - d
+
+
+@pytest.mark.parametrize(("a", "kT", "factor"), [(1.1, 0.3, 0.1 / 0.3), (1.2, 0.5, 1.0 / 0.5)])
+def test_a_conditionally_stable_loop_reports_the_nearer_of_its_two_gain_margins(a: float, kT: float,
+                                                                                 factor: float) -> None:
+    # Unstable plant T / (z (z - a)), a > 1, under u = -k y: z^2 - a z + kT is stable for kT in (a - 1, 1).
+    # Lowering the gain by (a - 1)/kT (phase -180 deg at w = 0) or raising it by 1/kT (a pole pair
+    # reaching the unit circle) destabilizes it; the margin is the factor nearer 1, in dB (negative
+    # for a decrease).
+    plant = (np.array([[0.0, 0.0], [T, a]]), np.array([[1.0], [0.0]]), np.array([[0.0, 1.0]]), np.zeros((1, 1)))
+    m = loop_margins(plant, _static([[-kT / T]]), T)
+    assert m.stable and m.spectral_radius == pytest.approx(max(abs(np.roots([1.0, -a, kT]))), rel=1e-12)
+    assert m.gain_margin_dB == pytest.approx(20.0 * math.log10(factor), rel=1e-9)
