@@ -143,8 +143,10 @@ def test_daqp_least_distance_with_paired_rows_and_a_warm_start_gives_the_box_pro
     C = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
     pairs = (np.array([0, 1]), np.array([2, 3]))
     solver = DAQPLeastDistance()
+    u_star, d = np.array([2.0, -3.0]), np.ones(4)
+    B, hi, lo = C[pairs[0]], d[pairs[0]], -d[pairs[1]]  # the two-sided form lo <= B U <= hi
     for warm in (np.zeros(0, np.intp), np.array([0, 3]), np.array([3])):
-        result = solver.solve(R1, np.array([2.0, -3.0]), C, np.ones(4), 1e-12, warm, pairs)
+        result = solver.solve(R1, u_star, B, hi, lo, B @ u_star, 1e-12, warm, pairs)
         assert result is not None
         U, z, active, multipliers, _ = result
         np.testing.assert_allclose(U, [1.0, -1.0], atol=1e-12)
@@ -326,7 +328,9 @@ def test_daqp_least_distance_workspace_reused_across_problems_gives_each_problem
         (np.array([1.0, 2.0]), half, np.array([1.0]), None, [0.0, 1.0], [0], [2.0]),
     ]
     for u_star, C, d, pairs, U_expected, active_expected, mult_expected in cases:
-        result = solver.solve(R1, u_star, C, d, 1e-12, none, pairs)
+        # The two-sided form lo <= B U <= hi of C U <= d (one-sided rows: lo = -inf).
+        B, hi, lo = (C, d, np.full(d.size, -np.inf)) if pairs is None else (C[pairs[0]], d[pairs[0]], -d[pairs[1]])
+        result = solver.solve(R1, u_star, B, hi, lo, B @ u_star, 1e-12, none, pairs)
         assert result is not None
         U, z, active, multipliers, _ = result
         np.testing.assert_allclose(U, U_expected, atol=1e-12)
