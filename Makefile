@@ -14,8 +14,9 @@ $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e ".[dev,bench,live,cloud]"
-	# The Riccati kernel (numba) into its on-disk cache, so that no run compiles it.
+	# The Riccati and constrained-solve kernels (numba) into their on-disk cache, so that no run compiles them.
 	$(PY) -c "from gpcbench.control.riccati import compile_kernel; compile_kernel()"
+	$(PY) -c "from gpcbench.control.qp_compiled import compile_kernel; compile_kernel()"
 	touch $(STAMP)
 
 # The independent MCAP reader (TypeScript @mcap/*) used by the node-marked tests.

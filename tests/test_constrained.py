@@ -97,7 +97,7 @@ def reference_qp(F, G, x, w, qu, A_in, b_in):
     return np.array(sol.x), str(sol.status)
 
 
-@pytest.mark.parametrize("engine", ["daqp", "goldfarb-idnani"])
+@pytest.mark.parametrize("engine", ["kernel", "daqp", "goldfarb-idnani"])
 def test_solve_constrained_matches_clarabel_and_satisfies_kkt_on_500_gpc_problems(engine):
     """Cost within 1e-8 relative of Clarabel's, violation <= 1e-9, and KKT checked directly.
 
@@ -111,7 +111,7 @@ def test_solve_constrained_matches_clarabel_and_satisfies_kkt_on_500_gpc_problem
     |μᵢ (cᵢᵀu − dᵢ)| is relative to Σ|μᵢ dᵢ|.
     """
     rng = np.random.default_rng(20261215)
-    n_active, worst, engines = 0, 0.0, {"daqp": 0, "goldfarb-idnani": 0}
+    n_active, worst, engines = 0, 0.0, {"kernel": 0, "daqp": 0, "goldfarb-idnani": 0}
     for trial in range(500):
         F, G, x, w, qu, A_in, b_in = gpc_problem(rng)
         u, cost, info = solve_constrained(F, G, x, w, 1.0, qu, A_in, b_in, engine=engine)
@@ -147,16 +147,19 @@ def test_solve_constrained_matches_clarabel_and_satisfies_kkt_on_500_gpc_problem
         slack = A_in[rows] @ u - b_in[rows]
         assert np.abs(mu * slack).sum() <= 1e-9 * (np.abs(mu * b_in[rows]).sum() + 1e-300) + 1e-300, trial
     assert n_active > 300, n_active  # the test exercises the active set, not only the unconstrained path
-    if engine == "daqp":  # DAQP answers most; the check hands the rest (~4 %) to Goldfarb–Idnani
+    if engine == "kernel":  # the compiled method answers (nearly) all; its check hands the rest on
+        assert engines["kernel"] > 0.95 * n_active, engines
+    elif engine == "daqp":  # DAQP answers most; the check hands the rest (~4 %) to Goldfarb–Idnani
         assert engines["daqp"] > 0.9 * n_active and engines["goldfarb-idnani"] < 0.1 * n_active, engines
+        assert engines["kernel"] == 0
     else:
-        assert engines["daqp"] == 0
+        assert engines["daqp"] == engines["kernel"] == 0
     print(f"[kkt] {engine}: worst stationarity {worst:.2e}, {n_active} of 500 with active rows, {engines}")
 
 
 def test_two_sided_path_of_the_loop_matches_the_checked_solve():
     """The closed loop's path (:meth:`ActiveSetQP.solve_pairs` on the two-sided rows of
-    :meth:`DriveConstraints.bounds`, DAQP and Goldfarb–Idnani, cold and warm) against
+    :meth:`DriveConstraints.bounds`, the compiled method, DAQP and Goldfarb–Idnani, cold and warm) against
     :func:`solve_constrained` on the one-sided rows of the same problems (itself held to
     Clarabel and the KKT conditions above): the same cost to 1e-9 relative, every row within
     1e-9 N (1e-11 relative above 100 N), multipliers >= 0 of rows met with equality. The exact warm start, with its
@@ -164,6 +167,7 @@ def test_two_sided_path_of_the_loop_matches_the_checked_solve():
     """
     rng = np.random.default_rng(20261216)
     checked, its_cold, its_warm, fallbacks = 0, 0, 0, 0
+    kernel_its = {"cold": 0, "warm": 0, "solves": 0}
     for _ in range(300):
         parts: dict = {}
         F, G, x, w, qu, A_in, b_in = gpc_problem(rng, parts)
@@ -178,7 +182,7 @@ def test_two_sided_path_of_the_loop_matches_the_checked_solve():
         if not ((y0 > hi).any() or (y0 < lo).any()):
             continue
         R1 = solver.factor()
-        for engine in ("daqp", "goldfarb-idnani"):
+        for engine in ("kernel", "daqp", "goldfarb-idnani"):
             for warm in (np.zeros(0, np.intp), info_ref.active):
                 qp = ActiveSetQP(engine=engine)
                 U, z, info = qp.solve_pairs(R1, u_star, B, hi, lo, y0, dc.pairs, warm)
@@ -192,6 +196,9 @@ def test_two_sided_path_of_the_loop_matches_the_checked_solve():
                 assert np.all(info.multipliers >= 0.0)
                 rows = info.active
                 assert np.all(np.abs(viol[rows]) <= 1e-9 * np.maximum(1.0, np.abs(b_in[rows])))
+                if engine == "kernel" and info.engine == "kernel":
+                    kernel_its["warm" if warm.size else "cold"] += info.iterations
+                    kernel_its["solves"] += 1
                 if engine == "daqp":
                     fallbacks += qp.fallbacks
                     if info.engine == "daqp":
@@ -201,7 +208,10 @@ def test_two_sided_path_of_the_loop_matches_the_checked_solve():
     assert checked > 150, checked
     assert fallbacks <= 0.05 * 2 * checked, fallbacks
     assert its_warm <= its_cold, (its_warm, its_cold)
-    print(f"[pairs] {checked} problems, DAQP iterations cold {its_cold} warm {its_warm}, fallbacks {fallbacks}")
+    # the compiled method answers (nearly) all; with the final rows entering first it takes fewer steps
+    assert kernel_its["solves"] >= 0.95 * 2 * checked and kernel_its["warm"] < kernel_its["cold"], kernel_its
+    print(f"[pairs] {checked} problems, DAQP iterations cold {its_cold} warm {its_warm}, fallbacks {fallbacks};"
+          f" kernel {kernel_its}")
 
 
 def test_no_active_constraint_returns_the_unconstrained_solution_exactly():

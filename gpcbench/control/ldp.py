@@ -19,12 +19,14 @@ Goldfarb–Idnani method; on the 500 random GPC problems of the tests this happe
 
 from __future__ import annotations
 
+import math
+
 import daqp
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import blas, lapack
 
-__all__ = ["ACCEPT", "DAQPLeastDistance", "one_sided", "two_sided"]
+__all__ = ["ACCEPT", "DAQPLeastDistance", "one_sided", "two_sided", "with_slack"]
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -204,3 +206,24 @@ def one_sided(
     d = np.empty(C.shape[0])
     d[plus], d[minus] = hi, -lo
     return C, d
+
+
+def with_slack(R1: Array, u_star: Array, C: Array, d: Array, weight: float) -> tuple[Array, Array, Array, Array]:
+    """Append the shared slack ε >= 0 with penalty ``weight·(ε + ε²)`` to the problem.
+
+    ``weight·(ε² + ε) = weight·(ε + ½)² − weight/4``: one more diagonal entry √weight in the
+    factor (block diagonal, the QR is untouched) with unconstrained optimum ε = −½; every
+    finite row becomes ``cᵢᵀ U − ε ≤ dᵢ`` and a last row ``−ε ≤ 0`` is added. The linear
+    part makes the penalty exact: while the multipliers of the hard problem sum to less than
+    `weight`, the soft solution is the hard one.
+    """
+    M = R1.shape[0]
+    R = np.zeros((M + 1, M + 1), order="F")
+    R[:M, :M] = R1
+    R[M, M] = math.sqrt(weight)
+    m = C.shape[0]
+    Cs = np.zeros((m + 1, M + 1))
+    Cs[:m, :M] = C
+    Cs[:m, M] = np.where(np.isfinite(d), -1.0, 0.0)
+    Cs[m, M] = -1.0
+    return R, np.append(u_star, -0.5), Cs, np.append(d, 0.0)

@@ -10,15 +10,16 @@ adds the most violated constraint, and takes partial steps that drop constraints
 multiplier would turn negative, so every iterate is the optimum of the constraints it holds.
 Only triangular solves with R1 are needed (GᵀG is never formed), a warm start from a guessed
 active set (the previous sample's) costs one small QR, and with no violated constraint the
-result *is* the unconstrained solution. By default the same least-distance problem goes first
-to DAQP (:mod:`~gpcbench.control.ldp`, in C; ~30 µs at N = 10 with the transform and the
-check, whatever the number of active-set changes), whose answer is kept
-only when it passes a direct KKT check; this method is the fallback and the reference.
+result *is* the unconstrained solution. By default the same method runs compiled
+(:mod:`~gpcbench.control.qp_kernel`, Givens updates of the factors, KKT-checked), then, if it
+is not compiled or its answer fails the check, DAQP (:mod:`~gpcbench.control.ldp`, also
+KKT-checked), then the numpy method here, the reference.
 """
 
 from __future__ import annotations
 
 import math
+from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,7 +27,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import lapack
 
 from gpcbench._validate import check_array, check_choice, check_int, check_real
-from gpcbench.control.ldp import DAQPLeastDistance, one_sided, two_sided
+from gpcbench.control.ldp import ACCEPT, STATIONARITY, DAQPLeastDistance, one_sided, two_sided, with_slack
+from gpcbench.control.qp_compiled import REASONS, CompiledQP, kernel
 from gpcbench.control.solve import SquareRootSolver, problem_arrays
 from gpcbench.control.working_set import DEP_TOL, WorkingSet, dual_feasible_start, trsolve
 
@@ -64,8 +66,8 @@ class QPInfo:
     slack : float
         Soft constraints only: the shared slack ε >= 0 [units of the rows, N].
     engine : str
-        Which solver produced the answer: ``"daqp"`` (certified by a KKT check) or
-        ``"goldfarb-idnani"`` (this module's own method; also when DAQP's answer failed the check).
+        Which solver produced the answer: ``"kernel"`` (the compiled method) or ``"daqp"``
+        (both certified by a KKT check), or ``"goldfarb-idnani"`` (the numpy method).
     """
 
     active: IntArray
@@ -101,26 +103,21 @@ class ActiveSetQP:
     max_iter : int, optional
         Limit on active-set changes per solve (default None: 5 (M + m)); beyond it the
         solve reports ``"infeasible"`` (it has not been reached in the tests).
-    engine : {"daqp", "goldfarb-idnani"}, optional
-        ``"daqp"`` (default): DAQP on the least-distance form (:mod:`~gpcbench.control.ldp`),
-        its answer taken only when it passes a KKT check, else the Goldfarb–Idnani method
-        below (counted in :attr:`fallbacks`). ``"goldfarb-idnani"``: only the method below.
-        At N = 10 (isolated, repeated): DAQP with its transform and check ~30 µs per solve,
-        nearly independent of the number of active-set changes; the Goldfarb–Idnani method
-        here ~30 µs with an exact warm start plus ~20 µs per further change (Python steps).
+    engine : {"kernel", "daqp", "goldfarb-idnani"}, optional
+        The first engine of the order kernel → DAQP → numpy: ``"kernel"`` (default) the
+        compiled method (:mod:`~gpcbench.control.qp_compiled`), ``"daqp"`` DAQP on the
+        least-distance form (:mod:`~gpcbench.control.ldp`), ``"goldfarb-idnani"`` only the
+        numpy method below. An answer of the first two is taken only when it passes a KKT
+        check; every solve handed on is counted in :attr:`fallbacks`, its reason in :attr:`reasons`.
 
     Notes
     -----
-    A warm-start guess W is taken through the equality problem on it
-    (:class:`~gpcbench.control.working_set.WorkingSet`): rows whose normals depend on earlier
-    ones and, one at a time, the row with the most negative multiplier are dropped until every
-    λ >= 0, so the start is dual feasible. Each iteration then takes the most violated row p
-    (violation scaled by ‖cₚ‖), the step ``dz = A_W r − aₚ`` with ``R_NᵀR_N r = A_Wᵀ aₚ``
-    (−aₚ projected on the null space of the active normals) and the multiplier change r; a
-    full step adds p and extends A_W and R_N by one column (no new QR), a partial step drops
-    the active row whose multiplier reaches zero first (one QR of the remaining normals). When
-    after an add the active rows are no longer met to their tolerance, the equality problem on
-    the set is solved afresh, which removes the drift of the updates.
+    The numpy method: a warm-start guess W goes through the equality problem on it
+    (:class:`~gpcbench.control.working_set.WorkingSet`), dropping dependent rows and negative
+    multipliers until the start is dual feasible. Each iteration takes the most violated row p
+    (scaled by ‖cₚ‖), the step ``dz = A_W r − aₚ`` with ``R_NᵀR_N r = A_Wᵀ aₚ``; a full step
+    adds p (A_W, R_N grow by one column), a partial step drops the row whose multiplier reaches
+    zero first (one QR). Drift of the updates is removed by solving the set afresh.
 
     Examples
     --------
@@ -131,12 +128,15 @@ class ActiveSetQP:
     ([0.0, 1.0], 2.0, [0], [2.0])
     """
 
-    def __init__(self, max_iter: int | None = None, engine: str = "daqp") -> None:
+    def __init__(self, max_iter: int | None = None, engine: str = "kernel") -> None:
         self.max_iter = None if max_iter is None else check_int("max_iter", max_iter, 1)
-        self.engine = check_choice("engine", engine, ("daqp", "goldfarb-idnani"))
-        #: Solves where DAQP's answer failed the KKT check (or DAQP gave up).
+        self.engine = check_choice("engine", engine, ("kernel", "daqp", "goldfarb-idnani"))
+        #: Solves handed from the first engine to a later one; :attr:`reasons` counts why
+        #: (``"kernel: not compiled"``, ``"kernel: kkt: stationarity"``, ``"daqp: not certified"``, ...).
         self.fallbacks = 0
+        self.reasons: Counter[str] = Counter()
         self._daqp = DAQPLeastDistance()
+        self._compiled = CompiledQP()
         self._norms_of: Array | None = None
         self._norms: Array = _NO_VALUES
 
@@ -184,12 +184,7 @@ class ActiveSetQP:
             viol -= d
             if not (viol > _tolerance(d)).any():
                 return u_star, np.zeros(M), QPInfo(_NO_ROWS, _NO_VALUES, 0, "optimal")
-        if self.engine == "daqp":
-            out = self._daqp.solve(R1, u_star, *two_sided(C, d, pairs, u_star), FEAS_TOL, w, pairs)
-            if out is not None:
-                return out[0], out[1], QPInfo(out[2], out[3], out[4], "optimal", engine="daqp")
-            self.fallbacks += 1
-        return self._goldfarb_idnani(R1, u_star, C, d, w)
+        return self._engines(R1, u_star, *two_sided(C, d, pairs, u_star), pairs, w, C, d)
 
     def solve_pairs(
         self, R1: Array, u_star: Array, B: Array, hi: Array, lo: Array, y0: Array, pairs: tuple[IntArray, IntArray],
@@ -199,18 +194,47 @@ class ActiveSetQP:
 
         The form of :func:`~gpcbench.control.ldp.two_sided` (``y0 = B u*``) as
         :meth:`DriveConstraints.solve <gpcbench.control.constrained.DriveConstraints.solve>`
-        builds it; `warm` and the result's active rows index the one-sided rows ``C U ≤ d``
-        of :func:`~gpcbench.control.ldp.one_sided`, which only the Goldfarb–Idnani method
-        (engine or fallback) needs: `C`, if given, is its matrix (e.g. cached), else it is
-        formed then.
+        builds it; `warm` and the result's active rows index the one-sided rows ``C U ≤ d`` of
+        :func:`~gpcbench.control.ldp.one_sided`; `C`, if given, is their matrix (e.g. cached).
         """
-        if self.engine == "daqp":
-            out = self._daqp.solve(R1, u_star, B, hi, lo, y0, FEAS_TOL, warm, pairs)
+        return self._engines(R1, u_star, B, hi, lo, y0, pairs, warm, C, None)
+
+    def _engines(
+        self, R1: Array, u_star: Array, B: Array, hi: Array, lo: Array, y0: Array,
+        pairs: tuple[IntArray, IntArray] | None, warm: IntArray, C: Array | None, d: Array | None,
+    ) -> tuple[Array, Array, QPInfo]:
+        """Kernel → DAQP → numpy Goldfarb–Idnani from :attr:`engine` on; `C`, `d` the one-sided rows if at hand."""
+        if self.engine == "kernel":
+            out = self._kernel(R1, u_star, B, hi, lo, y0, pairs, warm)
             if out is not None:
-                return out[0], out[1], QPInfo(out[2], out[3], out[4], "optimal", engine="daqp")
+                return out
             self.fallbacks += 1
-        C_rows, d = one_sided(B, hi, lo, pairs, C)
-        return self._goldfarb_idnani(R1, u_star, C_rows, d, warm)
+        if self.engine != "goldfarb-idnani":
+            got = self._daqp.solve(R1, u_star, B, hi, lo, y0, FEAS_TOL, warm, pairs)
+            if got is not None:
+                return got[0], got[1], QPInfo(got[2], got[3], got[4], "optimal", engine="daqp")
+            self.fallbacks += self.engine == "daqp"
+            self.reasons["daqp: not certified"] += 1
+        if C is None or d is None:  # the loop's rows (pairs given): their one-sided form
+            C, d = one_sided(B, hi, lo, pairs, C)  # type: ignore[arg-type]
+        return self._goldfarb_idnani(R1, u_star, C, d, warm)
+
+    def _kernel(
+        self, R1: Array, u_star: Array, B: Array, hi: Array, lo: Array, y0: Array,
+        pairs: tuple[IntArray, IntArray] | None, warm: IntArray,
+    ) -> tuple[Array, Array, QPInfo] | None:
+        """Solve with the compiled method; None (reason counted) when it is not compiled or not certified."""
+        if kernel() is None:
+            self.reasons["kernel: not compiled"] += 1
+            return None
+        m = B.shape[0] if pairs is None else 2 * B.shape[0]
+        U, z, rows, mult, its, status = self._compiled.solve_rows(
+            R1, u_star, B, hi, lo, y0, warm, pairs, None if pairs is None else self._daqp._pair_index(pairs),
+            (FEAS_TOL, ACCEPT * FEAS_TOL, DEP_TOL, STATIONARITY), self.max_iter or 5 * (u_star.shape[0] + m))
+        if status != 0:
+            self.reasons["kernel: " + REASONS[status]] += 1
+            return None
+        return U, z, QPInfo(rows, mult, its, "optimal", engine="kernel")
 
     def _goldfarb_idnani(
         self, R1: Array, u_star: Array, C: Array, d: Array, w: IntArray
@@ -314,8 +338,10 @@ class ActiveSetQP:
         return U, z, info
 
     def prepare(self, m: int, M: int) -> None:
-        """Allocate the DAQP workspace for m (two-sided) rows and M unknowns now."""
-        if self.engine == "daqp":
+        """Allocate the DAQP workspace for m (two-sided) rows and M unknowns now (and load the kernel)."""
+        if self.engine == "kernel":
+            kernel()
+        if self.engine != "goldfarb-idnani":
             self._daqp.prepare(m, M)
 
     def _row_norms(self, C: Array) -> Array:
@@ -330,27 +356,6 @@ class ActiveSetQP:
             norms[norms == 0.0] = 1.0
             self._norms_of, self._norms = C, norms
         return self._norms
-
-
-def _extend_soft(R1: Array, u_star: Array, C: Array, d: Array, weight: float) -> tuple[Array, Array, Array, Array]:
-    """Append the shared slack ε >= 0 with penalty ``weight·(ε + ε²)`` to the problem.
-
-    ``weight·(ε² + ε) = weight·(ε + ½)² − weight/4``: one more diagonal entry √weight in the
-    factor (block diagonal, the QR is untouched) with unconstrained optimum ε = −½; every
-    finite row becomes ``cᵢᵀ U − ε ≤ dᵢ`` and a last row ``−ε ≤ 0`` is added. The linear
-    part makes the penalty exact: while the multipliers of the hard problem sum to less than
-    `weight`, the soft solution is the hard one.
-    """
-    M = R1.shape[0]
-    R = np.zeros((M + 1, M + 1), order="F")
-    R[:M, :M] = R1
-    R[M, M] = math.sqrt(weight)
-    m = C.shape[0]
-    Cs = np.zeros((m + 1, M + 1))
-    Cs[:m, :M] = C
-    Cs[:m, M] = np.where(np.isfinite(d), -1.0, 0.0)
-    Cs[m, M] = -1.0
-    return R, np.append(u_star, -0.5), Cs, np.append(d, 0.0)
 
 
 def solve_factored(
@@ -384,7 +389,7 @@ def solve_factored(
         Initial active-set guess.
     soft_weight : float > 0 or None, optional
         None: hard constraints. Else the slack penalty ``soft_weight·(ε + ε²)`` of
-        :func:`_extend_soft`.
+        :func:`~gpcbench.control.ldp.with_slack`.
     pairs : (plus, minus) index arrays, optional
         Rows with ``C[minus] == −C[plus]`` (hard constraints only; see :meth:`ActiveSetQP.solve`).
 
@@ -402,7 +407,7 @@ def solve_factored(
     if soft_weight is None:
         U, z, info = qp.solve(R1, u_star, C, d, warm, pairs)
         return U, cost + float(z.dot(z)), info
-    R, us, Cs, ds = _extend_soft(R1, u_star, C, d, soft_weight)
+    R, us, Cs, ds = with_slack(R1, u_star, C, d, soft_weight)
     warm_s = np.append(np.asarray(warm, dtype=np.intp), C.shape[0])
     Us, z, info = qp.solve(R, us, Cs, ds, warm_s)
     keep = info.active < C.shape[0]
@@ -423,7 +428,7 @@ def solve_constrained(
     *,
     warm: ArrayLike = (),
     soft_weight: float | None = None,
-    engine: str = "daqp",
+    engine: str = "kernel",
 ) -> tuple[Array, float, QPInfo]:
     """Minimize criterion (17) subject to ``A_ineq @ u <= b_ineq``, square-root style.
 
@@ -442,9 +447,8 @@ def solve_constrained(
         Make the rows soft: one shared slack ε >= 0 [units of the rows] is added with the
         exact penalty ``soft_weight·(ε + ε²)``, so an infeasible problem degrades instead of
         failing. Default None: hard constraints.
-    engine : {"daqp", "goldfarb-idnani"}, optional
-        See :class:`ActiveSetQP` (default DAQP, certified by a KKT check, with the
-        Goldfarb–Idnani method as fallback).
+    engine : {"kernel", "daqp", "goldfarb-idnani"}, optional
+        The first engine of :class:`ActiveSetQP`'s order (default the compiled method).
 
     Returns
     -------
