@@ -56,6 +56,7 @@ from gpcbench.build import build_experiment, build_observer  # noqa: E402
 from gpcbench.config import default_config  # noqa: E402
 from gpcbench.control import GPCController, prediction_matrices, solve_square_root  # noqa: E402
 from gpcbench.control.model import RobotModel  # noqa: E402
+from gpcbench.control.qp_compiled import compile_kernel as compile_qp_kernel  # noqa: E402
 from gpcbench.control.riccati import compile_kernel  # noqa: E402
 from gpcbench.preview import SampledReference  # noqa: E402
 from gpcbench.robot import SlidingStar  # noqa: E402
@@ -223,8 +224,9 @@ def bench_constrained(N: int, steps: int, warmup: int, rounds: int = 8, limit: f
     S). Interleaved in rounds like :func:`bench_controllers`. Ratios: the median step of the
     active case over the samples where the active set is not empty, and of the inactive case,
     to the unconstrained median; overheads in µs as the median per-sample difference to the
-    unconstrained step on the same state. The active case runs twice: with the default engine
-    (DAQP, KKT-checked, Goldfarb–Idnani fallback) and with the Goldfarb–Idnani method alone.
+    unconstrained step on the same state. The active case runs three times: with the default
+    engine (the compiled method, KKT-checked, then DAQP, then numpy), with DAQP first (the previous
+    default) and with the numpy Goldfarb–Idnani method alone.
     """
     from gpcbench.control import DriveConstraints
     from gpcbench.control.qp import ActiveSetQP
@@ -240,14 +242,16 @@ def bench_constrained(N: int, steps: int, warmup: int, rounds: int = 8, limit: f
     out = []
     for variant in ("absolute", "incremental"):
         cases = {}
-        for name, bound in (("unconstrained", None), ("inactive", 160.0), ("active", limit), ("active_gi", limit)):
+        for name, bound in (("unconstrained", None), ("inactive", 160.0), ("active", limit), ("active_daqp", limit),
+                            ("active_gi", limit)):
             ctrl = make_controller(variant, N)
             if bound is not None:
                 ctrl.constraints = DriveConstraints(
                     n_act=4, nu=4, control_horizon=ctrl.Nu, incremental=variant == "incremental", dt=DT,
                     lower=[-bound] * 4, upper=[bound] * 4)
-                if name == "active_gi":
-                    ctrl.constraints._qp = ActiveSetQP(engine="goldfarb-idnani")
+                if name in ("active_daqp", "active_gi"):
+                    ctrl.constraints._qp = ActiveSetQP(engine="daqp" if name == "active_daqp" else "goldfarb-idnani")
+                    ctrl.constraints._qp.prepare(ctrl.constraints.pairs[0].size, ctrl.Nu * 4)
             cases[name] = {"ctrl": ctrl, "t": [], "active": [], "iterations": [], "round": []}
         per_round = -(-steps // rounds)
         order = [(0, warmup)] + [(warmup + i * per_round, min(warmup + (i + 1) * per_round, steps + warmup))
@@ -271,9 +275,6 @@ def bench_constrained(N: int, steps: int, warmup: int, rounds: int = 8, limit: f
         on = np.asarray(act["active"]) > 0
         t_act = np.asarray(act["t"])
         its = np.asarray(act["iterations"])
-        gi = cases["active_gi"]
-        on_gi = np.asarray(gi["active"]) > 0
-        t_gi = np.asarray(gi["t"])
         t_unc = np.asarray(cases["unconstrained"]["t"])
 
         def round_ratios(t: np.ndarray, on_: np.ndarray, case: dict) -> list[float]:
@@ -300,17 +301,26 @@ def bench_constrained(N: int, steps: int, warmup: int, rounds: int = 8, limit: f
             "ratio_active": float(np.median(t_act[on])) / base if on.any() else None,
             "ratio_all_samples_of_active_case": float(np.median(t_act)) / base,
             "engine_fallbacks": act["ctrl"].constraints._qp.fallbacks,
+            "engine_fallback_reasons": dict(act["ctrl"].constraints._qp.reasons),
             "ratio_active_round_medians": round_ratios(t_act, on, act),
-            "goldfarb_idnani": {
-                "active_steps": summary(t_gi[on_gi]) if on_gi.any() else None,
-                "ratio_active": float(np.median(t_gi[on_gi])) / base if on_gi.any() else None,
-                "overhead_active_us": float(np.median(t_gi[on_gi] - t_unc[on_gi])) * 1e6 if on_gi.any() else None,
-                "iterations_median_active": float(np.median(np.asarray(gi["iterations"])[on_gi]))
-                if on_gi.any() else None,
-                "ratio_active_round_medians": round_ratios(t_gi, on_gi, gi),
-            },
+            **{key: _constrained_case(cases[name], base, t_unc, round_ratios)
+               for key, name in (("daqp", "active_daqp"), ("goldfarb_idnani", "active_gi"))},
         })
     return out
+
+
+def _constrained_case(case: dict, base: float, t_unc: np.ndarray, round_ratios) -> dict:
+    """The active case of :func:`bench_constrained` with another first engine: ratio, overhead, iterations."""
+    on, t = np.asarray(case["active"]) > 0, np.asarray(case["t"])
+    if not on.any():
+        return {"active_steps": None, "ratio_active": None, "overhead_active_us": None}
+    return {
+        "active_steps": summary(t[on]), "ratio_active": float(np.median(t[on])) / base,
+        "overhead_active_us": float(np.median(t[on] - t_unc[on])) * 1e6,
+        "iterations_median_active": float(np.median(np.asarray(case["iterations"])[on])),
+        "ratio_active_round_medians": round_ratios(t, on, case),
+        "engine_fallbacks": case["ctrl"].constraints._qp.fallbacks,
+    }
 
 
 # --------------------------------------------------------------------------- loop and run
@@ -773,11 +783,13 @@ def print_table(res: dict) -> None:
           f"none active {c['inactive']['median_us']:.0f} µs (x{c['ratio_inactive']:.2f}), active "
           f"{act['median_us'] if act else float('nan'):.0f} µs (x{c['ratio_active'] or float('nan'):.2f}); "
           f"iterations median {c['iterations_median_active']} max {c['iterations_max']}, "
-          f"active set <= {c['active_set_max']}; DAQP fallbacks {c.get('engine_fallbacks', '?')}\n")
-        gi = c.get("goldfarb_idnani")
-        if gi and gi["active_steps"]:
-            w(f"  same, Goldfarb-Idnani alone: active {gi['active_steps']['median_us']:.0f} µs "
-              f"(x{gi['ratio_active']:.2f}), iterations median {gi['iterations_median_active']}\n")
+          f"active set <= {c['active_set_max']}; overhead {c['overhead_active_us'] or float('nan'):.1f} µs; "
+          f"engine fallbacks {c.get('engine_fallbacks', '?')} {c.get('engine_fallback_reasons', '')}\n")
+        for key, label in (("daqp", "DAQP first"), ("goldfarb_idnani", "Goldfarb-Idnani (numpy) alone")):
+            o = c.get(key)
+            if o and o["active_steps"]:
+                w(f"  same, {label}: active {o['active_steps']['median_us']:.0f} µs (x{o['ratio_active']:.2f}), "
+                  f"overhead {o['overhead_active_us']:.1f} µs, iterations median {o['iterations_median_active']}\n")
     if "loop" in res:
         lp, ex = res["loop"], res.get("run_experiment", {})
         cs = lp["controller_step_in_loop"]
@@ -879,6 +891,7 @@ def main(argv: list[str] | None = None) -> int:
     res["meta"]["scipy"] = scipy.__version__
     # The Riccati kernel is compiled (or loaded from numba's cache) here, never inside a timing.
     res["meta"]["riccati_kernel_load_s"] = compile_kernel()
+    res["meta"]["qp_kernel_load_s"] = compile_qp_kernel()
     t_start = time.perf_counter()
     with threadpool_limits(limits=1, user_api="blas"), np.errstate(all="ignore"):
         res["controller"] = bench_controllers(

@@ -228,9 +228,9 @@ class ActiveSetQP:
             self.reasons["kernel: not compiled"] += 1
             return None
         m = B.shape[0] if pairs is None else 2 * B.shape[0]
-        U, z, rows, mult, its, status = self._compiled.solve_rows(
-            R1, u_star, B, hi, lo, y0, warm, pairs, None if pairs is None else self._daqp._pair_index(pairs),
-            (FEAS_TOL, ACCEPT * FEAS_TOL, DEP_TOL, STATIONARITY), self.max_iter or 5 * (u_star.shape[0] + m))
+        U, z, rows, mult, its, status = self._compiled.solve(
+            R1, u_star, B, hi, lo, y0, warm, pairs, (FEAS_TOL, ACCEPT * FEAS_TOL, DEP_TOL, STATIONARITY),
+            self.max_iter or 5 * (u_star.shape[0] + m))
         if status != 0:
             self.reasons["kernel: " + REASONS[status]] += 1
             return None

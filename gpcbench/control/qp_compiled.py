@@ -23,6 +23,7 @@ __all__ = ["REASONS", "CompiledQP", "compile_kernel", "kernel"]
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.intp]
+I64 = NDArray[np.int64]
 
 _MODULE = "gpcbench.control.qp_kernel"
 #: The loaded kernel module, False once it is known to be neither compiled nor cached.
@@ -37,9 +38,9 @@ OK = 0
 def _sample_args() -> tuple[Any, ...]:
     """Arguments of the layouts :meth:`CompiledQP.solve` passes (for the compile signature)."""
     M, h = 2, 1
-    f, i = np.zeros(M), np.zeros(h)
-    return (np.asfortranarray(np.eye(M)), f, np.ones((h, M)), i, i, i, np.zeros(1, np.int64), 1.0, 1.0, 1.0,
-            1.0, 1, f, f, np.zeros(M, np.int64), np.zeros(M, np.int64), f)
+    f, i, k = np.zeros(M), np.zeros(h), np.zeros(h, np.int64)
+    return (np.asfortranarray(np.eye(M)), f, np.ones((h, M)), i, i, i, k, k, np.zeros((2, h), np.int64), 1.0, 1.0,
+            1.0, 1.0, 1, f, f, np.zeros(M, np.int64), f)
 
 
 def _signature() -> tuple[Any, ...]:
@@ -107,74 +108,61 @@ def compile_kernel() -> float:
 
 
 class CompiledQP:
-    """Output buffers of the compiled solve for one problem size, and the call.
+    """The call of the compiled solve, with the row tables of the last row layout.
 
     Examples
     --------
     >>> import numpy as np
     >>> _ = compile_kernel()
     >>> R1 = np.asfortranarray(np.eye(2)); u_star = np.array([1.0, 2.0]); B = np.array([[1.0, 1.0]])
-    >>> U, z, rows, sides, mult, its, status = CompiledQP().solve(
-    ...     R1, u_star, B, np.array([1.0]), np.array([-np.inf]), B @ u_star, np.zeros(0, np.int64),
-    ...     1e-12, 1e-9, 1e-10, 1e-10, 10)
-    >>> U.round(12).tolist(), rows.tolist(), sides.tolist(), mult.round(12).tolist(), status
-    ([0.0, 1.0], [0], [1], [2.0], 0)
+    >>> U, z, rows, mult, its, status = CompiledQP().solve(
+    ...     R1, u_star, B, np.array([1.0]), np.array([-np.inf]), B @ u_star, np.zeros(0, np.intp), None,
+    ...     (1e-12, 1e-11, 1e-10, 1e-10), 10)
+    >>> U.round(12).tolist(), rows.tolist(), mult.round(12).tolist(), status
+    ([0.0, 1.0], [0], [2.0], 0)
     """
 
     def __init__(self) -> None:
-        self._M = -1
+        self._layout: tuple[Any, int] = (None, -1)
+        self._tables: tuple[I64, I64] = (np.zeros(0, np.int64), np.zeros((2, 0), np.int64))
+
+    def _tables_for(self, pairs: tuple[IntArray, IntArray] | None, h: int) -> tuple[I64, I64]:
+        """(code_of, row_of) of :func:`~gpcbench.control.qp_kernel.solve` for this layout (cached)."""
+        if self._layout[0] is not pairs or self._layout[1] != h:
+            idx = np.arange(h, dtype=np.int64)
+            if pairs is None:
+                code_of, row_of = idx + 1, np.stack([idx, idx])
+            else:
+                plus, minus = pairs
+                code_of = np.zeros(plus.size + minus.size, np.int64)
+                code_of[plus], code_of[minus] = idx + 1, -(idx + 1)
+                row_of = np.stack([plus, minus]).astype(np.int64)
+            self._layout, self._tables = (pairs, h), (code_of, row_of)
+        return self._tables
 
     def solve(
-        self, R1: Array, u_star: Array, B: Array, hi: Array, lo: Array, y0: Array, warm: NDArray[np.int64],
-        feas_tol: float, accept_tol: float, dep_tol: float, stat_tol: float, max_iter: int,
-    ) -> tuple[Array, Array, IntArray, IntArray, Array, int, int]:
-        """Run :func:`~gpcbench.control.qp_kernel.solve` (the kernel must be loaded).
+        self, R1: Array, u_star: Array, B: Array, hi: Array, lo: Array, y0: Array, warm: IntArray,
+        pairs: tuple[IntArray, IntArray] | None, tols: tuple[float, float, float, float], max_iter: int,
+    ) -> tuple[Array, Array, IntArray, Array, int, int]:
+        """Run :func:`~gpcbench.control.qp_kernel.solve` (the kernel must be loaded) on ``lo ≤ B U ≤ hi``.
+
+        `warm` and the returned active rows index the one-sided rows ``C U ≤ d``: without
+        `pairs` those of B (upper sides; lo = −inf), with pairs = (plus, minus) row p of B is
+        ``C[plus[p]] = −C[minus[p]]``. `tols` = (feas_tol, accept_tol, dep_tol, stat_tol).
 
         Returns
         -------
-        (U, z, rows, sides, multipliers, iterations, status)
-            The active rows of B with their sides (+1 upper, −1 lower) and the multipliers of
-            the criterion; `status` 0 is a KKT-checked optimum, else an index into
-            :data:`REASONS`. U and z are fresh arrays.
+        (U, z, rows, multipliers, iterations, status)
+            The multipliers are those of the criterion; `status` 0 is a KKT-checked optimum,
+            else an index into :data:`REASONS`.
         """
         solve = kernel()
         if solve is None:
             raise RuntimeError("qp_kernel is not compiled (compile_kernel)")
         M = u_star.shape[0]
-        if M != self._M:
-            self._rows, self._sides, self._mult = np.zeros(M, np.int64), np.zeros(M, np.int64), np.zeros(M)
-            self._M = M
-        U, z = np.empty(M), np.empty(M)
-        rows, sides, mult = self._rows, self._sides, self._mult
-        status, q, its = solve(R1 if R1.flags.f_contiguous else np.asfortranarray(R1), u_star,
-                               B if B.flags.c_contiguous else np.ascontiguousarray(B), hi, lo, y0, warm,
-                               feas_tol, accept_tol, dep_tol, stat_tol, max_iter, U, z, rows, sides, mult)
-        return U, z, rows[:q].astype(np.intp), sides[:q].copy(), mult[:q].copy(), its, status
-
-    def solve_rows(
-        self, R1: Array, u_star: Array, B: Array, hi: Array, lo: Array, y0: Array, warm: IntArray,
-        pairs: tuple[IntArray, IntArray] | None, pair_index: tuple[IntArray, NDArray[np.intc], IntArray] | None,
-        tols: tuple[float, float, float, float], max_iter: int,
-    ) -> tuple[Array, Array, IntArray, Array, int, int]:
-        """:meth:`solve` with `warm` and the active rows as indices of the one-sided rows ``C U ≤ d``.
-
-        Without `pairs` the rows of C are those of B (upper sides); with them, pair p is
-        ``C[plus[p]] = B[p] = −C[minus[p]]`` and `pair_index` is (pair of each row of C, its
-        side: 1 plus, 3 minus, ...) as :class:`~gpcbench.control.ldp.DAQPLeastDistance` caches it.
-        `tols` = (feas_tol, accept_tol, dep_tol, stat_tol).
-
-        Returns
-        -------
-        (U, z, rows, multipliers, iterations, status)
-        """
-        if pair_index is None:
-            codes = warm.astype(np.int64) + 1
-        else:
-            pair_of, side, _ = pair_index
-            codes = (pair_of[warm] + 1) * np.where(side[warm] == 1, 1, -1)
-        U, z, rows, sides, mult, its, status = self.solve(
-            R1, np.ascontiguousarray(u_star), B, np.ascontiguousarray(hi), np.ascontiguousarray(lo),
-            np.ascontiguousarray(y0), codes, *tols, max_iter)
-        if pairs is not None:
-            rows = np.where(sides > 0, pairs[0][rows], pairs[1][rows])
-        return U, z, rows, mult, its, status
+        code_of, row_of = self._tables_for(pairs, B.shape[0])
+        U, z, rows, mult = np.empty(M), np.empty(M), np.empty(M, np.int64), np.empty(M)
+        c = np.ascontiguousarray
+        status, q, its = solve(R1 if R1.flags.f_contiguous else np.asfortranarray(R1), c(u_star), c(B), c(hi), c(lo),
+                               c(y0), c(warm, dtype=np.int64), code_of, row_of, *tols, max_iter, U, z, rows, mult)
+        return U, z, rows[:q], mult[:q], its, status

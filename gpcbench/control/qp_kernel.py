@@ -7,9 +7,10 @@ The problem is the least-distance form of the constrained square-root solve: wit
 ``z = R1 (U − u*)``, minimize ``½‖z‖²`` subject to ``lo ≤ B U ≤ hi``, i.e. for row i on its
 upper side ``aᵢᵀ z ≤ hiᵢ − y0ᵢ`` and on its lower side ``−aᵢᵀ z ≤ y0ᵢ − loᵢ`` with
 ``aᵢ = R1⁻ᵀ bᵢ`` (formed only for the rows that enter the active set) and ``y0 = B u*``.
-The method of Goldfarb and Idnani (1983) with H = I: ``J`` (M, M) orthogonal and ``R``
-(q, q) upper triangular with ``J[:, :q] R = N`` (the active normals), updated by Givens
-rotations on each add and drop; GᵀG, R1ᵀR1 and the transform of every row are never formed.
+The method of Goldfarb and Idnani (1983) with H = I, on a thin factorization of the active
+normals ``N = Qᵀ R`` (Q (q, M) orthonormal rows, R (q, q) upper triangular): an add extends
+it by one Gram–Schmidt step (twice, for orthogonality), a drop restores the triangle with
+Givens rotations, each O(M q); GᵀG, R1ᵀR1 and the transform of every row are never formed.
 """
 
 from __future__ import annotations
@@ -46,9 +47,8 @@ def _back(R1: Any, z: Any, u_star: Any, U: Any) -> None:
         for c in range(i + 1, M):
             acc -= R1[i, c] * U[c]
         U[i] = acc / R1[i, i]
-    for i in range(M):
+    for i in range(M):  # (U[c] for c > i held R1⁻¹ z during the loop above)
         U[i] += u_star[i]
-    # (U[c] for c > i holds R1⁻¹ z until the loop above ends: u* is added afterwards.)
 
 
 @_compiled
@@ -59,66 +59,6 @@ def _rows_at(B: Any, U: Any, y: Any) -> None:
         for c in range(B.shape[1]):
             acc += B[i, c] * U[c]
         y[i] = acc
-
-
-@_compiled
-def _rotate(J: Any, j: int, k: int, c: float, s: float) -> None:
-    """Columns j, k of J <- (c J_j + s J_k, −s J_j + c J_k)."""
-    for i in range(J.shape[0]):
-        a, b = J[i, j], J[i, k]
-        J[i, j] = c * a + s * b
-        J[i, k] = -s * a + c * b
-
-
-@_compiled
-def _add(J: Any, Rn: Any, An: Any, d: Any, n: Any, rows: Any, sides: Any, active: Any, q: int, p: int,
-         side: int) -> int:
-    """Row p (normal n, d = Jᵀ n) joins: rotate d[q+1:] to zero, R gets column d[:q+1]; returns q + 1."""
-    M = J.shape[0]
-    for j in range(M - 1, q, -1):
-        a, b = d[j - 1], d[j]
-        if b == 0.0:
-            continue
-        g = math.hypot(a, b)
-        _rotate(J, j - 1, j, a / g, b / g)
-        d[j - 1], d[j] = g, 0.0
-    for k in range(q + 1):
-        Rn[k, q] = d[k]
-    for i in range(M):
-        An[i, q] = n[i]
-    rows[q], sides[q] = p, side
-    active[p] = side
-    return q + 1
-
-
-@_compiled
-def _drop(J: Any, Rn: Any, An: Any, lam: Any, rows: Any, sides: Any, active: Any, q: int, k_drop: int) -> int:
-    """Active entry k_drop leaves; Givens rotations restore the triangle of R; returns q − 1."""
-    M = J.shape[0]
-    active[rows[k_drop]] = 0
-    for k in range(k_drop, q - 1):
-        for i in range(q):
-            Rn[i, k] = Rn[i, k + 1]
-        for i in range(M):
-            An[i, k] = An[i, k + 1]
-        lam[k] = lam[k + 1]
-        rows[k], sides[k] = rows[k + 1], sides[k + 1]
-    q -= 1
-    for i in range(q + 1):
-        Rn[i, q] = 0.0
-    for j in range(k_drop, q):
-        a, b = Rn[j, j], Rn[j + 1, j]
-        if b == 0.0:
-            continue
-        g = math.hypot(a, b)
-        c, s = a / g, b / g
-        for col in range(j, q):
-            ra, rb = Rn[j, col], Rn[j + 1, col]
-            Rn[j, col] = c * ra + s * rb
-            Rn[j + 1, col] = -s * ra + c * rb
-        Rn[j + 1, j] = 0.0
-        _rotate(J, j, j + 1, c, s)
-    return q
 
 
 @_compiled
@@ -135,14 +75,83 @@ def _normal(R1: Any, B: Any, p: int, side: int, n: Any) -> float:
 
 
 @_compiled
-def _refine(R1: Any, u_star: Any, B: Any, hi: Any, lo: Any, J: Any, Rn: Any, q: int, rows: Any, sides: Any,
-            feas_tol: float, force: bool, z: Any, U: Any, y: Any, lam: Any, w: Any, t: Any) -> None:
+def _project(Q: Any, q: int, n: Any, d: Any, res: Any) -> float:
+    """Split n = Qᵀ d + res with res ⟂ rows of Q (Gram–Schmidt twice); returns ‖res‖²."""
+    M = n.shape[0]
+    for i in range(M):
+        res[i] = n[i]
+    for k in range(q):
+        d[k] = 0.0
+    for _ in range(2):
+        for k in range(q):
+            acc = 0.0
+            for i in range(M):
+                acc += Q[k, i] * res[i]
+            d[k] += acc
+            for i in range(M):
+                res[i] -= acc * Q[k, i]
+    acc = 0.0
+    for i in range(M):
+        acc += res[i] * res[i]
+    return acc
+
+
+@_compiled
+def _add(Q: Any, Rn: Any, Nn: Any, d: Any, res: Any, d2: float, n: Any, rows: Any, sides: Any, active: Any,
+         q: int, p: int, side: int) -> int:
+    """Row p (normal n = Qᵀ d + res) joins: Q gets the row res/‖res‖, R the column (d, ‖res‖); returns q + 1."""
+    g = math.sqrt(d2)
+    for i in range(n.shape[0]):
+        Q[q, i] = res[i] / g
+        Nn[q, i] = n[i]
+    for k in range(q):
+        Rn[k, q] = d[k]
+    Rn[q, q] = g
+    rows[q], sides[q] = p, side
+    active[p] = side
+    return q + 1
+
+
+@_compiled
+def _drop(Q: Any, Rn: Any, Nn: Any, lam: Any, rows: Any, sides: Any, active: Any, q: int, k_drop: int) -> int:
+    """Active entry k_drop leaves; Givens rotations of R's and Q's rows restore the triangle; returns q − 1."""
+    M = Q.shape[1]
+    active[rows[k_drop]] = 0
+    for k in range(k_drop, q - 1):
+        for i in range(k + 2):
+            Rn[i, k] = Rn[i, k + 1]
+        for i in range(M):
+            Nn[k, i] = Nn[k + 1, i]
+        lam[k] = lam[k + 1]
+        rows[k], sides[k] = rows[k + 1], sides[k + 1]
+    q -= 1
+    for j in range(k_drop, q):
+        a, b = Rn[j, j], Rn[j + 1, j]
+        if b == 0.0:
+            continue
+        g = math.hypot(a, b)
+        c, s = a / g, b / g
+        for col in range(j, q):
+            ra, rb = Rn[j, col], Rn[j + 1, col]
+            Rn[j, col] = c * ra + s * rb
+            Rn[j + 1, col] = -s * ra + c * rb
+        Rn[j + 1, j] = 0.0
+        for i in range(M):
+            qa, qb = Q[j, i], Q[j + 1, i]
+            Q[j, i] = c * qa + s * qb
+            Q[j + 1, i] = -s * qa + c * qb
+    return q
+
+
+@_compiled
+def _refine(R1: Any, u_star: Any, B: Any, hi: Any, lo: Any, Q: Any, Rn: Any, q: int, rows: Any, sides: Any,
+            feas_tol: float, force: bool, z: Any, U: Any, y: Any, lam: Any, w: Any) -> None:
     """Meet the active rows again after the drift of the updates (up to 3 corrections; `force`: >= 1).
 
-    From z = 0 the first correction is the equality solution on the rows.
     The residual ``rₖ = sideₖ (boundₖ − yₖ)`` of the active rows is removed by the least-norm
-    change ``δ = J₁ R⁻ᵀ r`` (``N = J₁ R``, so ``N (NᵀN)⁻¹ = J₁ R⁻ᵀ``); after a correction the
-    multipliers are formed afresh from stationarity, ``λ = −R⁻¹ J₁ᵀ z``.
+    change ``δ = Qᵀ R⁻ᵀ r`` (``N = Qᵀ R``, so ``N (NᵀN)⁻¹ = Qᵀ R⁻ᵀ``); from z = 0 the first
+    correction is the equality solution on the rows. After a correction the multipliers are
+    formed afresh from stationarity, ``λ = −R⁻¹ Q z``.
     """
     M = z.shape[0]
     for step in range(3):
@@ -160,59 +169,52 @@ def _refine(R1: Any, u_star: Any, B: Any, hi: Any, lo: Any, J: Any, Rn: Any, q: 
             for j in range(k):
                 acc -= Rn[j, k] * w[j]
             w[k] = acc / Rn[k, k]
-        for i in range(M):
-            acc = 0.0
-            for k in range(q):
-                acc += J[i, k] * w[k]
-            z[i] += acc
+        for k in range(q):
+            for i in range(M):
+                z[i] += w[k] * Q[k, i]
         _back(R1, z, u_star, U)
         _rows_at(B, U, y)
-        for k in range(q):  # λ = −R⁻¹ J₁ᵀ z
+        for k in range(q - 1, -1, -1):  # λ = −R⁻¹ Q z
             acc = 0.0
             for i in range(M):
-                acc += J[i, k] * z[i]
-            t[k] = acc
-        for k in range(q - 1, -1, -1):
-            acc = t[k]
+                acc += Q[k, i] * z[i]
             for c in range(k + 1, q):
-                acc += Rn[k, c] * lam[c]  # (lam holds −R⁻¹ J₁ᵀ z for c > k)
+                acc += Rn[k, c] * lam[c]  # (lam[c] holds −(R⁻¹ Q z)_c for c > k)
             lam[k] = -acc / Rn[k, k]
 
 
 @_compiled
-def solve(R1: Any, u_star: Any, B: Any, hi: Any, lo: Any, y0: Any, warm: Any, feas_tol: float,
-          accept_tol: float, dep_tol: float, stat_tol: float, max_iter: int, U: Any, z: Any,
-          rows: Any, sides: Any, mult: Any) -> tuple[int, int, int]:
+def solve(R1: Any, u_star: Any, B: Any, hi: Any, lo: Any, y0: Any, warm: Any, code_of: Any, row_of: Any,
+          feas_tol: float, accept_tol: float, dep_tol: float, stat_tol: float, max_iter: int, U: Any, z: Any,
+          rows: Any, mult: Any) -> tuple[int, int, int]:
     """Minimize ``‖R1 (U − u*)‖²`` s.t. ``lo ≤ B U ≤ hi``; returns (status, q, iterations).
 
-    `warm` holds the previous active rows as signed codes ``±(row + 1)`` (+: upper side): they
-    start as equalities (dependent ones left out), and rows with negative multipliers leave one
-    at a time (an iteration each), so the start is dual feasible. A row enters when it is violated by more than
-    ``feas_tol · max(1, |bound|)`` (the most violated one, scaled by ‖bᵢ‖). On return, U, z
-    (R1 (U − u*)) and the first q entries of rows, sides (+1 upper, −1 lower) and mult (the
-    multipliers of ‖z‖², i.e. of the criterion J) describe the solution; status OK only when
-    the KKT conditions hold: every row to ``accept_tol · max(1, |bound|)``, multipliers >= 0,
-    the active rows met to the same tolerance, ``‖z + Σ λₖ nₖ‖ <= stat_tol · ‖z‖``.
+    The rows are numbered as one-sided rows (those of ``C U ≤ d``): ``code_of[row] = ±(i + 1)``
+    is row i of B on its upper (+) or lower (−) side, ``row_of[0 or 1, i]`` the one-sided row
+    of row i of B on its upper or lower side. `warm` holds one-sided rows (the previous
+    active set): they start as equalities (dependent ones left out), and the row with the
+    most negative multiplier leaves, one at a time (an iteration each), until the start is
+    dual feasible. A row enters when it is violated by more than ``feas_tol · max(1, |bound|)``
+    (the most violated one, scaled by ‖bᵢ‖). On return, U, z (R1 (U − u*)) and the first q
+    entries of rows (one-sided) and mult (the multipliers of the criterion J = ‖z‖² + c)
+    describe the solution; status OK only when the KKT conditions hold: every row to
+    ``accept_tol · max(1, |bound|)``, multipliers >= 0, the active rows met to the same
+    tolerance, ``‖z + Σ λₖ nₖ‖ <= stat_tol · ‖z‖`` (λ of ½‖z‖²).
     """
     M = u_star.shape[0]
     h = B.shape[0]
-    J = np.zeros((M, M))
-    for i in range(M):
-        J[i, i] = 1.0
-    Rn = np.zeros((M, M))
+    Q = np.empty((M, M))
+    Rn = np.empty((M, M))
+    Nn = np.empty((M, M))  # row k: the active normal n_k = side_k · R1⁻ᵀ b_k
     lam = np.zeros(M + 1)
-    An = np.zeros((M, M))  # column k: the active normal n_k = side_k · a_k
     d = np.empty(M)
     n = np.empty(M)
+    res = np.empty(M)
     r = np.empty(M)
     y = np.empty(h)
-    norms = np.empty(h)
-    active = np.zeros(h, dtype=np.int8)  # per row: 0, or the side it is active on
-    for i in range(h):
-        acc = 0.0
-        for c in range(M):
-            acc += B[i, c] * B[i, c]
-        norms[i] = math.sqrt(acc) if acc > 0.0 else 1.0
+    act = np.empty(M, dtype=np.int64)  # active rows of B and their sides
+    sides = np.empty(M, dtype=np.int64)
+    active = np.zeros(h, dtype=np.int8)  # per row of B: 0, or the side it is active on
     for i in range(M):
         z[i] = 0.0
         U[i] = u_star[i]
@@ -221,30 +223,20 @@ def solve(R1: Any, u_star: Any, B: Any, hi: Any, lo: Any, y0: Any, warm: Any, fe
     q = 0
     iterations = 0
     status = OK
-    # Warm start: the guessed rows (independent ones, in order) as equalities, then the row with
-    # the most negative multiplier dropped (one iteration each) until the start is dual feasible.
+    # Warm start: the guessed rows as equalities, then negative multipliers dropped.
     for w in range(warm.shape[0]):
-        i, side = abs(warm[w]) - 1, 1 if warm[w] > 0 else -1
-        if i < 0 or i >= h or active[i] != 0 or not abs(hi[i] if side > 0 else lo[i]) < math.inf:
+        if warm[w] < 0 or warm[w] >= code_of.shape[0] or q == M:
+            continue
+        code = code_of[warm[w]]
+        i, side = abs(code) - 1, 1 if code > 0 else -1
+        if active[i] != 0 or not abs(hi[i] if side > 0 else lo[i]) < math.inf:
             continue
         nn = _normal(R1, B, i, side, n)
-        for j in range(M):
-            acc = 0.0
-            for c in range(M):
-                acc += J[c, j] * n[c]
-            d[j] = acc
-        d2 = 0.0
-        for j in range(q, M):
-            d2 += d[j] * d[j]
+        d2 = _project(Q, q, n, d, res)
         if d2 > dep_tol * dep_tol * nn:
-            q = _add(J, Rn, An, d, n, rows, sides, active, q, i, side)
+            q = _add(Q, Rn, Nn, d, res, d2, n, act, sides, active, q, i, side)
     while q > 0:
-        for i in range(M):
-            z[i] = 0.0
-            U[i] = u_star[i]
-        for i in range(h):
-            y[i] = y0[i]
-        _refine(R1, u_star, B, hi, lo, J, Rn, q, rows, sides, feas_tol, True, z, U, y, lam, d, r)
+        _refine(R1, u_star, B, hi, lo, Q, Rn, q, act, sides, feas_tol, True, z, U, y, lam, r)
         lam_max = 0.0
         for k in range(q):
             lam_max = max(lam_max, abs(lam[k]))
@@ -254,33 +246,37 @@ def solve(R1: Any, u_star: Any, B: Any, hi: Any, lo: Any, y0: Any, warm: Any, fe
                 k_drop, worst = k, lam[k]
         if k_drop < 0:
             break
-        q = _drop(J, Rn, An, lam, rows, sides, active, q, k_drop)
+        q = _drop(Q, Rn, Nn, lam, act, sides, active, q, k_drop)
         iterations += 1
-        if q == 0:
-            for i in range(M):
-                z[i] = 0.0
-                U[i] = u_star[i]
-            for i in range(h):
-                y[i] = y0[i]
+        for i in range(M):
+            z[i] = 0.0
+            U[i] = u_star[i]
+        for i in range(h):
+            y[i] = y0[i]
     while True:
-        # The row to add: the most violated one.
+        # The row to add: the most violated one (scaled by ‖bᵢ‖).
         p, side, best = -1, 0, 0.0
         for i in range(h):
             if active[i] != 0:
                 continue
             v = y[i] - hi[i]
-            if v > feas_tol * max(1.0, abs(hi[i])) and v / norms[i] > best:
-                p, side, best = i, 1, v / norms[i]
+            if v > feas_tol * max(1.0, abs(hi[i])):
+                nb = 0.0
+                for c in range(M):
+                    nb += B[i, c] * B[i, c]
+                if v * v > best * nb:
+                    p, side, best = i, 1, v * v / nb
             v = lo[i] - y[i]
-            if v > feas_tol * max(1.0, abs(lo[i])) and v / norms[i] > best:
-                p, side, best = i, -1, v / norms[i]
+            if v > feas_tol * max(1.0, abs(lo[i])):
+                nb = 0.0
+                for c in range(M):
+                    nb += B[i, c] * B[i, c]
+                if v * v > best * nb:
+                    p, side, best = i, -1, v * v / nb
         if p < 0:
             break
         nn = _normal(R1, B, p, side, n)
-        if side > 0:
-            cp = y[p] - hi[p]
-        else:
-            cp = lo[p] - y[p]
+        cp = y[p] - hi[p] if side > 0 else lo[p] - y[p]
         lam_p = 0.0
         added = False
         while not added:
@@ -288,15 +284,8 @@ def solve(R1: Any, u_star: Any, B: Any, hi: Any, lo: Any, y0: Any, warm: Any, fe
             if iterations > max_iter:
                 status = MAX_ITER
                 break
-            # d = Jᵀ n; primal step −J₂ d₂ (‖d₂‖² per unit), dual step r = R⁻¹ d₁.
-            for j in range(M):
-                acc = 0.0
-                for i in range(M):
-                    acc += J[i, j] * n[i]
-                d[j] = acc
-            d2 = 0.0
-            for j in range(q, M):
-                d2 += d[j] * d[j]
+            # n = Qᵀ d + res: primal step −res (‖res‖² per unit), dual step r = R⁻¹ d.
+            d2 = _project(Q, q, n, d, res)
             for k in range(q - 1, -1, -1):
                 acc = d[k]
                 for c in range(k + 1, q):
@@ -309,35 +298,34 @@ def solve(R1: Any, u_star: Any, B: Any, hi: Any, lo: Any, y0: Any, warm: Any, fe
             for k in range(q):
                 if r[k] > dep_tol * r_max and lam[k] < t1 * r[k]:
                     t1, k_drop = max(lam[k], 0.0) / r[k], k
-            t2 = cp / d2 if d2 > dep_tol * dep_tol * nn else math.inf
+            full = d2 > dep_tol * dep_tol * nn and q < M
+            t2 = cp / d2 if full else math.inf
             if t1 == math.inf and t2 == math.inf:
                 status = INFEASIBLE
                 break
             t = min(t1, t2)
-            if t2 < math.inf:
+            if full:
                 for i in range(M):
-                    acc = 0.0
-                    for j in range(q, M):
-                        acc += J[i, j] * d[j]
-                    z[i] -= t * acc
+                    z[i] -= t * res[i]
                 cp -= t * d2
             for k in range(q):
                 lam[k] -= t * r[k]
             lam_p += t
-            if t2 <= t1:  # full step: p joins; rotate d[q+1:] to zero, R gets column d[:q+1]
+            if t2 <= t1:  # full step: p joins
                 lam[q] = lam_p
-                q = _add(J, Rn, An, d, n, rows, sides, active, q, p, side)
+                q = _add(Q, Rn, Nn, d, res, d2, n, act, sides, active, q, p, side)
                 added = True
-            else:  # partial step: the row of k_drop leaves; restore the triangle
-                q = _drop(J, Rn, An, lam, rows, sides, active, q, k_drop)
+            else:  # partial step: the row of k_drop leaves
+                q = _drop(Q, Rn, Nn, lam, act, sides, active, q, k_drop)
         if status != OK:
             break
         _back(R1, z, u_star, U)
         _rows_at(B, U, y)
     if status == OK:
-        _refine(R1, u_star, B, hi, lo, J, Rn, q, rows, sides, feas_tol, False, z, U, y, lam, d, r)
+        _refine(R1, u_star, B, hi, lo, Q, Rn, q, act, sides, feas_tol, False, z, U, y, lam, r)
     for k in range(q):
         mult[k] = 2.0 * max(lam[k], 0.0)
+        rows[k] = row_of[0 if sides[k] > 0 else 1, act[k]]
     if status != OK:
         return status, q, iterations
     # The KKT conditions of the answer, from U itself (y = B U was formed from the final U).
@@ -354,12 +342,12 @@ def solve(R1: Any, u_star: Any, B: Any, hi: Any, lo: Any, y0: Any, warm: Any, fe
     for k in range(q):
         if lam[k] < -dep_tol * lam_max:
             return DUAL, q, iterations
-        i = rows[k]
+        i = act[k]
         bound = hi[i] if sides[k] > 0 else lo[i]
         if abs(y[i] - bound) > accept_tol * max(1.0, abs(bound)):
             return SLACKNESS, q, iterations
         for c in range(M):
-            r[c] += lam[k] * An[c, k]
+            r[c] += lam[k] * Nn[k, c]
     rr = 0.0
     for i in range(M):
         rr += r[i] * r[i]
