@@ -277,7 +277,7 @@ def bench_constrained(N: int, steps: int, warmup: int, rounds: int = 8, limit: f
         its = np.asarray(act["iterations"])
         t_unc = np.asarray(cases["unconstrained"]["t"])
 
-        def round_ratios(t: np.ndarray, on_: np.ndarray, case: dict) -> list[float]:
+        def round_ratios(t: np.ndarray, on_: np.ndarray, case: dict, cases: dict = cases) -> list[float]:
             """Per round: median active step / median unconstrained step of the same round."""
             rounds, base_t = np.asarray(case["round"]), np.asarray(cases["unconstrained"]["t"])
             base_r = np.asarray(cases["unconstrained"]["round"])
