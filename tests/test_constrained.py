@@ -10,6 +10,7 @@ import scipy.sparse as sp
 
 from gpcbench.control import DriveConstraints, discretize, prediction_matrices, solve_constrained, solve_square_root
 from gpcbench.control.qp import ActiveSetQP
+from gpcbench.control.qp_compiled import compile_kernel
 from gpcbench.control.solve import problem_arrays
 from gpcbench.errors import DimensionError
 
@@ -110,6 +111,8 @@ def test_solve_constrained_matches_clarabel_and_satisfies_kkt_on_500_gpc_problem
     margin of ~50 on these problems. Complementarity
     |μᵢ (cᵢᵀu − dᵢ)| is relative to Σ|μᵢ dᵢ|.
     """
+    if engine == "kernel":
+        compile_kernel()  # seconds the first time on a machine, then numba's cache
     rng = np.random.default_rng(20261215)
     n_active, worst, engines = 0, 0.0, {"kernel": 0, "daqp": 0, "goldfarb-idnani": 0}
     for trial in range(500):
@@ -165,6 +168,7 @@ def test_two_sided_path_of_the_loop_matches_the_checked_solve():
     1e-9 N (1e-11 relative above 100 N), multipliers >= 0 of rows met with equality. The exact warm start, with its
     lower-bound rows flagged as such, takes DAQP no more iterations than the cold start.
     """
+    compile_kernel()
     rng = np.random.default_rng(20261216)
     checked, its_cold, its_warm, fallbacks = 0, 0, 0, 0
     kernel_its = {"cold": 0, "warm": 0, "solves": 0}
