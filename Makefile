@@ -14,9 +14,10 @@ $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e ".[dev,bench,live,cloud]"
-	# The Riccati kernel and the model stages' kernels (numba) into the on-disk cache, so that no run compiles them.
+	# The numba kernels (Riccati recursion, model stages, constrained solve) into their on-disk cache, so that no run compiles them.
 	$(PY) -c "from gpcbench.control.riccati import compile_kernel; compile_kernel()"
 	$(PY) -c "from gpcbench.control.sample_model import compile_kernel; compile_kernel()"
+	$(PY) -c "from gpcbench.control.qp_compiled import compile_kernel; compile_kernel()"
 	touch $(STAMP)
 
 # The independent MCAP reader (TypeScript @mcap/*) used by the node-marked tests.
