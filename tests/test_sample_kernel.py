@@ -85,7 +85,8 @@ def test_series_increment_and_markov_table_equal_the_plain_functions(kern):
                                                 ("incremental", "discrete")])
 def test_the_controller_gives_the_same_step_with_and_without_the_kernels(kern, monkeypatch, variant, increment):
     model = RobotModel(SlidingStar())
-    fast = GPCController(model, 0.02, prediction_horizon=10, control_horizon=9, variant=variant, increment=increment)
+    fast = GPCController(model, 0.02, prediction_horizon=10, control_horizon=9, variant=variant, increment=increment,
+                         compiled="always")
     monkeypatch.setattr(sample_model, "_loaded", False)  # as with no cache: the plain functions
     plain = GPCController(model, 0.02, prediction_horizon=10, control_horizon=9, variant=variant, increment=increment)
     assert fast._sample.kernels is not None and plain._sample.kernels is None
@@ -116,3 +117,33 @@ def test_the_loaded_kernels_never_compile(kern):
     with pytest.raises(TypeError):  # another argument type: no compile inside a run
         kern.markov_table(np.eye(2, dtype=np.float32), np.ones((2, 1)), np.ones((1, 2)),
                           np.empty((2, 1, 2)), np.empty((1, 2, 2)), np.empty((3, 1, 1)))
+
+
+def test_auto_compiles_the_model_stages_only_where_numba_is_loaded_anyway(kern):
+    from gpcbench.control.constrained import DriveConstraints
+
+    model = RobotModel(SlidingStar())
+    short = GPCController(model, 0.02, prediction_horizon=10, control_horizon=9, variant="incremental")
+    assert short._sample.kernels is None  # the default run: no numba for a 10-sample window
+    long = GPCController(model, 0.02, prediction_horizon=50, variant="absolute")  # a Riccati window
+    assert long._sample.kernels is not None
+    limited = GPCController(model, 0.02, prediction_horizon=10, variant="absolute",
+                            constraints=DriveConstraints(n_act=4, nu=4, control_horizon=10, incremental=False, dt=0.02,
+                                                         lower=[-32.0] * 4, upper=[32.0] * 4))
+    assert limited._sample.kernels is not None
+    never = GPCController(model, 0.02, prediction_horizon=50, variant="absolute", compiled="never")
+    assert never._sample.kernels is None
+    with pytest.raises(ValueError, match="compiled"):
+        GPCController(model, 0.02, compiled="yes")
+
+
+def test_the_default_run_does_not_import_numba(tmp_path):
+    import subprocess
+    import sys
+
+    code = ("import sys, gpcbench\n"
+            "sim = gpcbench.simulate_experiment(gpcbench.load_config({}))\n"
+            "assert sim.status == 'completed', sim.status\n"
+            "print('numba' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=tmp_path)
+    assert out.stdout.strip() == "False"  # its cold start and memory do not pay for numba

@@ -27,6 +27,7 @@ from gpcbench.control.model import ControllerModel
 from gpcbench.control.predict import check_horizons
 from gpcbench.control.riccati import WindowSolver, compile_kernel, kernel
 from gpcbench.control.sample_model import SampleModel
+from gpcbench.control.sample_model import compile_kernel as compile_sample_kernel
 from gpcbench.control.solve import expand_weight
 from gpcbench.control.steps import GPCSolution, GPCStep, _stage_times
 from gpcbench.errors import DimensionError, SimulationError
@@ -57,6 +58,8 @@ STAGES = ("kinematics", "observer", *SOLVE_STAGES)
 LINEARIZATIONS = ("difference", "tangent")
 #: Accepted values of ``solver``.
 SOLVERS = ("auto", "dense", "riccati")
+#: ``compiled`` of :class:`GPCController`: when the model stages run as numba kernels.
+COMPILED = ("auto", "always", "never")
 #: ``solver="auto"`` takes the Riccati recursion from this many criterion rows (samples
 #: No+1..last) on, when its compiled kernel is cached; below, the dense QR is as fast
 #: (benchmarks/README.md, "Long horizons").
@@ -118,6 +121,10 @@ class GPCController:
         numba's cache (``make install`` compiles it), else the dense QR; "riccati" compiles
         the kernel if needed (seconds, once per installation). The constrained step always
         solves densely (its QP works on the dense factor).
+    compiled : {"auto", "always", "never"}, optional
+        Model stages as the numba kernels of :mod:`~gpcbench.control.sample_kernel` (~30 µs
+        less per N = 10 step; numba costs a process 0.5-1 s and ~110 MB once). "auto": only
+        where numba is loaded anyway (constraints, a Riccati window) and cached; "always" compiles.
     increment : {"continuous", "discrete"}, optional
         Incremental variant only: the paper's model of ũ = u̇ held over the sample (default;
         u ramps inside it) or the step u(k) = u(k-1) + δ ũ held over the sample, the one the
@@ -178,6 +185,7 @@ class GPCController:
         constraints: DriveConstraints | None = None,
         solver: str = "auto",
         increment: str = "continuous",
+        compiled: str = "auto",
     ) -> None:
         for attr in ("drift", "input_matrix", "to_actuator"):
             if not callable(getattr(model, attr, None)):
@@ -195,6 +203,9 @@ class GPCController:
         if self.solver == "riccati":
             compile_kernel()
         self.increment = check_choice("increment", increment, INCREMENTS)
+        self.compiled = check_choice("compiled", compiled, COMPILED)
+        if self.compiled == "always":
+            compile_sample_kernel()
 
         self.model = model
         self.ny, self.nu = ny, nu
@@ -207,8 +218,11 @@ class GPCController:
         else:
             self._qu_unit = expand_weight("input_weight", input_weight, nu, "nu", nu)
 
+        needs_numba = constraints is not None or self.solver == "riccati" or (
+            self.solver == "auto" and N - No >= RICCATI_FROM_ROWS and kernel() is not None)
+        use_kernels = self.compiled == "always" or (self.compiled == "auto" and needs_numba)
         self._sample = SampleModel(model, self.dt, self.incremental, linearization, self.discretization,
-                                   self.series_order, self.kappa, self.increment == "discrete")
+                                   self.series_order, self.kappa, self.increment == "discrete", use_kernels)
         self.nx = self._sample.nx
         self._C = self._sample.C
         if constraints is not None and (constraints.nu, constraints.control_horizon) != (nu, Nu):

@@ -162,6 +162,9 @@ class SampleModel:
     discrete_increment : bool
         Incremental variant only: the step u(k) = u(k-1) + δ ũ held over the sample (state
         [y, ẏ, ÿ⁻]) instead of the paper's ũ held over it.
+    compiled : bool, optional
+        Run the stages as the compiled kernels when numba's cache holds them (default True;
+        False: the same functions uncompiled, no numba import).
 
     Attributes
     ----------
@@ -172,7 +175,8 @@ class SampleModel:
     """
 
     def __init__(self, model: ControllerModel, dt: float, incremental: bool, linearization: str,
-                 discretization: str, series_order: int, kappa: float, discrete_increment: bool) -> None:
+                 discretization: str, series_order: int, kappa: float, discrete_increment: bool,
+                 compiled: bool = True) -> None:
         ny, nu = model.ny, model.nu
         self.model, self.dt, self.ny, self.nu = model, dt, ny, nu
         self.linearization, self.discretization, self.kappa = linearization, discretization, kappa
@@ -202,7 +206,7 @@ class SampleModel:
         # The compiled stages (:mod:`~gpcbench.control.sample_kernel`) when numba's cache holds
         # them: the series and the discrete increment for every model, the linearization for
         # the Sliding Star's own drift and g with drive inputs.
-        self.kernels = kernel()
+        self.kernels = kernel() if compiled else None
         self._increment = plain_increment if self.kernels is None else self.kernels.discrete_increment
         self._kernel: Any = None  # the compiled linearization, or None
         if self.kernels is not None:
