@@ -52,6 +52,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import scaling  # noqa: E402
 
+from gpcbench import replace  # noqa: E402
 from gpcbench.build import build_experiment, build_observer  # noqa: E402
 from gpcbench.config import default_config  # noqa: E402
 from gpcbench.control import (  # noqa: E402
@@ -337,6 +338,7 @@ def bench_loop(repeats: int) -> dict:
     walls, steps = [], 0
     step_us: list[float] = []
     run_medians: list[float] = []
+    compiled_cfg, compiled_medians = replace(cfg, **{"controller.compiled": "always"}), []
     for _ in range(repeats):
         exp = build_experiment(cfg)
         rec: list = []
@@ -348,9 +350,17 @@ def bench_loop(repeats: int) -> dict:
         steps = res.steps
         step_us.extend(r.step_time for r in rec)
         run_medians.append(float(np.median([r.step_time for r in rec])) * 1e6)
+        # The same loop with the model stages compiled (controller.compiled: always), interleaved.
+        exp_c = build_experiment(compiled_cfg)
+        rec.clear()
+        with threadpool_limits(limits=1, user_api="blas"), np.errstate(all="ignore"):
+            simulate(exp_c.plant, exp_c.robot, exp_c.observer, exp_c.policy, exp_c.reference, exp_c.safety,
+                     exp_c.n_steps, exp_c.dt, callback=rec.append, settle_steps=exp_c.settle_steps)
+        compiled_medians.append(float(np.median([r.step_time for r in rec])) * 1e6)
     wall = float(np.median(walls))
     simulated = steps * exp.dt
     return {
+        "controller_step_in_loop_compiled_run_medians_us": compiled_medians,
         "steps": steps, "settle_steps": exp.settle_steps, "simulated_s": simulated,
         "wall_s_median": wall, "wall_s_best": min(walls), "wall_s_all": walls,
         "realtime_factor": simulated / wall,
@@ -768,6 +778,9 @@ def targets(res: dict) -> list[dict]:
             min(lp["controller_step_in_loop_run_medians_us"]), "<=", 100, "us", inloop["median_us"])
         add("controller step in the default experiment's loop, issue 17: median (best run)",
             min(lp["controller_step_in_loop_run_medians_us"]), "<=", 70, "us", inloop["median_us"])
+        add("the same loop with controller.compiled: always, issue 17: median (best run)",
+            min(lp["controller_step_in_loop_compiled_run_medians_us"]), "<=", 70, "us",
+            float(np.median(lp["controller_step_in_loop_compiled_run_medians_us"])))
         add("controller step in the default experiment's loop: p99 (all runs)", inloop["p99_us"], "<=",
             300, "us")
         add("closed loop (simulate), default experiment: real-time factor (best run)",

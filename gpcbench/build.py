@@ -308,6 +308,7 @@ def _gpc_policy(ctrl: GPCConfig, cfg: ExperimentConfig, robot: SlidingStar, refe
         kappa=ctrl.kappa,
         constraints=build_constraints(ctrl, cfg, robot, reference),
         increment=ctrl.increment,
+        compiled=ctrl.compiled,
     )
     return GPCPolicy(gpc, reference, dt)
 

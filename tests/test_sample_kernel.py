@@ -147,3 +147,16 @@ def test_the_default_run_does_not_import_numba(tmp_path):
             "print('numba' in sys.modules)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=tmp_path)
     assert out.stdout.strip() == "False"  # its cold start and memory do not pay for numba
+
+
+def test_the_config_switch_reaches_the_controller(kern):
+    import gpcbench
+    from gpcbench.build import build_experiment
+    from gpcbench.errors import ConfigError
+
+    base = gpcbench.load_config({})
+    for value, compiled in (("always", True), ("never", False), ("auto", False)):
+        experiment = build_experiment(gpcbench.replace(base, **{"controller.compiled": value}))
+        assert (experiment.policy.controller._sample.kernels is not None) is compiled, value
+    with pytest.raises(ConfigError, match="controller.compiled: expected 'auto', 'always' or 'never'"):
+        gpcbench.replace(base, **{"controller.compiled": "yes"})

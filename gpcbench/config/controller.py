@@ -162,6 +162,9 @@ class GPCConfig(_Model):
     increment: Literal["continuous", "discrete"] = "discrete"
     """Incremental variant only. continuous: the paper's model of u' held over the sample (u ramps inside it,
     eqs. 18-22); discrete: the step Delta u = t_s u' on the ZOH model, which describes what the drives get."""
+    compiled: Literal["auto", "always", "never"] = "auto"
+    """Model stages as numba kernels (~30 us less per N = 10 step; numba costs the process 0.5-1 s and ~110 MB).
+    auto: only where numba is loaded anyway (constraints, horizons of the Riccati recursion); always; never."""
     observer: ObserverConfig = ModelObserverConfig()
     """State observer supplying [y, y', y'']."""
     constraints: ConstraintsConfig | None = None
