@@ -307,8 +307,7 @@ def _gpc_policy(ctrl: GPCConfig, cfg: ExperimentConfig, robot: SlidingStar, refe
         series_order=ctrl.discretization.order,
         kappa=ctrl.kappa,
         constraints=build_constraints(ctrl, cfg, robot, reference),
-        increment=ctrl.increment,
-        compiled=ctrl.compiled,
+        increment=ctrl.increment, compiled=ctrl.compiled,
     )
     return GPCPolicy(gpc, reference, dt)
 
