@@ -87,7 +87,7 @@ def test_the_controller_gives_the_same_step_with_and_without_the_kernels(kern, m
     model = RobotModel(SlidingStar())
     fast = GPCController(model, 0.02, prediction_horizon=10, control_horizon=9, variant=variant, increment=increment,
                          compiled="always")
-    monkeypatch.setattr(sample_model, "_loaded", False)  # as with no cache: the plain functions
+    monkeypatch.setattr(sample_model.KERNELS, "loaded", False)  # as with no cache: the plain functions
     plain = GPCController(model, 0.02, prediction_horizon=10, control_horizon=9, variant=variant, increment=increment)
     assert fast._sample.kernels is not None and plain._sample.kernels is None
     w = np.tile([0.01, -0.02, 0.03], (10, 1))
@@ -108,9 +108,9 @@ def test_a_cache_older_than_a_source_is_not_used(kern, monkeypatch, tmp_path):
     future = time.time() + 3600
     os.utime(newer, (future, future))
     monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
-    assert sample_model._cache_state() is True
-    monkeypatch.setattr(sample_model, "_SOURCES", (*sample_model._SOURCES, newer))
-    assert sample_model._cache_state() is None  # stale: kernel() would not load it
+    assert sample_model.KERNELS.state() is True
+    monkeypatch.setattr(sample_model.KERNELS, "sources", (*sample_model.KERNELS.sources, newer))
+    assert sample_model.KERNELS.state() is None  # stale: kernel() would not load it
 
 
 def test_the_loaded_kernels_never_compile(kern):

@@ -8,26 +8,19 @@ only loaded in a run: :func:`kernel` gives it when it is compiled or cached, els
 
 from __future__ import annotations
 
-import importlib
-import os
-import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from gpcbench.control.riccati import _load_cached
+from gpcbench.control.kernel_cache import KernelCache
 
-__all__ = ["REASONS", "CompiledQP", "compile_kernel", "kernel"]
+__all__ = ["KERNELS", "REASONS", "CompiledQP", "compile_kernel", "kernel"]
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 I64 = NDArray[np.int64]
 
-_MODULE = "gpcbench.control.qp_kernel"
-#: The loaded kernel module, False once it is known to be neither compiled nor cached.
-_loaded: Any = None
 #: Why a kernel answer was not taken, by its status (0 is an accepted answer).
 REASONS = ("optimal", "infeasible", "iteration limit", "kkt: primal feasibility", "kkt: dual feasibility",
            "kkt: complementarity", "kkt: stationarity")
@@ -50,11 +43,8 @@ def _signature() -> tuple[Any, ...]:
     return tuple(typeof(a) for a in _sample_args())
 
 
-def _cache_present() -> bool:
-    """Whether numba's cache of the kernel may exist, without importing numba (a cheap no)."""
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return True
-    return any(Path(__file__).with_name("__pycache__").glob("qp_kernel.solve-*.nbi"))
+#: The solve's kernel module and its cache (:class:`~gpcbench.control.kernel_cache.KernelCache`).
+KERNELS = KernelCache("gpcbench.control.qp_kernel", lambda mod: {"solve": _signature()}, "qp_kernel.solve-*.nbi")
 
 
 def kernel() -> Any:
@@ -73,14 +63,8 @@ def kernel() -> Any:
     >>> kernel() is not None
     True
     """
-    global _loaded
-    if _loaded is None:
-        _loaded = False
-        if _cache_present():
-            mod = importlib.import_module(_MODULE)
-            if _load_cached(mod.solve, _signature()):
-                _loaded = mod
-    return None if _loaded is False else _loaded.solve
+    mod = KERNELS.load()
+    return None if mod is None else mod.solve
 
 
 def compile_kernel() -> float:
@@ -96,15 +80,7 @@ def compile_kernel() -> float:
     >>> compile_kernel() >= 0.0
     True
     """
-    global _loaded
-    t0 = time.perf_counter()
-    if _loaded:
-        return 0.0
-    mod = importlib.import_module(_MODULE)
-    mod.solve.compile(_signature())
-    mod.solve.disable_compile()
-    _loaded = mod
-    return time.perf_counter() - t0
+    return KERNELS.compile()
 
 
 class CompiledQP:

@@ -18,33 +18,22 @@ None — then :class:`~gpcbench.control.gpc.GPCController` keeps the dense solve
 
 from __future__ import annotations
 
-import importlib
-import os
-import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from gpcbench.control.kernel_cache import KernelCache
 from gpcbench.control.predict import Predictor
 from gpcbench.control.solve import SquareRootSolver
 
-__all__ = ["RiccatiSolver", "WindowSolver", "compile_kernel", "kernel"]
+__all__ = ["KERNELS", "RiccatiSolver", "WindowSolver", "compile_kernel", "kernel"]
 
 Array = NDArray[np.float64]
 
-_MODULE = "gpcbench.control.riccati_kernel"
-#: The loaded kernel module, False once it is known to be neither compiled nor cached.
-_loaded: Any = None
-
-
-def _cache_present() -> bool:
-    """Whether numba's cache of the kernel may exist, without importing numba (a cheap no)."""
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return True  # numba decides where; let it look
-    cache = Path(__file__).with_name("__pycache__")
-    return any(cache.glob("riccati_kernel.recursion-*.nbi"))
+#: The recursion's kernel module and its cache (:class:`~gpcbench.control.kernel_cache.KernelCache`).
+KERNELS = KernelCache("gpcbench.control.riccati_kernel", lambda mod: {"recursion": _signature(mod)},
+                      "riccati_kernel.recursion-*.nbi")
 
 
 def _signature(mod: Any) -> tuple[Any, ...]:
@@ -54,28 +43,6 @@ def _signature(mod: Any) -> tuple[Any, ...]:
 
     typeof: Any = numba.typeof
     return tuple(typeof(a) for a in solver._args())
-
-
-def _load_cached(disp: Any, sig: tuple[Any, ...]) -> bool:
-    """Add the cached overload of `sig` to the dispatcher; False (nothing done) on a cache miss.
-
-    What ``Dispatcher.compile`` does on a cache hit (numba 0.60-0.68), without its fall-through
-    to compiling on a miss. On any other numba the kernel is treated as not cached.
-    """
-    try:
-        from numba.core.compiler_lock import global_compiler_lock
-
-        with global_compiler_lock:
-            cres = disp._cache.load_overload(sig, disp.targetctx)
-            if cres is None:
-                return False
-            if not cres.objectmode:
-                disp.targetctx.insert_user_function(cres.entry_point, cres.fndesc, [cres.library])
-            disp.add_overload(cres)
-    except (AttributeError, TypeError):  # pragma: no cover - another numba's internals
-        return False
-    disp.disable_compile()  # a call with other argument types raises instead of compiling
-    return True
 
 
 def kernel() -> Any:
@@ -95,14 +62,8 @@ def kernel() -> Any:
     >>> kernel() is not None
     True
     """
-    global _loaded
-    if _loaded is None:
-        _loaded = False
-        if _cache_present():
-            mod = importlib.import_module(_MODULE)
-            if _load_cached(mod.recursion, _signature(mod)):
-                _loaded = mod
-    return None if _loaded is False else _loaded.recursion
+    mod = KERNELS.load()
+    return None if mod is None else mod.recursion
 
 
 def compile_kernel() -> float:
@@ -120,15 +81,7 @@ def compile_kernel() -> float:
     >>> compile_kernel() >= 0.0
     True
     """
-    global _loaded
-    t0 = time.perf_counter()
-    if _loaded:
-        return 0.0
-    mod = importlib.import_module(_MODULE)
-    mod.recursion.compile(_signature(mod))
-    mod.recursion.disable_compile()
-    _loaded = mod
-    return time.perf_counter() - t0
+    return KERNELS.compile()
 
 
 class RiccatiSolver:

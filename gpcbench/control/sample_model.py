@@ -10,10 +10,7 @@ the difference (or tangent) linearization of the drift at the current state
 
 from __future__ import annotations
 
-import importlib
-import os
 import time
-import warnings
 from pathlib import Path
 from typing import Any
 
@@ -24,42 +21,22 @@ from gpcbench._validate import check_array
 from gpcbench.control.compose import StateSpace
 from gpcbench.control.discretize import SeriesEvaluator, discretize_augmented
 from gpcbench.control.discretize import discrete_increment as plain_increment
+from gpcbench.control.kernel_cache import KernelCache
 from gpcbench.control.linearize import batch_of, difference_coefficients, evaluator, tangent_linearization
 from gpcbench.control.model import ControllerModel, RobotModel
-from gpcbench.control.riccati import _load_cached
 from gpcbench.robot import SlidingStar
 
-__all__ = ["SampleModel", "compile_kernel", "kernel"]
+__all__ = ["KERNELS", "SampleModel", "compile_kernel", "kernel"]
 
 Array = NDArray[np.float64]
 
-_MODULE = "gpcbench.control.sample_kernel"
 _HERE = Path(__file__).resolve().parent
-#: The linearization kernel's source and the sources of the functions it compiles: numba checks
-#: only the first for staleness, so a cache older than any of them is not used (and is rebuilt by
-#: :func:`compile_kernel`). The other kernels are compiled from one file each (numba checks it).
-_SOURCES = (_HERE / "sample_kernel.py", _HERE / "linearize.py", _HERE.parent / "robot" / "kinematics.py",
-            _HERE.parent / "robot" / "dynamics.py")
-_INDEX = "sample_kernel.linearization-*.nbi"
-#: The loaded kernel module, False once it is known to be neither compiled nor cached.
-_loaded: Any = None
 #: A read-only a1 = 0 (f(y, 0) = 0, eq. 12) shared by the compiled path's models.
 _ZERO_A1 = np.zeros((3, 3))
 _ZERO_A1.setflags(write=False)
 
 
-def _cache_state() -> bool | None:
-    """Tell whether numba's cache of the kernels is there: True, absent: False, older than a source: None."""
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return True  # numba decides where; let it look
-    index = list((_HERE / "__pycache__").glob(_INDEX))
-    if not index:
-        return False
-    newest = max(p.stat().st_mtime for p in _SOURCES)
-    return True if min(p.stat().st_mtime for p in index) >= newest else None
-
-
-def _signatures() -> dict[str, tuple[Any, ...]]:
+def _signatures(mod: Any = None) -> dict[str, tuple[Any, ...]]:
     """Numba argument types of each kernel of :mod:`~gpcbench.control.sample_kernel`.
 
     The matrices that may be views (the series' A and B, the state) of any layout, the buffers
@@ -76,6 +53,14 @@ def _signatures() -> dict[str, tuple[Any, ...]]:
         "discrete_increment": (a2, a2, a2, a2, f8),
         "markov_table": (a2, a2, a2, c3, c3, c3),
     }
+
+
+#: The model stages' kernel module and its cache (:class:`~gpcbench.control.kernel_cache.KernelCache`):
+#: the linearization kernel compiles the functions of these files too, and numba checks only the
+#: kernel's own file, so a cache older than any of them is not used (and is rebuilt by :func:`compile_kernel`).
+KERNELS = KernelCache("gpcbench.control.sample_kernel", _signatures, "sample_kernel.linearization-*.nbi",
+                      (_HERE / "linearize.py", _HERE.parent / "robot" / "kinematics.py",
+                       _HERE.parent / "robot" / "dynamics.py"))
 
 
 def kernel() -> Any:
@@ -95,14 +80,7 @@ def kernel() -> Any:
     >>> kernel() is not None
     True
     """
-    global _loaded
-    if _loaded is None:
-        _loaded = False
-        if _cache_state():
-            mod = importlib.import_module(_MODULE)
-            if all(_load_cached(getattr(mod, name), sig) for name, sig in _signatures().items()):
-                _loaded = mod
-    return None if _loaded is False else _loaded
+    return KERNELS.load()
 
 
 def compile_kernel() -> float:
@@ -121,23 +99,7 @@ def compile_kernel() -> float:
     >>> compile_kernel() >= 0.0
     True
     """
-    global _loaded
-    t0 = time.perf_counter()
-    if _loaded:
-        return 0.0
-    if _cache_state() is None:
-        for stale in (_HERE / "__pycache__").glob("sample_kernel.*"):
-            stale.unlink()
-    mod = importlib.import_module(_MODULE)
-    with warnings.catch_warnings():
-        # numba's note that a matrix product of views copies them (a few hundred bytes)
-        warnings.filterwarnings("ignore", message=r".* is faster on contiguous arrays")
-        for name, sig in _signatures().items():
-            disp = getattr(mod, name)
-            disp.compile(sig)
-            disp.disable_compile()
-    _loaded = mod
-    return time.perf_counter() - t0
+    return KERNELS.compile()
 
 
 class SampleModel:
