@@ -218,16 +218,15 @@ class GPCController:
         else:
             self._qu_unit = expand_weight("input_weight", input_weight, nu, "nu", nu)
 
-        needs_numba = constraints is not None or self.solver == "riccati" or (
-            self.solver == "auto" and N - No >= RICCATI_FROM_ROWS and kernel() is not None)
+        if constraints is not None and (constraints.nu, constraints.control_horizon) != (nu, Nu):
+            raise ValueError(f"constraints: expected nu = {nu}, control_horizon = {Nu}")
+        self.constraints = constraints
+        needs_numba = constraints is not None or self._takes_riccati(No, N)
         use_kernels = self.compiled == "always" or (self.compiled == "auto" and needs_numba)
         self._sample = SampleModel(model, self.dt, self.incremental, linearization, self.discretization,
                                    self.series_order, self.kappa, self.increment == "discrete", use_kernels)
         self.nx = self._sample.nx
         self._C = self._sample.C
-        if constraints is not None and (constraints.nu, constraints.control_horizon) != (nu, Nu):
-            raise ValueError(f"constraints: expected nu = {nu}, control_horizon = {Nu}")
-        self.constraints = constraints
         self._default = self._make_window(N, No, Nu, N)
         self._windows: dict[tuple[int, int, int], WindowSolver] = {}
         self._u_prev = np.zeros(nu)
@@ -235,13 +234,16 @@ class GPCController:
         #: Number of samples solved with the minimum-norm fallback (singular R1).
         self.fallback_count = 0
 
-    def _make_window(self, N: int, No: int, Nu: int, last: int) -> WindowSolver:
-        """Allocate the buffers for rows No+1..last of an N-step prediction with Nu moves."""
-        riccati = self.solver == "riccati" or (
+    def _takes_riccati(self, No: int, last: int) -> bool:
+        """Whether a window of rows No+1..last is solved by the Riccati recursion (``solver``)."""
+        return self.solver == "riccati" or (
             self.solver == "auto" and self.constraints is None and last - No >= RICCATI_FROM_ROWS
             and kernel() is not None)
+
+    def _make_window(self, N: int, No: int, Nu: int, last: int) -> WindowSolver:
+        """Allocate the buffers for rows No+1..last of an N-step prediction with Nu moves."""
         win = WindowSolver(N, No, Nu, last, self.incremental, self.nx, self.ny, self.nu, self._qy_unit,
-                           self._qu_unit, riccati)
+                           self._qu_unit, self._takes_riccati(No, last))
         if self._sample.kernels is not None:  # the compiled Markov table (sample_kernel)
             win.predictor.kernel = self._sample.kernels.markov_table
         return win

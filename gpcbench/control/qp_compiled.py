@@ -67,20 +67,8 @@ def kernel() -> Any:
     return None if mod is None else mod.solve
 
 
-def compile_kernel() -> float:
-    """Compile the solve into numba's on-disk cache (or load it) and return the seconds.
-
-    Returns
-    -------
-    float
-        Wall time of the compile or of the cache load [s]; 0 when already loaded.
-
-    Examples
-    --------
-    >>> compile_kernel() >= 0.0
-    True
-    """
-    return KERNELS.compile()
+#: Compile the kernels into numba's on-disk cache (or load them); the seconds (``make install``).
+compile_kernel = KERNELS.compile
 
 
 class CompiledQP:

@@ -63,43 +63,12 @@ KERNELS = KernelCache("gpcbench.control.sample_kernel", _signatures, "sample_ker
                        _HERE.parent / "robot" / "dynamics.py"))
 
 
-def kernel() -> Any:
-    """Return the compiled model stages, or None when they are not in numba's cache.
-
-    Loads the cache on the first call of a process (the numba import and the load, about
-    0.5-0.8 s); never compiles (:func:`compile_kernel` does).
-
-    Returns
-    -------
-    module or None
-        :mod:`~gpcbench.control.sample_kernel`, its kernels ready to run without compiling.
-
-    Examples
-    --------
-    >>> _ = compile_kernel()   # seconds once per installation, then numba's cache
-    >>> kernel() is not None
-    True
-    """
-    return KERNELS.load()
+#: The model stages' kernel module loaded from numba's cache, or None; never compiles.
+kernel = KERNELS.load
 
 
-def compile_kernel() -> float:
-    """Compile the model stages into numba's on-disk cache (or load them); return the seconds.
-
-    ``make install`` and ``make bench`` run it, so that no controller compiles in a run. A
-    cache older than one of the compiled sources is removed first.
-
-    Returns
-    -------
-    float
-        Wall time of the compile or of the cache load [s]; 0 when already loaded.
-
-    Examples
-    --------
-    >>> compile_kernel() >= 0.0
-    True
-    """
-    return KERNELS.compile()
+#: Compile the kernels into numba's on-disk cache (or load them); the seconds (``make install``).
+compile_kernel = KERNELS.compile
 
 
 class SampleModel:
